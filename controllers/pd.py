@@ -1,0 +1,54 @@
+"""PD baseline (the paper's comparison): attitude PD on the reaction wheels, collocated PD on each PZT.
+
+    tau_w = sat(-K_p,att theta_err - K_d,att omega),     theta_err = 2 sign(q0) q_vec   [N m]
+    V_j   = sat(-k_p s_j - k_d ds_j/dt)                                              [V]
+
+s_j is patch j's own sensor voltage. ds/dt comes from a backward difference through a first-order low-pass
+filter with time constant `derivative_filter` (the sensor noise, std 0.05 V, would otherwise be amplified by
+1/dt). Positive actuator voltage gives positive sensor voltage (plant/pzt.py), so k_d > 0 adds damping.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from plant.kinematics import attitude_error
+from plant.params import SatelliteParams
+
+from .base import Controller
+
+
+@dataclass
+class PDGains:
+    pzt_kp: float = 0.0            # [V/V]
+    pzt_kd: float = 0.6            # [V/(V/s)]
+    attitude_kp: float = 0.5       # [N m/rad]
+    attitude_kd: float = 1.5       # [N m/(rad/s)]
+    derivative_filter: float = 0.01  # [s]
+
+
+class PDController(Controller):
+    _state_attributes = ("_command", "_s_prev", "_s_rate")
+
+    def __init__(self, params: SatelliteParams, gains: PDGains | None = None, sample_time: float = 0.01):
+        super().__init__(params, sample_time)
+        self.gains = gains or PDGains()
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        self._command = np.zeros(self.n_pzt + 3)
+        self._s_prev = None
+        self._s_rate = np.zeros(self.n_pzt)
+
+    def step(self, t: float, dt: float, y) -> np.ndarray:
+        g = self.gains
+        s, q, w = self.split_measurements(y)
+        if self._s_prev is not None:
+            a = dt / (g.derivative_filter + dt)
+            self._s_rate = (1 - a) * self._s_rate + a * (s - self._s_prev) / dt
+        self._s_prev = s.copy()
+        voltages = -g.pzt_kp * s - g.pzt_kd * self._s_rate
+        torque = -g.attitude_kp * attitude_error(q) - g.attitude_kd * w
+        self._command = self.saturate(np.concatenate([voltages, torque]))
+        return self._command

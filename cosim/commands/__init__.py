@@ -1,0 +1,1 @@
+"""flexsat subcommands, one module each."""

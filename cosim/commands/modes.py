@@ -1,0 +1,33 @@
+"""`flexsat modes`: natural frequencies of the coupled model (free-floating hub) or of the clamped beams."""
+from __future__ import annotations
+
+import json
+
+from plant.rom import CoupledROM
+
+from .common import add_config_argument, format_table, load_params
+
+
+def register(sub) -> None:
+    p = sub.add_parser("modes", help="print natural frequencies of the plant model")
+    add_config_argument(p)
+    p.add_argument("--plant", choices=["rom"], default="rom", help="which model (default: rom)")
+    p.add_argument("--clamped", action="store_true", help="beams clamped to a fixed hub")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(run=run)
+
+
+def frequencies(plant: str, params, clamped: bool) -> list[float]:
+    return [float(f) for f in CoupledROM(params).natural_frequencies(clamped=clamped)]
+
+
+def run(args) -> int:
+    params = load_params(args.config)
+    freqs = frequencies(args.plant, params, args.clamped)
+    if args.json:
+        print(json.dumps({"plant": args.plant, "clamped": args.clamped, "frequencies_hz": freqs}))
+    else:
+        kind = "clamped beams" if args.clamped else "free-floating hub"
+        print(f"{args.plant} natural frequencies ({kind}):")
+        print(format_table(["mode", "frequency [Hz]"], [[k + 1, f] for k, f in enumerate(freqs)]))
+    return 0

@@ -1,0 +1,1 @@
+"""Plant models: parameters, mode shapes, PZT laws, the coupled ROM and the Exudyn truth plant."""

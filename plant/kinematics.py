@@ -1,0 +1,54 @@
+"""Attitude kinematics: quaternions (scalar first, body -> inertial), rotation matrices, skew matrices."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def skew(v) -> np.ndarray:
+    """[v]x such that skew(v) @ w = v x w."""
+    x, y, z = v
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def rotation_matrix(q) -> np.ndarray:
+    """C(q): body components -> inertial components, for a unit quaternion q = (q0, q1, q2, q3)."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def quaternion_rate(q, omega) -> np.ndarray:
+    """dq/dt = 1/2 q (x) (0, omega), omega the body angular rate [rad/s]."""
+    w, x, y, z = q
+    p, r, s = omega
+    return 0.5 * np.array([-x * p - y * r - z * s,
+                           w * p + y * s - z * r,
+                           w * r + z * p - x * s,
+                           w * s + x * r - y * p])
+
+
+def quaternion_multiply(a, b) -> np.ndarray:
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def rotation_vector_to_quaternion(theta) -> np.ndarray:
+    """Quaternion of a rotation by |theta| about theta/|theta| [rad]."""
+    theta = np.asarray(theta, dtype=float)
+    angle = np.linalg.norm(theta)
+    if angle < 1e-12:
+        return np.array([1.0, *(0.5 * theta)]) / np.sqrt(1.0 + 0.25 * angle**2)
+    return np.array([np.cos(angle / 2), *(np.sin(angle / 2) * theta / angle)])
+
+
+def attitude_error(q) -> np.ndarray:
+    """Small-angle attitude error 2 sign(q0) q_vec [rad] of q against the identity (the target attitude)."""
+    q = np.asarray(q, dtype=float)
+    return 2.0 * np.sign(q[0] if q[0] != 0 else 1.0) * q[1:]

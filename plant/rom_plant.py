@@ -1,0 +1,82 @@
+"""The ROM as a steppable plant block (plant/block.py): ports in, noisy measurements out."""
+from __future__ import annotations
+
+import numpy as np
+
+from . import ports
+from .block import Block
+from .kinematics import quaternion_multiply, rotation_vector_to_quaternion
+from .params import SatelliteParams
+from .rom import CoupledROM
+
+
+class MeasurementModel:
+    """Adds the sensor noise of `params.sensors` to exact plant signals, from one seeded generator.
+
+    PZT sensor voltages get N(0, pzt_noise_std^2) [V]; the attitude is perturbed by a small rotation with
+    N(0, attitude_noise_std^2) [rad] per axis; body rates get N(0, rate_noise_std^2) [rad/s].
+    Tip deflections and modal coordinates (validation outputs) stay exact.
+    """
+
+    def __init__(self, params: SatelliteParams, seed: int | None = None):
+        self.sensors = params.sensors
+        self.rng = np.random.default_rng(seed)
+
+    def measure(self, sensor_v, quaternion, rate) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s = self.sensors
+        noisy_v = sensor_v + s.pzt_noise_std * self.rng.standard_normal(len(sensor_v))
+        dq = rotation_vector_to_quaternion(s.attitude_noise_std * self.rng.standard_normal(3))
+        noisy_q = quaternion_multiply(quaternion, dq)
+        noisy_rate = rate + s.rate_noise_std * self.rng.standard_normal(3)
+        return noisy_v, noisy_q, noisy_rate
+
+
+class ROMPlant(Block):
+    """Coupled ROM plant with the ports of plant/ports.py.
+
+    Args:
+        params: the satellite.
+        initial_state: ROM state at t = 0 (default: at rest).
+        max_step: integrator step bound [s] (Lawson-RK4, plant/rom.py).
+        noise: False gives exact measurements (for tests and validation).
+    """
+
+    _state_attributes = ("x", "t", "_y", "_noise")
+
+    def __init__(self, params: SatelliteParams, initial_state=None, max_step: float = 2e-3, noise: bool = True,
+                 seed: int | None = 0):
+        self.params = params
+        self.model = CoupledROM(params)
+        self.max_step = max_step
+        self.noise = noise
+        self._initial = self.model.initial_state() if initial_state is None else np.asarray(initial_state, float)
+        inputs, outputs = ports.plant_input_ports(params), ports.plant_output_ports(params)
+        self.input_names, self.input_units = ports.names(inputs), [p.unit for p in inputs]
+        self.output_names, self.output_units = ports.names(outputs), [p.unit for p in outputs]
+        self._n_u = self.model.n_u
+        self.reset(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.x = self._initial.copy()
+        self.t = 0.0
+        self._noise = MeasurementModel(self.params, seed)
+        self._y = self._measure()
+
+    def _measure(self) -> np.ndarray:
+        m, L = self.model, self.model.layout
+        v, q, w = m.sensor_voltages(self.x), self.x[L.quaternion], self.x[L.rate]
+        if self.noise:
+            v, q, w = self._noise.measure(v, q, w)
+        return np.concatenate([v, q, w, m.tip_deflections(self.x), self.x[L.modal]])
+
+    def step(self, t: float, dt: float, u) -> np.ndarray:
+        u = np.asarray(u, dtype=float)
+        self.x = self.model.integrate(self.x, u[: self._n_u], u[self._n_u:], dt, self.max_step)
+        if not np.all(np.isfinite(self.x)):
+            raise FloatingPointError(f"ROM state became non-finite at t = {t + dt:.6g} s")
+        self.t = t + dt
+        self._y = self._measure()
+        return self._y
+
+    def outputs(self) -> np.ndarray:
+        return self._y
