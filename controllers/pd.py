@@ -6,6 +6,11 @@
 s_j is patch j's own sensor voltage. ds/dt comes from a backward difference through a first-order low-pass
 filter with time constant `derivative_filter` (the sensor noise, std 0.05 V, would otherwise be amplified by
 1/dt). Positive actuator voltage gives positive sensor voltage (plant/pzt.py), so k_d > 0 adds damping.
+
+Default gains: from a sweep on the ROM (initial 1st-mode deflection, 8 s): with the 10 ms sample, the hold and
+the backward difference lag the 29 Hz modes by more than 90 deg, so k_d >= 0.6 with a 20-30 ms filter drives
+them unstable (a limit cycle at the 100 V bound); k_d = 0.5 with a 40 ms filter is the largest stable pair
+with margin. The NMPC comparison re-tunes these gains by its own sweep (docs/nmpc.md).
 """
 from __future__ import annotations
 
@@ -22,10 +27,10 @@ from .base import Controller
 @dataclass
 class PDGains:
     pzt_kp: float = 0.0            # [V/V]
-    pzt_kd: float = 0.6            # [V/(V/s)]
+    pzt_kd: float = 0.5            # [V/(V/s)]
     attitude_kp: float = 0.5       # [N m/rad]
     attitude_kd: float = 1.5       # [N m/(rad/s)]
-    derivative_filter: float = 0.01  # [s]
+    derivative_filter: float = 0.04  # [s]
 
 
 class PDController(Controller):

@@ -1,8 +1,9 @@
 """The paper's disturbance sources (section V.A), each driving one disturbance port (plant/ports.py).
 
     Impulse         rectangular force pulse: amplitude [N] (paper 5-20 N) for `duration` [s] from `start`
-    RandomVibration white Gaussian noise low-pass filtered to `bandwidth` [Hz] (paper 5 Hz), then scaled to
-                    standard deviation `std` (paper 0.1); seeded, reproducible, sampled and held at `sample_time`
+    RandomVibration Gaussian white noise band-limited to `bandwidth` [Hz] (paper 5 Hz) by removing every
+                    Fourier component above it (flat spectrum inside the band, none outside), scaled to standard
+                    deviation `std` (paper 0.1); seeded, reproducible, sampled and held at `sample_time`
     Sinusoid        amplitude sin(2 pi f (t - start)) for t >= start (paper 0.5-2 Hz, 0.2-1 N)
 
 `DisturbanceSet(sources).vector(t, port_names)` gives the disturbance input vector at time t (a source is
@@ -13,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import butter, sosfilt
 
 
 @dataclass
@@ -56,11 +56,11 @@ class RandomVibration:
             raise ValueError(f"RandomVibration on {self.port}: bandwidth {self.bandwidth} Hz must be below the "
                              f"Nyquist frequency {fs / 2} Hz of its sample time")
         n = int(np.ceil(self.duration / self.sample_time)) + 1
-        rng = np.random.default_rng(self.seed)
-        settle = int(5 * fs / self.bandwidth)          # discard the filter's start-up transient
-        raw = rng.standard_normal(n + settle)
-        filtered = sosfilt(butter(4, self.bandwidth, fs=fs, output="sos"), raw)[settle:]
-        self._samples = self.std * filtered / filtered.std()
+        spectrum = np.fft.rfft(np.random.default_rng(self.seed).standard_normal(n))
+        spectrum[np.fft.rfftfreq(n, self.sample_time) > self.bandwidth] = 0.0
+        spectrum[0] = 0.0                               # zero mean
+        band_limited = np.fft.irfft(spectrum, n)
+        self._samples = self.std * band_limited / band_limited.std()
 
     def value(self, t: float) -> float:
         if t < self.start:

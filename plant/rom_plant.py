@@ -37,13 +37,13 @@ class ROMPlant(Block):
     Args:
         params: the satellite.
         initial_state: ROM state at t = 0 (default: at rest).
-        max_step: integrator step bound [s] (Lawson-RK4, plant/rom.py).
+        max_step: integrator step bound [s] (ETDRK4, plant/rom.py).
         noise: False gives exact measurements (for tests and validation).
     """
 
     _state_attributes = ("x", "t", "_y", "_noise")
 
-    def __init__(self, params: SatelliteParams, initial_state=None, max_step: float = 2e-3, noise: bool = True,
+    def __init__(self, params: SatelliteParams, initial_state=None, max_step: float = 1e-2, noise: bool = True,
                  seed: int | None = 0):
         self.params = params
         self.model = CoupledROM(params)

@@ -1,0 +1,190 @@
+"""The coupled ROM against independent physics: frequencies, conservation laws, static deflection, ZOH."""
+import numpy as np
+import pytest
+from scipy.integrate import quad, solve_ivp
+from scipy.linalg import eigh
+
+from plant import pzt
+from plant.params import default_params
+from plant.rom import CoupledROM, discretize
+
+
+def undamped(p):
+    for b in p.beams:
+        b.damping_ratio = 0.0
+    return p
+
+
+def single_axis_frequencies(J, r, n_modes, EI=13.8, rhoA=1.62, L=1.0):
+    """Independent assumed-modes model: hub rotating about one axis, two symmetric beams, no translation.
+
+    T = 1/2 J th'^2 + sum_i 1/2 int rhoA ((r + y) th' + u_i')^2 dy,  U = 1/2 sum_i int EI u_i''^2 dy,
+    with textbook cantilever shapes normalised by quadrature here (not the project's code).
+    """
+    beta = [1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349, 14.1371683910][:n_modes]
+
+    def phi(y, b):
+        s = (np.cosh(b) + np.cos(b)) / (np.sinh(b) + np.sin(b))
+        x = b * y / L
+        return np.cosh(x) - np.cos(x) - s * (np.sinh(x) - np.sin(x))
+
+    norm = [np.sqrt(quad(lambda y: rhoA * phi(y, b) ** 2, 0, L)[0]) for b in beta]
+    c = [quad(lambda y: rhoA * (r + y) * phi(y, b), 0, L)[0] / nb for b, nb in zip(beta, norm)]
+    k = [b**4 * EI / (rhoA * L**4) for b in beta]
+    n = 1 + 2 * n_modes
+    M, K = np.eye(n), np.zeros((n, n))
+    M[0, 0] = J + 2 * quad(lambda y: rhoA * (r + y) ** 2, 0, L)[0]
+    for i, sign in enumerate((1.0, -1.0)):
+        for s in range(n_modes):
+            a = 1 + i * n_modes + s
+            M[0, a] = M[a, 0] = sign * c[s]
+            K[a, a] = k[s]
+    lam = eigh(K, M, eigvals_only=True)
+    return np.sqrt(lam[lam > 1e-6]) / (2 * np.pi)
+
+
+@pytest.mark.parametrize("J, r", [(1.2, 0.25), (8.02, 0.0), (3.02, 0.5)])
+def test_free_hub_frequencies_match_independent_single_axis_model(J, r):
+    p = default_params(radius=r)
+    p.hub.inertia = [[J, 0, 0], [0, 3.02, 0], [0, 0, 8.02]]
+    p.hub.mass = 1e9  # no translation: the independent model has none
+    rom = np.sort(CoupledROM(p).natural_frequencies())
+    # Rotation-coupled set and the mirror set (which stays at the clamped values without translation).
+    assert np.allclose(rom, single_axis_frequencies(J, r, 3), rtol=1e-6)
+
+
+def test_free_hub_frequencies_match_reference_table():
+    """Reference values from shared/notes/physics.md (independent assumed-modes computations)."""
+    p = default_params()
+    p.hub.inertia = [[1.2, 0, 0], [0, 3.02, 0], [0, 0, 8.02]]
+    p.hub.mass = 1e9
+    assert np.allclose(CoupledROM(p).natural_frequencies()[1::2], [2.502, 10.757, 29.009], atol=2e-3)
+    p.hub.mass = 20.0  # hub translation lifts the mirror set
+    f = np.sort(CoupledROM(p).natural_frequencies())
+    for ref in (1.708, 10.386, 28.806):
+        assert np.min(np.abs(f - ref)) < 2e-3
+
+
+def test_frequencies_converge_from_above_with_mode_count():
+    """Rayleigh-Ritz: adding modes can only lower each frequency, and the change vanishes."""
+    f = [np.sort(CoupledROM(default_params(n_modes=n)).natural_frequencies())[:4] for n in (3, 5, 8, 12)]
+    for coarse, fine in zip(f, f[1:]):
+        assert np.all(fine <= coarse + 1e-9)
+    changes = [np.max(np.abs(a - b) / b) for a, b in zip(f, f[1:])]
+    assert changes[-1] < changes[0] and changes[-1] < 1e-4
+
+
+def test_energy_and_angular_momentum_conserved_without_damping_or_inputs():
+    p = undamped(default_params())
+    rom = CoupledROM(p)
+    x = rom.initial_state(modal=[0.01, 0.002, 0.0005, -0.008, 0.001, 0.0], rate=[0.05, -0.02, 0.03])
+    x[rom.layout.velocity] = [0.01, 0.0, -0.02]
+    x[rom.layout.wheel_momentum] = [0.01, 0.02, -0.01]
+    E0, H0, P0 = rom.energy(x), rom.angular_momentum(x), rom.linear_momentum(x)
+    x1 = rom.integrate(x, np.zeros(rom.n_u), np.zeros(rom.n_d), 10.0, max_step=2e-3)
+    assert abs(rom.energy(x1) - E0) / E0 < 1e-6
+    assert np.linalg.norm(rom.angular_momentum(x1) - H0) / np.linalg.norm(H0) < 1e-6
+    assert np.linalg.norm(rom.linear_momentum(x1) - P0) / np.linalg.norm(P0) < 1e-6
+    # The motion was not trivial: the attitude moved and the modes exchanged energy with the hub.
+    assert np.linalg.norm(x1[rom.layout.quaternion] - x[rom.layout.quaternion]) > 0.1
+
+
+def test_pzt_and_wheel_inputs_leave_total_momenta_unchanged():
+    rom = CoupledROM(undamped(default_params()))
+    x = rom.initial_state()
+    u = np.zeros(rom.n_u)
+    u[:rom.n_pzt] = np.linspace(-100, 100, rom.n_pzt)
+    u[rom.n_pzt:] = [0.05, -0.02, 0.01]          # wheel torques: internal too, momentum goes to the wheels
+    x1 = rom.integrate(x, u, np.zeros(rom.n_d), 2.0)
+    # Against a momentum scale of the motion (beam mass x peak modal velocity ~ 1e-2 N s).
+    assert np.linalg.norm(rom.angular_momentum(x1)) < 1e-9
+    assert np.linalg.norm(rom.linear_momentum(x1)) < 1e-9
+    assert np.linalg.norm(x1[rom.layout.modal]) > 1e-4 and np.linalg.norm(x1[rom.layout.rate]) > 1e-3
+
+
+def test_pzt_alone_exerts_no_net_torque_on_the_hub_rows():
+    rom = CoupledROM(default_params())
+    B, _ = rom.input_matrices(rom.initial_state())
+    nu = rom.layout.generalized_velocity
+    # Hub-row generalised forces of a PZT input are zero: Q = M dnu/dt has only modal entries.
+    Q = rom.mass_matrix(np.zeros(rom.n_q)) @ B[nu, :rom.n_pzt]
+    assert np.abs(Q[:6]).max() < 1e-12 and np.abs(Q[6:]).max() > 1e-4
+
+
+def test_external_hub_torque_changes_angular_momentum_at_its_rate():
+    rom = CoupledROM(default_params())
+    d = np.zeros(rom.n_d)
+    d[-3:] = [0.01, 0.0, 0.0]
+    x1 = rom.integrate(rom.initial_state(), np.zeros(rom.n_u), d, 1.0)
+    # dH/dt = C(q) tau: the attitude stays near identity over 1 s, so H ~ tau * t.
+    assert np.allclose(rom.angular_momentum(x1), [0.01, 0, 0], atol=1e-5)
+
+
+def test_constant_voltage_gives_the_closed_form_static_deflection():
+    p = default_params(n_modes=12)
+    for b in p.beams:
+        b.damping_ratio = 0.3
+    rom = CoupledROM(p)
+    u = np.zeros(rom.n_u)
+    u[0] = 80.0                                   # beam1, root patch
+    x = rom.integrate(rom.initial_state(), u, np.zeros(rom.n_d), 15.0, max_step=5e-3)
+    b = p.beams[0]
+    expected = pzt.static_tip_deflection(b, b.patches[0], 80.0)
+    tips = rom.tip_deflections(x)
+    assert tips[0] == pytest.approx(expected, rel=2e-3)
+    assert abs(tips[1]) < 1e-6 * abs(expected)
+    assert np.linalg.norm(x[rom.layout.modal_rate]) < 1e-8
+
+
+def test_static_deflection_converges_with_mode_count():
+    b = default_params().beams[0]
+    expected = pzt.static_tip_deflection(b, b.patches[1], 50.0)
+    errors = []
+    for n in (3, 6, 12):
+        rom = CoupledROM(default_params(n_modes=n))
+        u = np.zeros(rom.n_u)
+        u[1] = 50.0
+        B, _ = rom.input_matrices(rom.initial_state())
+        static = np.linalg.solve(rom.stiffness, rom.pzt_modal_force @ u[:rom.n_pzt])
+        errors.append(abs(rom.tip_matrix[0] @ static - expected) / abs(expected))
+    assert errors[0] > errors[1] > errors[2] and errors[2] < 2e-3
+
+
+def test_zoh_discretisation_matches_integration_of_the_continuous_linear_model():
+    rom = CoupledROM(default_params())
+    x0 = rom.initial_state()
+    A, B, _ = rom.jacobians(x0, np.zeros(rom.n_u))
+    dt = 0.01
+    Ad, Bd = discretize(A, B, dt)
+    rng = np.random.default_rng(3)
+    dx = 1e-3 * rng.standard_normal(A.shape[0])
+    u = rng.uniform(-50, 50, rom.n_u)
+    sol = solve_ivp(lambda t, z: A @ z + B @ u, (0, dt), dx, rtol=1e-12, atol=1e-15, method="DOP853")
+    assert np.allclose(Ad @ dx + Bd @ u, sol.y[:, -1], rtol=1e-8, atol=1e-12)
+
+
+def test_linearisation_predicts_the_nonlinear_response_at_small_amplitude():
+    rom = CoupledROM(default_params())
+    x0 = rom.initial_state()
+    A, B, _ = rom.jacobians(x0, np.zeros(rom.n_u))
+    u = np.zeros(rom.n_u)
+    u[:rom.n_pzt] = 10.0
+    Ad, Bd = discretize(A, B, 0.05)
+    x_nl = rom.integrate(x0, u, np.zeros(rom.n_d), 0.05)
+    x_lin = x0 + Bd @ u
+    assert np.allclose(x_nl, x_lin, atol=1e-6 * np.abs(x_lin).max() + 1e-12)
+    # Exact input matrices agree with the finite-difference Jacobian.
+    B_exact, _ = rom.input_matrices(x0)
+    assert np.allclose(B_exact, B, rtol=1e-6, atol=1e-9)
+
+
+def test_integrator_is_stable_and_accurate_with_stiff_upper_modes():
+    """12 modes per beam reach 600 Hz; a 10 ms step is 37x beyond classical RK4's stability limit there."""
+    p = undamped(default_params(n_modes=12))
+    rom = CoupledROM(p)
+    x = rom.initial_state(modal=1e-4 * np.ones(rom.n_q), rate=[0.02, 0, 0])
+    fine = rom.integrate(x, np.zeros(rom.n_u), np.zeros(rom.n_d), 0.5, max_step=2.5e-4)
+    coarse = rom.integrate(x, np.zeros(rom.n_u), np.zeros(rom.n_d), 0.5, max_step=1e-2)
+    assert np.all(np.isfinite(coarse))
+    assert np.abs(coarse - fine).max() < 1e-6
+    assert abs(rom.energy(coarse) - rom.energy(x)) / rom.energy(x) < 1e-6
