@@ -1,0 +1,86 @@
+"""Build the project's FMUs: `build_fmu(name, out_dir, params=None) -> Path` (file `out_dir/<name>.fmu`).
+
+Each FMU is built by pythonfmu from its slave script (REGISTRY: FMU name -> module of fmus/), with
+    resources/flexsat_params.toml   the parameter set (start values of the FMI parameters)
+    resources/plant, controllers, fmus  the project's packages, so that the FMU runs on a machine with Python and
+                                    the project's dependencies (numpy, scipy, ...) even without flexsat installed
+and checked with `fmpy.validation.validate_fmu` before it is returned. A new FMU is one line in REGISTRY.
+"""
+from __future__ import annotations
+
+import importlib
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+from fmpy.validation import validate_fmu
+from pythonfmu.builder import FmuBuilder
+
+from plant import params as parameters
+
+from .adapter import PARAMS_RESOURCE
+
+REGISTRY: dict[str, str] = {
+    "rom_plant": "fmus.rom_plant_fmu",
+    "pd_controller": "fmus.pd_fmu",
+}
+
+PACKAGES = ("plant", "controllers", "fmus")
+ROOT = Path(__file__).resolve().parent.parent
+
+# Capabilities declared in <CoSimulation> (the adapter implements whole-state get/set and its serialisation).
+CAPABILITIES = {
+    "needsExecutionTool": True,             # a Python interpreter with numpy/scipy must be available
+    "canHandleVariableCommunicationStepSize": True,
+    "canGetAndSetFMUstate": True,
+    "canSerializeFMUstate": True,
+}
+
+
+class FMUBuildError(RuntimeError):
+    """An FMU could not be built or does not validate; the message names it."""
+
+
+def fmu_names() -> list[str]:
+    return list(REGISTRY)
+
+
+def build_fmu(name: str, out_dir: str | Path, params: parameters.SatelliteParams | None = None) -> Path:
+    """Build FMU `name` (see REGISTRY) with parameter set `params` (default Table I) into `out_dir/<name>.fmu`."""
+    if name not in REGISTRY:
+        raise FMUBuildError(f"unknown FMU {name!r}; known: {fmu_names()}")
+    params = params or parameters.default_params()
+    script = Path(importlib.import_module(REGISTRY[name]).__file__)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / f"{name}.fmu"
+    with tempfile.TemporaryDirectory(prefix="flexsat_fmu_") as tmp:
+        stage = Path(tmp)
+        shutil.copy2(script, stage / script.name)
+        parameters.save(params, stage / PARAMS_RESOURCE)
+        for package in PACKAGES:
+            shutil.copytree(ROOT / package, stage / package, ignore=shutil.ignore_patterns("__pycache__"))
+        try:
+            FmuBuilder.build_FMU(stage / script.name, dest=target,
+                                 project_files=[stage / PARAMS_RESOURCE] + [stage / p for p in PACKAGES],
+                                 **CAPABILITIES)
+        finally:
+            _forget(stage, script.stem)
+    problems = validate_fmu(str(target))
+    if problems:
+        raise FMUBuildError(f"{target} does not validate:\n" + "\n".join(problems))
+    return target
+
+
+def build_all(out_dir: str | Path, params: parameters.SatelliteParams | None = None,
+              names: list[str] | None = None) -> list[Path]:
+    return [build_fmu(n, out_dir, params) for n in (names or fmu_names())]
+
+
+def _forget(stage: Path, module: str) -> None:
+    """Undo pythonfmu's build-time import: its sys.path entry and the staged slave module, so that the FMU
+    later loads its own copy from its resources folder."""
+    while str(stage) in sys.path:
+        sys.path.remove(str(stage))
+    sys.modules.pop(module, None)

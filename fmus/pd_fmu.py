@@ -1,0 +1,27 @@
+"""FMU slave script: the PD baseline controller (controllers/pd.py), measurements in, commands out.
+
+doStep(t, h) samples the measurements at t and outputs the saturated command held over [t, t + h). The module
+name is unique among the FMU scripts (pythonfmu#228).
+"""
+from pythonfmu import Fmi2Variability
+
+from controllers.pd import PDController, PDGains
+from fmus import adapter
+
+_DEFAULT = PDGains()
+
+
+class FlexsatPDController(adapter.BlockSlave):
+    description = "flexsat PD baseline: collocated PD on each PZT, attitude PD on the reaction wheels"
+    output_variability = Fmi2Variability.discrete
+    options = {
+        "pzt_kp": adapter.Option(_DEFAULT.pzt_kp, "1", "PZT proportional gain [V/V]"),
+        "pzt_kd": adapter.Option(_DEFAULT.pzt_kd, "s", "PZT derivative gain [V/(V/s)]"),
+        "attitude_kp": adapter.Option(_DEFAULT.attitude_kp, "N.m/rad", "attitude proportional gain"),
+        "attitude_kd": adapter.Option(_DEFAULT.attitude_kd, "N.m.s/rad", "attitude derivative gain"),
+        "derivative_filter": adapter.Option(_DEFAULT.derivative_filter, "s", "sensor-rate filter time constant"),
+    }
+
+    @staticmethod
+    def make_block(params, options):
+        return PDController(params, PDGains(**options))

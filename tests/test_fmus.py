@@ -1,0 +1,176 @@
+"""The project's FMUs (fmus/): build, validate, simulate, whole-state rollback, plant + controller in one process."""
+from __future__ import annotations
+
+import zipfile
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from controllers.closed_loop import simulate
+from controllers.pd import PDController
+from fmus import parameters as flat_parameters
+from fmus.build import FMUBuildError, build_fmu, fmu_names
+from fmus.units import UnitError, base_exponents
+from plant import ports
+from plant.disturbances import DisturbanceSet, Impulse
+from plant.params import ParameterError, default_params
+from plant.rom_plant import ROMPlant
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fmus")
+    for name in fmu_names():
+        build_fmu(name, out)
+    return out
+
+
+class Instance:
+    """A bare fmpy FMI 2 co-simulation instance with name-based access (for the tests' own loops)."""
+
+    def __init__(self, path, name, start_values=None, tmp=None):
+        self.md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(path), unzipdir=tmp),
+                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.slave.instantiate()
+        self.slave.setupExperiment(startTime=0.0)
+        self.slave.enterInitializationMode()
+        for key, value in (start_values or {}).items():
+            setter = {bool: self.slave.setBoolean, int: self.slave.setInteger}.get(type(value), self.slave.setReal)
+            setter([self.vr[key]], [value])
+        self.slave.exitInitializationMode()
+        self.outputs = [v.name for v in self.md.modelVariables if v.causality == "output"]
+        self.inputs = [v.name for v in self.md.modelVariables if v.causality == "input"]
+
+    def get(self, names):
+        return np.array(self.slave.getReal([self.vr[n] for n in names]))
+
+    def set(self, names, values):
+        self.slave.setReal([self.vr[n] for n in names], [float(v) for v in values])
+
+    def close(self):
+        self.slave.terminate()
+        self.slave.freeInstance()
+
+
+# --- model description -------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["rom_plant", "pd_controller"])
+def test_fmu_validates_with_no_problem(fmu_dir, name):
+    assert validate_fmu(str(fmu_dir / f"{name}.fmu")) == []
+
+
+def test_plant_ports_and_units_are_those_of_plant_ports(fmu_dir, params):
+    md = read_model_description(str(fmu_dir / "rom_plant.fmu"))
+    by_name = {v.name: v for v in md.modelVariables}
+    for port in ports.plant_input_ports(params):
+        assert by_name[port.name].causality == "input" and by_name[port.name].unit == port.unit
+    for port in ports.plant_output_ports(params):
+        assert by_name[port.name].causality == "output" and by_name[port.name].unit == port.unit
+    units = {u.name: u.baseUnit for u in md.unitDefinitions}
+    assert (units["N.m"].kg, units["N.m"].m, units["N.m"].s) == (1, 2, -2)
+    assert (units["V"].kg, units["V"].m, units["V"].s, units["V"].A) == (1, 2, -3, -1)
+    # no output depends on an input at the same instant (outputs change only in doStep)
+    assert all(u.dependencies == [] for u in md.outputs)
+    assert {u.variable.name for u in md.initialUnknowns} == {p.name for p in ports.plant_output_ports(params)}
+
+
+def test_controller_ports_are_measurements_in_commands_out(fmu_dir, params):
+    md = read_model_description(str(fmu_dir / "pd_controller.fmu"))
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == \
+        ports.names(ports.measurement_ports(params))
+    assert [v.name for v in md.modelVariables if v.causality == "output"] == \
+        ports.names(ports.command_ports(params))
+
+
+def test_parameters_carry_the_parameter_set_start_values(fmu_dir, params):
+    md = read_model_description(str(fmu_dir / "rom_plant.fmu"))
+    start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter" and v.type == "Real"}
+    assert start["params.hub.mass"] == params.hub.mass
+    assert start["params.hub.inertia[1,2]"] == params.hub.inertia[0][1]
+    assert start["params.beams[2].patches[3].d31"] == params.beams[1].patches[2].d31
+    assert start["params.beams[1].force_stations[1]"] == params.beams[0].force_stations[0]
+    with zipfile.ZipFile(fmu_dir / "rom_plant.fmu") as z:
+        assert "resources/flexsat_params.toml" in z.namelist()
+        md_root = ET.fromstring(z.read("modelDescription.xml"))
+    assert md_root.find("CoSimulation").get("canGetAndSetFMUstate") == "true"
+
+
+def test_parameter_round_trip_and_bad_value(params):
+    flat = flat_parameters.flatten(params)
+    assert len({f.name for f in flat}) == len(flat)
+    longer = flat_parameters.apply(params, {"params.beams[1].length": 1.5})
+    assert longer.beams[0].length == 1.5 and longer.beams[1].length == params.beams[1].length
+    with pytest.raises(ParameterError, match="params.beams.1..length"):
+        flat_parameters.apply(params, {"params.beams[1].length": -1.0})
+    with pytest.raises(ParameterError, match="params.nope"):
+        flat_parameters.apply(params, {"params.nope": 1.0})
+
+
+def test_unit_parser():
+    assert base_exponents("N.m.s/rad") == {"kg": 1, "m": 2, "s": -1, "rad": -1}
+    assert base_exponents("kg0.5.m") == {"kg": 0.5, "m": 1}
+    with pytest.raises(UnitError, match="furlong"):
+        base_exponents("furlong/s")
+
+
+def test_unknown_fmu_name_is_named(tmp_path):
+    with pytest.raises(FMUBuildError, match="rom_plnt"):
+        build_fmu("rom_plnt", tmp_path)
+
+
+# --- simulation -----------------------------------------------------------------------------------------------
+def test_plant_fmu_alone_in_simulate_fmu_matches_the_block(fmu_dir, params):
+    """fmpy.simulate_fmu on the plant FMU with a constant tip force = the in-process ROMPlant, noise-free."""
+    result = simulate_fmu(str(fmu_dir / "rom_plant.fmu"), stop_time=0.3, step_size=0.01,
+                          start_values={"beam1.force1": 2.0, "noise": False}, output=["beam1.tip_deflection"])
+    plant = ROMPlant(params, noise=False)
+    u = plant.input_vector({"beam1.force1": 2.0})
+    tip = [plant.outputs()[plant.output_names.index("beam1.tip_deflection")]]
+    for k in range(30):
+        tip.append(plant.step(k * 0.01, 0.01, u)[plant.output_names.index("beam1.tip_deflection")])
+    assert result["beam1.tip_deflection"][-1] > 1e-3                   # the force bends the beam
+    np.testing.assert_allclose(result["beam1.tip_deflection"], tip, rtol=0, atol=1e-14)
+
+
+def test_controller_fmu_alone_in_simulate_fmu(fmu_dir):
+    """A constant attitude error (q = [cos 0.05, sin 0.05, 0, 0]) gives the PD torque -kp * 2 q_vec on x."""
+    q0, q1 = np.cos(0.05), np.sin(0.05)
+    result = simulate_fmu(str(fmu_dir / "pd_controller.fmu"), stop_time=0.1, step_size=0.01,
+                          start_values={"hub.q0": q0, "hub.q1": q1, "attitude_kp": 1.0},
+                          output=["hub.wheel_torque_x", "beam1.pzt1.voltage"])
+    np.testing.assert_allclose(result["hub.wheel_torque_x"][1:], -2 * q1, rtol=1e-12)
+    assert np.all(result["beam1.pzt1.voltage"] == 0.0)
+
+
+def test_rollback_restores_the_whole_state(fmu_dir, tmp_path):
+    """Step, save, step more, restore, step again: identical outputs (noise generator and ROM state included)."""
+    plant = Instance(fmu_dir / "rom_plant.fmu", "plant", tmp=tmp_path)
+    plant.set(["beam1.force1"], [10.0])
+    dt = 0.01
+    for k in range(3):
+        plant.slave.doStep(k * dt, dt)
+    saved = plant.slave.getFMUstate()
+    before = plant.get(plant.outputs)
+
+    def run():
+        rows = []
+        for k in range(3, 8):
+            plant.slave.doStep(k * dt, dt)
+            rows.append(plant.get(plant.outputs))
+        return np.array(rows)
+
+    first = run()
+    assert not np.allclose(first[-1], before)                       # the state did move: the test can fail
+    plant.slave.setFMUstate(saved)
+    np.testing.assert_array_equal(plant.get(plant.outputs), before)
+    np.testing.assert_array_equal(run(), first)
+    restored = plant.slave.deSerializeFMUstate(plant.slave.serializeFMUstate(saved))
+    plant.slave.setFMUstate(restored)
+    np.testing.assert_array_equal(run(), first)
+    plant.slave.freeFMUstate(saved)
+    plant.close()
