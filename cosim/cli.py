@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .commands import demo, modes
+from .commands import build_fmus, demo, modes
 
-COMMANDS = [modes, demo]
+COMMANDS = [modes, demo, build_fmus]
 
 
 def build_parser() -> argparse.ArgumentParser:

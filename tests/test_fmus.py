@@ -7,6 +7,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
@@ -174,3 +175,87 @@ def test_rollback_restores_the_whole_state(fmu_dir, tmp_path):
     np.testing.assert_array_equal(run(), first)
     plant.slave.freeFMUstate(saved)
     plant.close()
+
+
+# --- plant + controller FMUs in one process ---------------------------------------------------------------
+IMPULSE = dict(port="beam1.force1", amplitude=10.0, start=0.1, duration=0.01)   # 10 N for 10 ms at the tip
+
+
+def fmu_loop(plant: Instance, controller: Instance | None, duration: float, dt: float):
+    """A bare fmpy loop, Gauss-Seidel: controller steps on the plant's outputs at t, then the plant steps
+    with the controller's new command and the impulse at t. Returns (time, tip deflection of beam1)."""
+    impulse = DisturbanceSet([Impulse(**IMPULSE)])
+    n = int(round(duration / dt))
+    tip = [plant.get(["beam1.tip_deflection"])[0]]
+    for k in range(n):
+        t = k * dt
+        if controller is not None:
+            controller.set(controller.inputs, plant.get(controller.inputs))
+            controller.slave.doStep(t, dt)          # fmpy raises on a non-OK status
+            plant.set(controller.outputs, controller.get(controller.outputs))
+        plant.set([IMPULSE["port"]], impulse.vector(t, [IMPULSE["port"]]))
+        plant.slave.doStep(t, dt)
+        tip.append(plant.get(["beam1.tip_deflection"])[0])
+    return np.arange(n + 1) * dt, np.array(tip)
+
+
+def test_plant_and_controller_fmus_in_one_process_damp_the_impulse(fmu_dir, params, tmp_path):
+    """ROM plant FMU + PD FMU stepped together by fmpy = the in-process closed loop, and PD damps the beam."""
+    duration, dt, seed = 4.0, 0.01, 3
+    plant = Instance(fmu_dir / "rom_plant.fmu", "plant", {"seed": seed}, tmp=tmp_path / "p")
+    ctrl = Instance(fmu_dir / "pd_controller.fmu", "ctrl", tmp=tmp_path / "c")
+    time, closed = fmu_loop(plant, ctrl, duration, dt)
+    plant.close()
+    ctrl.close()
+    reference = simulate(ROMPlant(params, seed=seed), PDController(params), duration, dt,
+                         DisturbanceSet([Impulse(**IMPULSE)]))
+    np.testing.assert_allclose(closed, reference.output("beam1.tip_deflection"), rtol=0, atol=1e-12)
+
+    plant = Instance(fmu_dir / "rom_plant.fmu", "plant_open", {"seed": seed}, tmp=tmp_path / "o")
+    _, open_loop = fmu_loop(plant, None, duration, dt)
+    plant.close()
+    late = time > 2.0
+    rms = lambda x: float(np.sqrt(np.mean(x[late] ** 2)))
+    assert np.max(np.abs(open_loop)) > 1e-3                       # the impulse went in through beam1.force1
+    assert rms(closed) < 0.6 * rms(open_loop)                     # PD: about 0.48 on this scenario
+
+
+# --- command line ----------------------------------------------------------------------------------------------
+def test_cli_build_fmus_with_config_and_only(tmp_path, capsys):
+    from cosim.cli import main
+    from plant.params import save
+
+    custom = default_params()
+    custom.hub.mass = 42.0
+    save(custom, tmp_path / "sat.toml")
+    assert main(["build-fmus", "--out", str(tmp_path / "out"), "--config", str(tmp_path / "sat.toml"),
+                 "--only", "pd_controller"]) == 0
+    assert [p.name for p in (tmp_path / "out").iterdir()] == ["pd_controller.fmu"]
+    md = read_model_description(str(tmp_path / "out" / "pd_controller.fmu"))
+    assert next(float(v.start) for v in md.modelVariables if v.name == "params.hub.mass") == 42.0
+    assert main(["build-fmus", "--out", str(tmp_path / "out"), "--only", "nope"]) == 2
+    assert "nope" in capsys.readouterr().err
+    assert main(["build-fmus", "--out", str(tmp_path / "out"), "--config", str(tmp_path / "missing.toml")]) == 2
+
+
+def test_fmi_parameter_set_before_initialization_rebuilds_the_block(fmu_dir, params, tmp_path):
+    """Doubling E of beam 1 through its FMI parameter = the ROM built with that parameter set."""
+    stiff = flat_parameters.apply(params, {"params.beams[1].youngs_modulus": 2 * params.beams[0].youngs_modulus})
+    plant = Instance(fmu_dir / "rom_plant.fmu", "stiff", {"params.beams[1].youngs_modulus": 2 * 6.9e10,
+                                                          "noise": False}, tmp=tmp_path)
+    reference, default = ROMPlant(stiff, noise=False), ROMPlant(params, noise=False)
+    u = reference.input_vector({"beam1.force1": 1.0})
+    plant.set(["beam1.force1"], [1.0])
+    for k in range(20):
+        plant.slave.doStep(k * 0.01, 0.01)
+        y_ref, y_default = reference.step(k * 0.01, 0.01, u), default.step(k * 0.01, 0.01, u)
+    np.testing.assert_allclose(plant.get(reference.output_names), y_ref, rtol=0, atol=1e-14)
+    assert not np.allclose(y_ref, y_default)
+    with pytest.raises(FMICallException, match="fmi2SetReal"):        # fixed parameters cannot change after initialization
+        plant.set(["params.hub.mass"], [10.0])
+    plant.close()
+
+
+def test_invalid_fmi_parameter_fails_initialization(fmu_dir, tmp_path):
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
+        Instance(fmu_dir / "rom_plant.fmu", "bad", {"params.beams[1].length": -1.0}, tmp=tmp_path)
