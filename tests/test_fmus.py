@@ -259,3 +259,88 @@ def test_fmi_parameter_set_before_initialization_rebuilds_the_block(fmu_dir, par
 def test_invalid_fmi_parameter_fails_initialization(fmu_dir, tmp_path):
     with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
         Instance(fmu_dir / "rom_plant.fmu", "bad", {"params.beams[1].length": -1.0}, tmp=tmp_path)
+
+
+# --- an FMU that pythonfmu did not make (tests/cfmu) ----------------------------------------------------------
+def second_order_step(t, gain, u, wn, zeta):
+    """Step response of k wn^2 / (s^2 + 2 zeta wn s + wn^2), zeta < 1."""
+    wd = wn * np.sqrt(1 - zeta**2)
+    return gain * u * (1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * t)))
+
+
+def test_c_fmu_validates_and_follows_the_analytic_step_response(c_fmu):
+    path = c_fmu()
+    assert validate_fmu(str(path)) == []
+    wn, zeta, gain = 2 * np.pi * 20, 0.3, 1.5
+    result = simulate_fmu(str(path), stop_time=0.2, step_size=1e-3, output=["y"],
+                          start_values={"u": 2.0, "gain": gain, "natural_frequency": wn, "damping_ratio": zeta})
+    expected = second_order_step(result["time"], gain, 2.0, wn, zeta)
+    assert np.max(expected) > 1.3 * gain * 2.0                     # an underdamped overshoot to follow
+    np.testing.assert_allclose(result["y"], expected, rtol=0, atol=1e-6)
+
+
+def test_c_fmu_output_limit(c_fmu):
+    result = simulate_fmu(str(c_fmu()), stop_time=0.1, step_size=1e-3, output=["y"],
+                          start_values={"u": 2.0, "gain": 100.0, "limit": 150.0})
+    assert np.max(result["y"]) == 150.0 and result["y"][-1] == 150.0
+
+
+def test_c_fmu_features(c_fmu, tmp_path):
+    """The behaviours the master must survive, each switched on by a build flag."""
+    strict = Instance(c_fmu(), "strict", tmp=tmp_path / "a")
+    strict.set(["u"], [1.0])
+    strict.slave.doStep(0.0, 1e-3)
+    strict.slave.doStep(1e-3, 2e-3)                               # variable step: accepted
+    with pytest.raises(FMICallException, match="fmi2DoStep"):
+        strict.slave.doStep(0.5, 1e-3)                            # time discontinuity: rejected
+    saved = strict.slave.getFMUstate()
+    y_then = strict.get(["y"])
+    strict.slave.doStep(3e-3, 1e-3)
+    strict.slave.setFMUstate(saved)                               # rollback restores time and filter state
+    np.testing.assert_array_equal(strict.get(["y"]), y_then)
+    strict.slave.doStep(3e-3, 1e-3)
+    strict.close()
+
+    md = read_model_description(str(c_fmu(fixed_step=True, state=False, outputs_after_first_step=True)))
+    assert md.coSimulation.canHandleVariableCommunicationStepSize is False
+    assert md.coSimulation.canGetAndSetFMUstate is False
+    picky = Instance(c_fmu(fixed_step=True, state=False, outputs_after_first_step=True), "picky",
+                     tmp=tmp_path / "b")
+    assert np.isnan(picky.get(["y"])[0])                          # no output before the first step
+    picky.set(["u"], [1.0])
+    picky.slave.doStep(0.0, 1e-3)
+    assert np.isfinite(picky.get(["y"])[0])
+    with pytest.raises(FMICallException, match="fmi2DoStep"):
+        picky.slave.doStep(1e-3, 2e-3)                            # fixed step: a new size is rejected
+    with pytest.raises(FMICallException, match="fmi2GetFMUstate"):
+        picky.slave.getFMUstate()
+    picky.close()
+
+
+def test_c_fmu_coupled_with_our_fmus(fmu_dir, c_fmu, params, tmp_path):
+    """PD FMU -> C amplifier on beam1.pzt1 -> ROM plant FMU, one process: the loop still damps the impulse."""
+    duration, dt, seed = 3.0, 0.01, 3
+    plant = Instance(fmu_dir / "rom_plant.fmu", "plant", {"seed": seed}, tmp=tmp_path / "p")
+    ctrl = Instance(fmu_dir / "pd_controller.fmu", "ctrl", tmp=tmp_path / "c")
+    amp = Instance(c_fmu(), "amp", tmp=tmp_path / "a")
+    impulse = DisturbanceSet([Impulse(**IMPULSE)])
+    direct = [n for n in ctrl.outputs if n != "beam1.pzt1.voltage"]
+    tip, amplified = [], []
+    for k in range(int(round(duration / dt))):
+        t = k * dt
+        ctrl.set(ctrl.inputs, plant.get(ctrl.inputs))
+        ctrl.slave.doStep(t, dt)
+        amp.set(["u"], ctrl.get(["beam1.pzt1.voltage"]))
+        amp.slave.doStep(t, dt)
+        plant.set(direct, ctrl.get(direct))
+        plant.set(["beam1.pzt1.voltage"], amp.get(["y"]))
+        plant.set([IMPULSE["port"]], impulse.vector(t, [IMPULSE["port"]]))
+        plant.slave.doStep(t, dt)
+        tip.append(plant.get(["beam1.tip_deflection"])[0])
+        amplified.append(amp.get(["y"])[0])
+    for inst in (plant, ctrl, amp):
+        inst.close()
+    open_loop = simulate(ROMPlant(params, seed=seed), None, duration, dt, impulse).output("beam1.tip_deflection")
+    late = np.arange(1, len(tip) + 1) * dt > 1.5
+    assert np.max(np.abs(amplified)) > 1.0                        # the amplifier carried the command
+    assert np.sqrt(np.mean(np.array(tip)[late] ** 2)) < 0.7 * np.sqrt(np.mean(open_loop[1:][late] ** 2))
