@@ -5,13 +5,13 @@ validation outputs (tip deflections, modal coordinates). The module name is uniq
 (pythonfmu#228: two FMUs from scripts of the same module name cannot be instantiated in one process).
 """
 from fmus import adapter
-from plant.rom_plant import ROMPlant
+from plant.rom_plant import DEFAULT_MAX_STEP, ROMPlant
 
 
 class FlexsatRomPlant(adapter.BlockSlave):
     description = "flexsat coupled reduced-order model: free-floating hub + cantilever modes, PZT in/out"
     options = {
-        "max_step": adapter.Option(2e-3, "s", "integrator step bound (Lawson-RK4)"),
+        "max_step": adapter.Option(DEFAULT_MAX_STEP, "s", "integrator step bound (ETDRK4)"),
         "noise": adapter.Option(True, description="add sensor noise of the parameter set to the measurements"),
         "seed": adapter.Option(0, description="seed of the sensor-noise generator"),
     }

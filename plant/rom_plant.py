@@ -10,6 +10,9 @@ from .params import SatelliteParams
 from .rom import CoupledROM
 
 
+DEFAULT_MAX_STEP = 1e-2  # [s] ETDRK4 step bound: 5e-7 of the peak tip deflection from a 1 ms step (plant/rom.py)
+
+
 class MeasurementModel:
     """Adds the sensor noise of `params.sensors` to exact plant signals, from one seeded generator.
 
@@ -43,7 +46,7 @@ class ROMPlant(Block):
 
     _state_attributes = ("x", "t", "_y", "_noise")
 
-    def __init__(self, params: SatelliteParams, initial_state=None, max_step: float = 1e-2, noise: bool = True,
+    def __init__(self, params: SatelliteParams, initial_state=None, max_step: float = DEFAULT_MAX_STEP, noise: bool = True,
                  seed: int | None = 0):
         self.params = params
         self.model = CoupledROM(params)
