@@ -56,6 +56,14 @@ def _cross(a, b) -> np.ndarray:
     return out
 
 
+def _skew_rows(a) -> np.ndarray:
+    """(N, 3, 3) stack of skew matrices [a_j]x of the rows of a (N, 3)."""
+    S = np.zeros((len(a), 3, 3))
+    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -a[:, 2], a[:, 1], -a[:, 0]
+    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = a[:, 2], -a[:, 1], a[:, 0]
+    return S
+
+
 @dataclass(frozen=True)
 class StateLayout:
     """Slices of the ROM state vector."""
@@ -345,24 +353,122 @@ class CoupledROM:
         E = jac(lambda z: self.dynamics(x, u, z), d)
         return A, B, E
 
-    def input_matrices(self, x) -> tuple[np.ndarray, np.ndarray]:
-        """B = df/du and E = df/dd at state x: exact, since f is affine in u and d for fixed x."""
+    def linearize(self, x, u, d=None):
+        """(f, A, B, E): dx/dt = f(x, u, d) and its exact Jacobians in closed form.
+
+        The same values as `dynamics` and `jacobians` (to round-off), without the ~60 f-evals of central
+        differences (plant/rom.py is the one model; controllers linearise it at every sample through this).
+
+        With c_p = omega x (v + 2 du_p/dt + omega x p) the remainder of the point accelerations (a_p = L_p dnu/dt
+        + c_p), the generalized forces are F = Q - h with h = (sum m c_p + m_h omega x v,
+        sum m p x c_p + omega x (J_h omega + h_w), sum m psi (n . c_p)). Differentiating dnu/dt = M(W)^-1 F:
+
+            d(dnu/dt)/dz = M^-1 (dF/dz - dM/dz dnu/dt),
+
+        where only the W-columns carry dM/dW_k dnu/dt: ds/dW_k = int n psi_k dm = a_k and
+        d(int p p^T dm)/dW_k = G_k + G_k^T, G_k = int psi_k n p^T dm, so that
+        dM/dW_k dnu/dt = (alpha_omega x a_k, a_k x alpha_v + (2 tr G_k I - G_k - G_k^T) alpha_omega, 0).
+        The PZT and point-force terms are affine in u, d; forces along n at positions p0 + n w add no
+        W-dependence to their moments (n x n = 0). Kinematics: dr/dt = C(q) v with
+        C v = v + 2 q0 q_v x v + 2 q_v x (q_v x v), dq/dt = 1/2 q (x) (0, omega), dW/dt = dW/dt, dh_w/dt = -tau_w.
+        """
         L = self.layout
-        Minv = np.linalg.inv(self.mass_matrix(x[L.modal]))
-        zero_u, zero_d = np.zeros(self.n_u), np.zeros(self.n_d)
-        base = self.generalized_forces(x, zero_u, zero_d)
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        d = np.zeros(self.n_d) if d is None else np.asarray(d, dtype=float)
+        nq, nn = self.n_q, 6 + self.n_q
+        eta, v, omega = x[L.modal], x[L.velocity], x[L.rate]
+        eta_dot, h_w, q = x[L.modal_rate], x[L.wheel_momentum], x[L.quaternion]
+        m, n, psi = self._m, self._n, self._psi
+
+        Minv = np.linalg.inv(self.mass_matrix(eta))
+        nu_dot = Minv @ self.generalized_forces(x, u, d)
+        alpha_v, alpha_w = nu_dot[:3], nu_dot[3:6]
+
+        p = self._points(eta)
+        a = v + 2.0 * n * (psi @ eta_dot)[:, None] + _cross(omega, p)
+        c = _cross(omega, a)
+        Sw = skew(omega)
+        n_psi = n[:, :, None] * psi[:, None, :]                       # (N, 3, nq): n_j psi_j^T
+        # dc_j/dz for z = v, omega, dW/dt, W: (N, 3, k)
+        dc = np.empty((len(m), 3, nn + nq))
+        dc[:, :, :3] = Sw
+        dc[:, :, 3:6] = -_skew_rows(a) - Sw @ _skew_rows(p)
+        dc[:, :, 6:nn] = 2.0 * np.einsum("ab,jbq->jaq", Sw, n_psi)
+        dc[:, :, nn:] = np.einsum("ab,jbq->jaq", Sw @ Sw, n_psi)
+        mdc = m[:, None, None] * dc
+        dF = np.empty((nn, nn + nq))                                   # columns: v, omega, dW/dt, W
+        dF[:3] = -mdc.sum(axis=0)
+        dF[3:6] = -np.einsum("jab,jbk->ak", _skew_rows(p), mdc)
+        dF[6:] = -np.einsum("jq,ja,jak->qk", psi, n, mdc)
+        dF[:3, :3] -= self.hub_mass * Sw
+        dF[:3, 3:6] += self.hub_mass * skew(v)
+        dF[3:6, 3:6] += skew(self.hub_inertia @ omega + h_w) - Sw @ self.hub_inertia
+        dF[3:6, nn:] += np.einsum("jab,jbq->aq", _skew_rows(m[:, None] * c), n_psi)
+        dF[6:, 6:nn] -= self.damping
+        dF[6:, nn:] -= self.stiffness
+        # Mass-matrix derivative along W times the accelerations.
+        G = np.einsum("jaq,jb->qab", m[:, None, None] * n_psi, p)      # G_k = int psi_k n p^T dm
+        dpp = G + np.transpose(G, (0, 2, 1))
+        trace = np.trace(dpp, axis1=1, axis2=2)
+        dM_nu = np.zeros((nn, nq))
+        dM_nu[:3] = _cross(alpha_w, self._M_v_eta.T).T
+        dM_nu[3:6] = (_cross(self._M_v_eta.T, alpha_v) + trace[:, None] * alpha_w - dpp @ alpha_w).T
+        dF[:, nn:] -= dM_nu
+
+        A = np.zeros((L.size, L.size))
+        nu = L.generalized_velocity
+        A[nu, nu] = Minv @ dF[:, :nn]
+        A[nu, L.modal] = Minv @ dF[:, nn:]
+        A[nu, L.wheel_momentum] = -Minv[:, 3:6] @ Sw
+        A[L.modal, L.modal_rate] = np.eye(nq)
+        q0, qv = q[0], q[1:]
+        A[L.position, L.velocity] = rotation_matrix(q)
+        A[L.position, 3] = 2.0 * np.cross(qv, v)
+        A[L.position, 4:7] = -2.0 * (q0 * skew(v) + skew(np.cross(qv, v)) + skew(qv) @ skew(v))
+        A[L.quaternion, L.quaternion] = 0.5 * np.block([[np.zeros((1, 1)), -omega[None, :]],
+                                                        [omega[:, None], -Sw]])
+        A[L.quaternion, L.rate] = 0.5 * np.vstack([-qv[None, :], q0 * np.eye(3) + skew(qv)])
+        B, E = self._input_columns(Minv, eta)
+        f = np.zeros(L.size)
+        f[L.position] = rotation_matrix(q) @ v
+        f[L.quaternion] = quaternion_rate(q, omega)
+        f[L.modal] = eta_dot
+        f[nu] = nu_dot
+        f[L.wheel_momentum] = -u[self.n_pzt:]
+        return f, A, B, E
+
+    def _input_columns(self, Minv, eta):
+        """B = df/du and E = df/dd given M(W)^-1 (f is affine in u and d)."""
+        L = self.layout
+        nn = 6 + self.n_q
+        Fu = np.zeros((nn, self.n_u))
+        Fu[6:, :self.n_pzt] = self.pzt_modal_force
+        Fu[3:6, self.n_pzt:] = np.eye(3)
+        Fd = np.zeros((nn, self.n_d))
+        n_f = self._station_p0.shape[0]
+        Fd[:3, :n_f] = self._station_n.T
+        Fd[3:6, :n_f] = np.cross(self._station_p0, self._station_n).T
+        Fd[6:, :n_f] = self._station_psi.T
+        p = self._points(eta)
+        for i in range(len(self.params.beams)):
+            on = self._owner == i
+            F = self._n[on] * self._w[on][:, None]
+            Fd[:3, n_f + i] = F.sum(axis=0)
+            Fd[3:6, n_f + i] = _cross(p[on], F).sum(axis=0)
+            Fd[6:, n_f + i] = self._psi[on].T @ self._w[on]
+        Fd[3:6, -3:] = np.eye(3)
         B = np.zeros((L.size, self.n_u))
         E = np.zeros((L.size, self.n_d))
-        for k in range(self.n_u):
-            e = np.zeros(self.n_u)
-            e[k] = 1.0
-            B[L.generalized_velocity, k] = Minv @ (self.generalized_forces(x, e, zero_d) - base)
-            B[L.wheel_momentum, k] = -e[self.n_pzt:]
-        for k in range(self.n_d):
-            e = np.zeros(self.n_d)
-            e[k] = 1.0
-            E[L.generalized_velocity, k] = Minv @ (self.generalized_forces(x, zero_u, e) - base)
+        B[L.generalized_velocity] = Minv @ Fu
+        B[L.wheel_momentum, self.n_pzt:] = -np.eye(3)
+        E[L.generalized_velocity] = Minv @ Fd
         return B, E
+
+    def input_matrices(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """B = df/du and E = df/dd at state x: exact, since f is affine in u and d for fixed x."""
+        eta = np.asarray(x, dtype=float)[self.layout.modal]
+        return self._input_columns(np.linalg.inv(self.mass_matrix(eta)), eta)
 
     def natural_frequencies(self, clamped: bool = False) -> np.ndarray:
         """Undamped natural frequencies [Hz], ascending, of the linearisation at rest (rigid modes dropped).
