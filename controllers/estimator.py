@@ -1,0 +1,106 @@
+"""Kalman filter on the coupled ROM: the controller's view of the satellite from its measurements only.
+
+Estimator state: the scaled control state of controllers/control_model.py,
+z = S^-1 [theta (3), W (n_q), omega (3), dW/dt (n_q)] (minimal attitude error instead of the quaternion; hub
+position and velocity dropped, wheel momentum known from the commands: h_w(k+1) = h_w(k) - tau_w(k) dt).
+
+Measurements (never the modal coordinates): y = [PZT sensor voltages (n_pzt), theta_m (3), omega_m (3)] with
+theta_m = 2 sign(q0) q_vec of the measured quaternion, so y = C z + noise, C exact and constant, and
+R = diag(sigma_pzt^2, sigma_att^2, sigma_rate^2) from params.sensors.
+
+Time-varying (extended) Kalman filter, discrete time, one sample dt:
+
+    update    K = P C^T (C P C^T + R)^-1,  z+ = z- + K (y - C z-),  P+ = (I - K C) P- (I - K C)^T + K R K^T
+    predict   z- = Ad z+ + Bd u + cd,      P- = Ad P+ Ad^T + Q
+
+with (Ad, Bd, cd) the ZOH discretisation of the ROM linearised at the posterior estimate z+ (the same model the
+NMPC uses at that sample, so one linearisation serves both). Process noise, the tuning parameters:
+
+    Q = G diag(sigma_force^2 (point-force ports), sigma_load^2 (distributed loads), sigma_torque^2 (hub)) G^T
+        + diag(sigma_accel dt)^2 on the scaled modal and hub rates,
+
+G the ZOH disturbance input matrix at rest (a random force held over each sample, as the plant applies
+disturbances) and sigma_accel a modal acceleration noise for model error. The gain is time-varying; for a
+constant model it converges to the steady-state (DARE) gain (tested).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from plant.rom import discretize
+
+from .control_model import ControlModel, DiscreteModel
+
+
+@dataclass
+class EstimatorTuning:
+    force_std: float = 5.0        # [N] per-sample random force at each beam force station (impulses)
+    load_std: float = 0.5         # [N/m] per-sample random distributed load per beam
+    torque_std: float = 0.01      # [N m] per-sample random hub torque
+    accel_std: float = 1.0        # [(kg^0.5 m or rad)/s^2] model-error acceleration on modal and hub rates
+    initial_std: float = 1.0      # initial standard deviation of every scaled state component
+
+
+class KalmanEstimator:
+    """Time-varying Kalman filter on the scaled control state (see module docstring)."""
+
+    _state_attributes = ("z", "P", "h_w")
+
+    def __init__(self, model: ControlModel, tuning: EstimatorTuning | None = None):
+        self.model = model
+        self.tuning = tuning or EstimatorTuning()
+        t, m = self.tuning, model
+        rom = m.rom
+        for name in ("force_std", "load_std", "torque_std", "accel_std", "initial_std"):
+            if not getattr(t, name) >= 0:
+                raise ValueError(f"EstimatorTuning.{name}: must be >= 0, got {getattr(t, name)}")
+        A, _, _ = m.continuous(np.zeros(m.n_z), np.zeros(3))
+        _, E = rom.input_matrices(rom.initial_state())
+        E_z = E[m._rom_rows] / m.state_scale[3:, None]
+        E_s = np.vstack([np.zeros((3, rom.n_d)), E_z])
+        _, G = discretize(A, E_s, m.dt)
+        n_f = sum(rom.n_stations)
+        sig = np.concatenate([np.full(n_f, t.force_std), np.full(len(m.params.beams), t.load_std),
+                              np.full(3, t.torque_std)])
+        accel = np.zeros(m.n_z)
+        accel[m.rate] = t.accel_std * m.dt / m.state_scale[m.rate]
+        accel[m.modal_rate] = t.accel_std * m.dt / m.state_scale[m.modal_rate]
+        self.process_noise = (G * sig**2) @ G.T + np.diag(accel**2)
+        self.C = m.measurement_matrix
+        self.R = np.diag(m.measurement_noise_std**2)
+        self.reset()
+
+    def reset(self, z0=None) -> None:
+        m = self.model
+        self.z = np.zeros(m.n_z) if z0 is None else np.asarray(z0, float).copy()
+        self.P = np.eye(m.n_z) * self.tuning.initial_std**2
+        self.h_w = np.zeros(3)
+
+    def update(self, y) -> np.ndarray:
+        """Measurement update with a measurement-port vector y = [s, q, omega]; returns the posterior z."""
+        C, P = self.C, self.P
+        innovation = self.model.measurement(y) - C @ self.z
+        S = C @ P @ C.T + self.R
+        K = np.linalg.solve(S, C @ P).T
+        self.z = self.z + K @ innovation
+        IKC = np.eye(len(self.z)) - K @ C
+        self.P = IKC @ P @ IKC.T + (K * np.diag(self.R)) @ K.T
+        return self.z
+
+    def linearize(self) -> DiscreteModel:
+        """The ZOH model linearised at the current estimate (shared with the NMPC)."""
+        return self.model.discrete(self.z, self.h_w)
+
+    def predict(self, u, model: DiscreteModel | None = None) -> None:
+        """Time update over one sample with the command u (physical units) held."""
+        dm = model or self.linearize()
+        u = np.asarray(u, float)
+        self.z = dm.Ad @ self.z + dm.Bd @ self.model.scale_input(u) + dm.cd
+        self.P = dm.Ad @ self.P @ dm.Ad.T + self.process_noise
+        self.h_w = self.h_w - u[self.model.n_pzt:] * self.model.dt
+
+    def estimate(self) -> np.ndarray:
+        """Current estimate in physical units [theta, W, omega, dW/dt]."""
+        return self.z * self.model.state_scale

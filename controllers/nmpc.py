@@ -1,0 +1,208 @@
+"""The paper's NMPC (Section IV.A, Eq. 18-32) as linear time-varying MPC on measured signals only.
+
+At each sample k (dt = 0.01 s):
+1. Kalman update with the measurements (controllers/estimator.py) -> scaled state estimate z_k.
+2. Linearise the nonlinear coupled ROM at z_k and discretise with a ZOH (controllers/control_model.py,
+   plant.rom.CoupledROM.linearize): z(j+1) = Ad z(j) + Bd u(j) + cd (Eq. 22-24, with the affine term of a
+   linearisation away from equilibrium). The linearisation is reused while the estimate stays within
+   `relinearize_tol` (scaled units) of the last linearisation point (0: every sample, the paper's scheme).
+   Optionally (`sqp_iterations` > 0) re-linearise along the predicted trajectory, Eq. 27's A(g(k+j)), and
+   re-solve (SQP-style iterations).
+3. Condensed QP over the prediction horizon Np = 10 with control horizon Nc = 5 (u(j) = u(Nc-1) for j >= Nc):
+
+       z_j = Phi_j z_k + Gamma_j U + kappa_j,    U = [u_0 .. u_{Nc-1}] (scaled inputs, u / u_max)
+       C = 1/2 sum_{j=1}^{Np} z_j^T K_y z_j + 1/2 sum_{j=0}^{Np-1} u_j^T K_s u_j   (K_y -> P_f at j = Np)
+         = 1/2 U^T H U + f^T U + const,  H = sum Gamma_j^T K_y Gamma_j + sum E_j^T K_s E_j,
+                                         f = sum Gamma_j^T K_y (Phi_j z_k + kappa_j)
+
+   subject to u_min <= u_j <= u_max (PZT voltages, wheel torques; Lambda = diag(1 / u_max) of Eq. 21).
+   K_y = w_tip T^T T / tip_ref^2 + w_energy (modal energy, scaled) + w_att I_theta + w_rate I_omega in scaled
+   states; K_s = diag(w_pzt, w_wheel) on scaled inputs; P_f (optional terminal cost) is the DARE solution of
+   the linearisation at rest, which makes the short 0.1 s horizon behave like constrained LQR.
+4. Solve with the selected path (controllers/qp.py: "daqp" or "clarabel"); apply u_0; Kalman prediction.
+
+A failed or inaccurate solve (solver status, non-finite x or KKT residual above `kkt_tol`) never stops the loop:
+the shifted previous plan is applied (at most Nc - 1 times in a row), then the saturated linear feedback
+u = sat(-K_lqr z) of the same DARE. `stats` counts solves, fallbacks, linearisations and times.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import solve_discrete_are
+
+from plant.params import SatelliteParams
+
+from .base import Controller
+from .control_model import ControlModel, DiscreteModel
+from .estimator import EstimatorTuning, KalmanEstimator
+from .qp import kkt_residual, make_solver
+
+
+@dataclass
+class NMPCWeights:
+    tip: float = 10.0              # on (tip deflection / tip_ref)^2, each beam
+    tip_ref: float = 0.01          # [m]
+    modal_energy: float = 1.0      # on the scaled modal energy sum (z_W^2 + z_dW^2)
+    attitude: float = 1e-3         # on (theta / 1e-3 rad)^2
+    rate: float = 1e-3             # on (omega / 1e-2 rad/s)^2
+    pzt: float = 1e-2              # on (V / V_max)^2
+    wheel: float = 1e-2            # on (tau / tau_max)^2
+
+
+@dataclass
+class NMPCSettings:
+    prediction_horizon: int = 10
+    control_horizon: int = 5
+    solver: str = "daqp"           # "daqp" (fast path) or "clarabel" (cvxpy + Clarabel, DPP)
+    terminal_cost: bool = True
+    relinearize_tol: float = 0.0   # re-linearise when max |z - z_lin| exceeds this (scaled); 0 = every sample
+    sqp_iterations: int = 0        # extra re-linearisations along the predicted trajectory per sample
+    kkt_tol: float = 1e-6
+    weights: NMPCWeights = field(default_factory=NMPCWeights)
+    estimator: EstimatorTuning = field(default_factory=EstimatorTuning)
+
+
+class NMPCController(Controller):
+    """LTV-MPC with a Kalman filter, on the measurement ports only (see module docstring)."""
+
+    _state_attributes = ("_command", "_plan", "_multipliers", "_shifted", "_model", "_qp", "stats",
+                         "estimator")
+
+    def __init__(self, params: SatelliteParams, settings: NMPCSettings | None = None, sample_time: float = 0.01):
+        super().__init__(params, sample_time)
+        self.settings = s = settings or NMPCSettings()
+        if not 1 <= s.control_horizon <= s.prediction_horizon:
+            raise ValueError(f"NMPCSettings: need 1 <= control_horizon ({s.control_horizon}) <= "
+                             f"prediction_horizon ({s.prediction_horizon})")
+        self.model = m = ControlModel(params, sample_time)
+        self.n_u = m.n_u
+        self.n_x = s.control_horizon * m.n_u
+        self.lb = np.tile(m.input_min / m.input_scale, s.control_horizon)
+        self.ub = np.tile(m.input_max / m.input_scale, s.control_horizon)
+        self.Ky, self.Ks = self._weights(s.weights)
+        rest = m.discrete(np.zeros(m.n_z), np.zeros(3))
+        self.terminal = solve_discrete_are(rest.Ad, rest.Bd, self.Ky, self.Ks)
+        BtP = rest.Bd.T @ self.terminal
+        self.lqr_gain = np.linalg.solve(self.Ks + BtP @ rest.Bd, BtP @ rest.Ad)
+        self.solver = make_solver(s.solver, self.n_x, self.lb, self.ub)
+        self.estimator = KalmanEstimator(m, s.estimator)
+        self.reset()
+
+    def _weights(self, w: NMPCWeights):
+        m = self.model
+        Ky = w.tip * m.tip_matrix.T @ m.tip_matrix / w.tip_ref**2
+        d = np.zeros(m.n_z)
+        d[m.modal] = d[m.modal_rate] = w.modal_energy
+        d[m.theta] = w.attitude
+        d[m.rate] = w.rate
+        Ky = Ky + np.diag(d)
+        Ks = np.diag(np.r_[np.full(m.n_pzt, w.pzt), np.full(3, w.wheel)])
+        return Ky, Ks
+
+    def reset(self, seed: int | None = None) -> None:
+        self._command = np.zeros(self.n_u)
+        self._plan = None
+        self._multipliers = None
+        self._shifted = 0
+        self._model = None
+        self._qp = None
+        self.estimator.reset()
+        self.stats = dict(steps=0, solves=0, solver_failures=0, fallback_shifted_plan=0,
+                          fallback_linear_feedback=0, linearizations=0, max_kkt_residual=0.0,
+                          solve_time=[], step_time=[])
+
+    # --- condensed QP ----------------------------------------------------------------------------------------
+    def condense(self, stages: list[DiscreteModel]):
+        """(H, F, g0): f(z0) = F z0 + g0 for the stage models of the horizon (one per prediction step)."""
+        s, m = self.settings, self.model
+        n, nu, nc = m.n_z, m.n_u, s.control_horizon
+        Phi = np.eye(n)
+        Gam = np.zeros((n, self.n_x))
+        kap = np.zeros(n)
+        H = np.zeros((self.n_x, self.n_x))
+        F = np.zeros((self.n_x, n))
+        g0 = np.zeros(self.n_x)
+        for j, dm in enumerate(stages):
+            blk = slice(min(j, nc - 1) * nu, min(j, nc - 1) * nu + nu)
+            H[blk, blk] += self.Ks
+            Phi, kap = dm.Ad @ Phi, dm.Ad @ kap + dm.cd
+            Gam = dm.Ad @ Gam
+            Gam[:, blk] += dm.Bd
+            Q = self.terminal if (j == len(stages) - 1 and s.terminal_cost) else self.Ky
+            GQ = Gam.T @ Q
+            H += GQ @ Gam
+            F += GQ @ Phi
+            g0 += GQ @ kap
+        return 0.5 * (H + H.T), F, g0
+
+    def predict(self, stages: list[DiscreteModel], z0, U) -> np.ndarray:
+        """Predicted states z_0 .. z_{Np-1} under plan U (the points for re-linearisation)."""
+        nu, nc = self.model.n_u, self.settings.control_horizon
+        zs = [np.asarray(z0, float)]
+        for j, dm in enumerate(stages[:-1]):
+            k = min(j, nc - 1)
+            zs.append(dm.Ad @ zs[-1] + dm.Bd @ U[k * nu:(k + 1) * nu] + dm.cd)
+        return np.array(zs)
+
+    def _solve(self, H, f):
+        warm = None
+        if self._multipliers is not None:
+            nu = self.model.n_u
+            warm = np.r_[self._multipliers[nu:], self._multipliers[-nu:]]
+        res = self.solver.solve(H, f, warm)
+        self.stats["solves"] += 1
+        self.stats["solve_time"].append(res.solve_time)
+        ok = res.ok and np.all(np.isfinite(res.x))
+        if ok:
+            r = kkt_residual(H, f, self.lb, self.ub, res.x)
+            self.stats["max_kkt_residual"] = max(self.stats["max_kkt_residual"], r)
+            ok = r <= self.settings.kkt_tol
+        return res, ok
+
+    # --- the control step ------------------------------------------------------------------------------------
+    def step(self, t: float, dt: float, y) -> np.ndarray:
+        t0 = time.perf_counter()
+        s, m, est = self.settings, self.model, self.estimator
+        z = est.update(y)
+        if (self._model is None or s.relinearize_tol <= 0
+                or np.max(np.abs(z - self._model.point)) > s.relinearize_tol):
+            self._model = est.linearize()
+            self.stats["linearizations"] += 1
+            self._qp = None
+        if self._qp is None:
+            self._qp = self.condense([self._model] * s.prediction_horizon)
+        H, F, g0 = self._qp
+        res, ok = self._solve(H, F @ z + g0)
+        for _ in range(s.sqp_iterations if ok else 0):
+            points = self.predict([self._model] * s.prediction_horizon, z, res.x)
+            stages = [m.discrete(p, est.h_w) for p in points]
+            self.stats["linearizations"] += len(stages)
+            H2, F2, g2 = self.condense(stages)
+            res2, ok2 = self._solve(H2, F2 @ z + g2)
+            if not ok2:
+                break
+            res = res2
+        if ok:
+            self._plan, self._multipliers, self._shifted = res.x, res.multipliers if res.multipliers.size else None, 0
+            u_scaled = res.x[:m.n_u]
+        else:
+            self.stats["solver_failures"] += 1
+            self._multipliers = None
+            if self._plan is not None and self._shifted < s.control_horizon - 1:
+                nu = m.n_u
+                self._plan = np.r_[self._plan[nu:], self._plan[-nu:]]
+                self._shifted += 1
+                self.stats["fallback_shifted_plan"] += 1
+                u_scaled = self._plan[:nu]
+            else:
+                self._plan = None
+                self.stats["fallback_linear_feedback"] += 1
+                u_scaled = np.clip(-self.lqr_gain @ z, self.lb[:m.n_u], self.ub[:m.n_u])
+        self._command = self.saturate(m.unscale_input(u_scaled))
+        est.predict(self._command, self._model)
+        self.stats["steps"] += 1
+        self.stats["step_time"].append(time.perf_counter() - t0)
+        return self._command

@@ -1,0 +1,111 @@
+"""Solver paths for the condensed MPC problem, a dense box-constrained QP:
+
+    minimise 1/2 x^T H x + f^T x    subject to  lb <= x <= ub,        H = H^T > 0.
+
+KKT conditions (convex, so necessary and sufficient): with g = H x + f, for each i either lb_i < x_i < ub_i and
+g_i = 0, or x_i = lb_i and g_i >= 0, or x_i = ub_i and g_i <= 0. Equivalently the natural residual
+r = x - clip(x - g, lb, ub) vanishes; `kkt_residual` returns max |r| plus the bound violation.
+
+Two paths, selected by name in the NMPC settings:
+- "clarabel": cvxpy + Clarabel (interior point) on a problem built ONCE with parameters (DPP): the objective is
+  1/2 ||L x||^2 + f^T x with L (upper Cholesky factor of H, H = L^T L) and f as cvxpy Parameters, so a solve
+  only rewrites parameter values; no re-canonicalisation per step.
+- "daqp": DAQP (dual active-set, dense; Arnstrom et al., IEEE TAC 2022) called directly with H, f and simple
+  bounds, warm-started from the previous sample's multipliers shifted along the control horizon.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class QPResult:
+    x: np.ndarray
+    ok: bool                   # the solver reported an optimal solution
+    solve_time: float          # wall time of the solver call [s]
+    iterations: int = 0
+    multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    message: str = ""
+
+
+def kkt_residual(H, f, lb, ub, x) -> float:
+    """max |x - clip(x - (H x + f), lb, ub)| + max bound violation: 0 exactly at the QP's minimiser."""
+    x = np.asarray(x, float)
+    g = H @ x + f
+    natural = x - np.clip(x - g, lb, ub)
+    violation = max(0.0, float(np.max(lb - x)), float(np.max(x - ub)))
+    return float(np.max(np.abs(natural))) + violation
+
+
+class ClarabelQP:
+    """cvxpy + Clarabel on a parameterised (DPP) box QP of fixed size n and fixed bounds."""
+
+    name = "clarabel"
+
+    def __init__(self, n: int, lb, ub, tolerance: float = 1e-10):
+        import cvxpy as cp
+
+        self._cp = cp
+        self.x = cp.Variable(n)
+        self.L = cp.Parameter((n, n))
+        self.f = cp.Parameter(n)
+        objective = cp.Minimize(0.5 * cp.sum_squares(self.L @ self.x) + self.f @ self.x)
+        self.problem = cp.Problem(objective, [self.x >= np.asarray(lb, float), self.x <= np.asarray(ub, float)])
+        if not self.problem.is_dpp():
+            raise RuntimeError("ClarabelQP: the parameterised problem is not DPP")
+        self.settings = dict(tol_gap_abs=tolerance, tol_gap_rel=tolerance, tol_feas=tolerance,
+                             tol_ktratio=1e-8, max_iter=100)
+
+    def solve(self, H, f, warm: np.ndarray | None = None) -> QPResult:
+        cp = self._cp
+        self.L.value = np.linalg.cholesky(H).T
+        self.f.value = np.asarray(f, float)
+        t0 = time.perf_counter()
+        try:
+            self.problem.solve(solver=cp.CLARABEL, **self.settings)
+        except cp.error.SolverError as exc:
+            return QPResult(np.full(len(f), np.nan), False, time.perf_counter() - t0, message=str(exc))
+        elapsed = time.perf_counter() - t0
+        ok = self.problem.status == cp.OPTIMAL and self.x.value is not None
+        x = np.array(self.x.value, float) if self.x.value is not None else np.full(len(f), np.nan)
+        iters = self.problem.solver_stats.num_iters or 0
+        return QPResult(x, ok, elapsed, iters, message=str(self.problem.status))
+
+
+class DaqpQP:
+    """DAQP called directly on (H, f) with simple bounds, warm-started by dual_start."""
+
+    name = "daqp"
+
+    def __init__(self, n: int, lb, ub, tolerance: float = 1e-10):
+        import daqp
+
+        self._daqp = daqp
+        self.lb = np.asarray(lb, float)
+        self.ub = np.asarray(ub, float)
+        self._A = np.zeros((0, n))
+        self.settings = dict(primal_tol=tolerance, iter_limit=1000)
+
+    def solve(self, H, f, warm: np.ndarray | None = None) -> QPResult:
+        kwargs = dict(self.settings)
+        if warm is not None and len(warm) == len(f):
+            kwargs["dual_start"] = np.ascontiguousarray(warm, dtype=float)
+        t0 = time.perf_counter()
+        x, _, flag, info = self._daqp.solve(np.ascontiguousarray(H), np.ascontiguousarray(f, dtype=float),
+                                            self._A, self.ub, self.lb, **kwargs)
+        elapsed = time.perf_counter() - t0
+        return QPResult(np.asarray(x, float), flag == 1, elapsed, int(info["iterations"]),
+                        np.asarray(info["lam"], float), message=f"exitflag {flag}")
+
+
+SOLVERS = {"clarabel": ClarabelQP, "daqp": DaqpQP}
+
+
+def make_solver(name: str, n: int, lb, ub):
+    """The solver path `name` ("clarabel" or "daqp") for a box QP of size n."""
+    if name not in SOLVERS:
+        raise ValueError(f"unknown QP solver {name!r}; choose one of {sorted(SOLVERS)}")
+    return SOLVERS[name](n, lb, ub)

@@ -1,0 +1,51 @@
+"""Fair baseline tuning: a documented PD gain sweep on the same scenario the NMPC is judged on.
+
+The scenario is the paper's sudden impact (Section V.A): a rectangular force pulse of `amplitude` [N] (paper
+5-20 N) lasting params.disturbances.impulse_duration (0.01 s) at the tip force station of beam 1, on the ROM plant
+with sensor noise. The score is the RMS over time of both beams' tip deflections (root of the mean of squares).
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import replace
+
+import numpy as np
+
+from cosim import metrics
+from plant.disturbances import DisturbanceSet, Impulse
+from plant.params import SatelliteParams
+from plant.rom_plant import ROMPlant
+
+from .closed_loop import Trajectory, simulate
+from .pd import PDController, PDGains
+
+# The sweep grid (docs/nmpc.md lists the result): collocated PZT rate and position gains, attitude PD pairs.
+PZT_KD = (0.1, 0.3, 0.6, 1.0, 2.0, 5.0)
+PZT_KP = (0.0, 0.5)
+ATTITUDE = ((0.5, 1.5), (2.0, 3.0), (0.2, 0.5), (5.0, 8.0))
+
+
+def impulse_disturbance(params: SatelliteParams, amplitude: float = 20.0, start: float = 0.1) -> DisturbanceSet:
+    return DisturbanceSet([Impulse("beam1.force1", amplitude, start, params.disturbances.impulse_duration)])
+
+
+def tip_rms(tr: Trajectory, params: SatelliteParams) -> float:
+    tips = np.column_stack([tr.output(f"beam{i + 1}.tip_deflection") for i in range(len(params.beams))])
+    return metrics.rms(tips.ravel())
+
+
+def run_impulse(params: SatelliteParams, controller, duration: float, amplitude: float = 20.0,
+                seed: int = 1) -> Trajectory:
+    return simulate(ROMPlant(params, seed=seed), controller, duration, 0.01,
+                    impulse_disturbance(params, amplitude))
+
+
+def pd_gain_sweep(params: SatelliteParams, duration: float, amplitude: float = 20.0,
+                  pzt_kd=PZT_KD, pzt_kp=PZT_KP, attitude=ATTITUDE) -> list[tuple[PDGains, float]]:
+    """(gains, tip RMS [m]) for every grid point, best first."""
+    results = []
+    for kd, kp, (akp, akd) in itertools.product(pzt_kd, pzt_kp, attitude):
+        gains = replace(PDGains(), pzt_kd=kd, pzt_kp=kp, attitude_kp=akp, attitude_kd=akd)
+        tr = run_impulse(params, PDController(params, gains), duration, amplitude)
+        results.append((gains, tip_rms(tr, params)))
+    return sorted(results, key=lambda r: r[1])

@@ -1,0 +1,183 @@
+"""Kalman estimator, QP solver paths and the LTV-MPC ("NMPC") controller on the coupled ROM."""
+import numpy as np
+import pytest
+from scipy.linalg import solve_discrete_are
+
+from conftest import REDUCED
+from controllers.control_model import ControlModel
+from controllers.estimator import KalmanEstimator
+from controllers.nmpc import NMPCController, NMPCSettings
+from controllers.pd import PDController, PDGains
+from controllers.qp import QPResult, kkt_residual, make_solver
+from controllers.tuning import pd_gain_sweep, run_impulse, tip_rms
+from cosim import metrics
+from plant.rom_plant import ROMPlant
+
+# Best point of the documented PD sweep (controllers/tuning.py grid, 20 N impulse, 3 s; docs/nmpc.md).
+BEST_PD = PDGains(pzt_kd=1.0, pzt_kp=0.0, attitude_kp=2.0, attitude_kd=3.0)
+
+
+# --- estimator -------------------------------------------------------------------------------------------
+def test_estimator_converges_from_a_wrong_initial_state(params):
+    """Plant deflected (tip ~2 cm, all modes), filter starts at rest; PZT excitation keeps all modes moving."""
+    model = ControlModel(params)
+    rom = model.rom
+    x0 = rom.initial_state(modal=[0.012, 0.002, 4e-4, -0.01, 1e-3, -3e-4], rate=[0.01, 0.0, 0.0])
+    x0[rom.layout.modal_rate] = [0.15, -0.05, 0.02, 0.1, 0.04, -0.02]
+    plant = ROMPlant(params, initial_state=x0, seed=3)
+    est = KalmanEstimator(model)
+    nm = len(plant.output_names) - len(params.beams) - rom.n_q
+    y, tip_err, modal_err, rate_err, tip_true = plant.outputs(), [], [], [], []
+    for k in range(150):
+        t = 0.01 * k
+        est.update(y[:nm])
+        x_true = plant.x
+        z_err = (est.z - model.reduce(x_true)) * model.state_scale
+        tip_err.append(np.abs(rom.tip_matrix @ z_err[model.modal]).max())
+        modal_err.append(np.abs(z_err[model.modal]).max())
+        rate_err.append(np.abs(z_err[model.modal_rate]).max())
+        tip_true.append(np.abs(rom.tip_deflections(x_true)).max())
+        u = np.r_[40 * np.sin(2 * np.pi * np.array([2, 10, 28, 2.5, 11, 29]) * t), np.zeros(3)]
+        est.predict(u)
+        y = plant.step(t, 0.01, np.r_[u, np.zeros(rom.n_d)])
+    tip_err, modal_err, rate_err = np.array(tip_err), np.array(modal_err), np.array(rate_err)
+    assert rate_err[0] > 0.1                      # it really starts wrong (W itself is read off the sensors)
+    # Stated bounds: after 0.2 s the tip deflection error stays below 0.5 mm (2.5 % of the 2 cm amplitude),
+    # every modal coordinate error below 2e-4 kg^0.5 m and every modal rate error below 1.5e-2 kg^0.5 m/s (10 % of the initial 0.15;
+    # the floor is sensor noise through the fast, impulse-ready tuning force_std = 5 N).
+    assert tip_err[20:].max() < 5e-4, tip_err[20:].max()
+    assert modal_err[20:].max() < 2e-4, modal_err[20:].max()
+    assert rate_err[20:].max() < 1.5e-2, rate_err[20:].max()
+    assert np.mean(tip_true[20:]) > 20 * np.mean(tip_err[20:])
+
+
+def test_estimator_covariance_converges_to_steady_state_kalman_filter(params):
+    """With the model frozen at rest the time-varying filter's prior covariance tends to the DARE solution."""
+    model = ControlModel(params)
+    est = KalmanEstimator(model)
+    dm = model.discrete(np.zeros(model.n_z), np.zeros(3))
+    y0 = np.r_[np.zeros(model.n_pzt), 1.0, np.zeros(6)]
+    for _ in range(400):
+        est.update(y0)
+        est.predict(np.zeros(model.n_u), dm)
+    P_ss = solve_discrete_are(dm.Ad.T, est.C.T, est.process_noise, est.R)
+    assert np.abs(est.P - P_ss).max() < 1e-6 * np.abs(P_ss).max()
+
+
+# --- QP paths ----------------------------------------------------------------------------------------------
+def _random_qps(params, n_cases, seed=0):
+    ctrl = NMPCController(params, NMPCSettings(solver="daqp"))
+    rng = np.random.default_rng(seed)
+    for _ in range(n_cases):
+        z = rng.standard_normal(ctrl.model.n_z) * 3.0
+        dm = ctrl.model.discrete(z, 0.1 * rng.standard_normal(3))
+        H, F, g0 = ctrl.condense([dm] * ctrl.settings.prediction_horizon)
+        yield ctrl, H, F @ z + g0
+
+
+def test_solver_paths_agree_and_satisfy_kkt(params):
+    n_active = 0
+    solvers = None
+    for ctrl, H, f in _random_qps(params, 6):
+        if solvers is None:
+            solvers = [make_solver(name, ctrl.n_x, ctrl.lb, ctrl.ub) for name in ("daqp", "clarabel")]
+        results = [s.solve(H, f) for s in solvers]
+        for r, tol in zip(results, (1e-9, 1e-6)):      # active set: exact; interior point: ~1e-7 from bounds
+            assert r.ok, r.message
+            assert kkt_residual(H, f, ctrl.lb, ctrl.ub, r.x) < tol
+        nu = ctrl.model.n_u
+        assert np.abs(results[0].x[:nu] - results[1].x[:nu]).max() < 1e-6    # scaled inputs (|u| <= 1)
+        x = results[0].x
+        n_active += int(np.sum((x <= ctrl.lb + 1e-9) | (x >= ctrl.ub - 1e-9)))
+    assert n_active > 0                          # bounds were active: a constrained, not just a linear, solve
+
+
+def test_kkt_residual_rejects_non_minimisers(params):
+    ctrl, H, f = next(_random_qps(params, 1, seed=4))
+    x = make_solver("daqp", ctrl.n_x, ctrl.lb, ctrl.ub).solve(H, f).x
+    assert kkt_residual(H, f, ctrl.lb, ctrl.ub, x) < 1e-8
+    free = np.flatnonzero((x > ctrl.lb + 1e-3) & (x < ctrl.ub - 1e-3))
+    y = x.copy()
+    y[free[0]] += 1e-3
+    assert kkt_residual(H, f, ctrl.lb, ctrl.ub, y) > 1e-6
+    assert kkt_residual(H, f, ctrl.lb, ctrl.ub, np.clip(-np.linalg.solve(H, f), -10, 10)) > 1e-3 or \
+        np.all((x > ctrl.lb) & (x < ctrl.ub))
+
+
+class _FailingSolver:
+    name = "failing"
+
+    def solve(self, H, f, warm=None):
+        return QPResult(np.full(len(f), np.nan), False, 0.0, message="injected failure")
+
+
+def test_failed_solves_fall_back_and_never_stop_the_loop(params):
+    ctrl = NMPCController(params)
+    plant = ROMPlant(params, initial_state=ctrl.model.rom.initial_state(modal=[0.02, 0, 0, 0.01, 0, 0]), seed=0)
+    nm = len(ctrl.input_names)
+    for k in range(5):                                   # good solves build a plan
+        ctrl.step(0.01 * k, 0.01, plant.step(0.01 * k, 0.01, np.r_[ctrl.outputs(), np.zeros(7)])[:nm])
+    ctrl.solver = _FailingSolver()
+    commands = []
+    for k in range(5, 15):
+        y = plant.step(0.01 * k, 0.01, np.r_[ctrl.outputs(), np.zeros(7)])
+        commands.append(ctrl.step(0.01 * k, 0.01, y[:nm]))
+    s = ctrl.stats
+    assert s["solver_failures"] == 10
+    assert s["fallback_shifted_plan"] == ctrl.settings.control_horizon - 1
+    assert s["fallback_linear_feedback"] == 10 - (ctrl.settings.control_horizon - 1)
+    c = np.array(commands)
+    assert np.all(np.isfinite(c)) and np.all(c >= ctrl.command_min) and np.all(c <= ctrl.command_max)
+    assert np.abs(c[-1, :6]).max() > 1.0                 # the linear feedback really acts
+
+
+def test_get_set_state_reproduces_the_next_commands(params):
+    ctrl = NMPCController(params)
+    plant = ROMPlant(params, initial_state=ctrl.model.rom.initial_state(modal=[0.02, 0, 0, 0, 0, 0]), seed=0)
+    nm = len(ctrl.input_names)
+    ys = [plant.step(0.01 * k, 0.01, np.zeros(len(plant.input_names)))[:nm] for k in range(8)]
+    for y in ys[:4]:
+        ctrl.step(0, 0.01, y)
+    saved = ctrl.get_state()
+    first = [ctrl.step(0, 0.01, y).copy() for y in ys[4:]]
+    ctrl.set_state(saved)
+    again = [ctrl.step(0, 0.01, y).copy() for y in ys[4:]]
+    np.testing.assert_array_equal(np.array(first), np.array(again))
+
+
+# --- closed loop -------------------------------------------------------------------------------------------
+DURATION = 3.0
+SETTLING_BAND = 3e-3     # [m] tip deflection band for the settling time
+
+
+def _score(tr, ctrl, params):
+    tips = np.column_stack([tr.output(f"beam{i + 1}.tip_deflection") for i in range(len(params.beams))])
+    settle = max(metrics.settling_time(tr.time, tips[:, i], SETTLING_BAND) for i in range(tips.shape[1]))
+    c = tr.commands
+    within = np.all(c >= ctrl.command_min - 1e-12) and np.all(c <= ctrl.command_max + 1e-12)
+    return tip_rms(tr, params), settle, within
+
+
+def test_nmpc_beats_the_best_swept_pd_on_the_impulse(params):
+    pd = PDController(params, BEST_PD)
+    nmpc = NMPCController(params)
+    rms_pd, settle_pd, ok_pd = _score(run_impulse(params, pd, DURATION), pd, params)
+    rms_mpc, settle_mpc, ok_mpc = _score(run_impulse(params, nmpc, DURATION), nmpc, params)
+    assert ok_pd and ok_mpc
+    assert nmpc.stats["solver_failures"] == 0
+    print(f"tip RMS: NMPC {rms_mpc * 1e3:.3f} mm, PD {rms_pd * 1e3:.3f} mm; settling "
+          f"NMPC {settle_mpc:.2f} s, PD {settle_pd:.2f} s")
+    assert rms_mpc < 0.9 * rms_pd
+    assert settle_mpc < settle_pd
+
+
+@pytest.mark.validation
+def test_pd_sweep_best_is_the_documented_baseline(params):
+    """Re-run the documented sweep (reduced grid under FLEXSAT_REDUCED=1) and check NMPC beats its best."""
+    grid = dict(pzt_kd=(BEST_PD.pzt_kd, 1.0), pzt_kp=(BEST_PD.pzt_kp,),
+                attitude=((BEST_PD.attitude_kp, BEST_PD.attitude_kd), (0.5, 1.5))) if REDUCED else {}
+    results = pd_gain_sweep(params, DURATION, **grid)
+    best_gains, best_rms = results[0]
+    assert best_gains == BEST_PD
+    nmpc = NMPCController(params)
+    assert tip_rms(run_impulse(params, nmpc, DURATION), params) < 0.9 * best_rms
