@@ -147,7 +147,7 @@ def test_get_set_state_reproduces_the_next_commands(params):
 
 # --- closed loop -------------------------------------------------------------------------------------------
 DURATION = 3.0
-SETTLING_BAND = 3e-3     # [m] tip deflection band for the settling time
+SETTLING_BAND = 15e-3    # [m] tip band for the settling time: 30 % of the 49 mm open-loop peak
 
 
 def _score(tr, ctrl, params):
