@@ -9,7 +9,8 @@ r = x - clip(x - g, lb, ub) vanishes; `kkt_residual` returns max |r| plus the bo
 Two paths, selected by name in the NMPC settings:
 - "clarabel": cvxpy + Clarabel (interior point) on a problem built ONCE with parameters (DPP): the objective is
   1/2 ||L x||^2 + f^T x with L (upper Cholesky factor of H, H = L^T L) and f as cvxpy Parameters, so a solve
-  only rewrites parameter values; no re-canonicalisation per step.
+  only rewrites parameter values; no re-canonicalisation per step. The interior-point solution is polished on its
+  active set (`polish`), which removes the ~1e-5 offsets from weakly active bounds.
 - "daqp": DAQP (dual active-set, dense; Arnstrom et al., IEEE TAC 2022) called directly with H, f and simple
   bounds, warm-started from the previous sample's multipliers shifted along the control horizon.
 """
@@ -40,6 +41,24 @@ def kkt_residual(H, f, lb, ub, x) -> float:
     return float(np.max(np.abs(natural))) + violation
 
 
+def polish(H, f, lb, ub, x, tol: float = 1e-4) -> np.ndarray:
+    """Active-set polish of an approximate minimiser (an interior-point x sits ~mu/lambda inside weakly active
+    bounds): fix the variables within `tol` of a bound whose gradient pushes outward, solve H_FF x_F = -(f + H_FA
+    x_A) on the free set F, and return the polished point if it is feasible and has the smaller KKT residual."""
+    g = H @ x + f
+    at_lb = (x - lb <= tol) & (g > 0)
+    at_ub = (ub - x <= tol) & (g < 0)
+    fixed = at_lb | at_ub
+    y = np.where(at_lb, lb, np.where(at_ub, ub, x))
+    free = ~fixed
+    if np.any(free):
+        y[free] = np.linalg.solve(H[np.ix_(free, free)], -(f[free] + H[np.ix_(free, fixed)] @ y[fixed]))
+    if np.all(y >= lb - 1e-12) and np.all(y <= ub + 1e-12) and \
+            kkt_residual(H, f, lb, ub, y) < kkt_residual(H, f, lb, ub, x):
+        return np.clip(y, lb, ub)
+    return x
+
+
 class ClarabelQP:
     """cvxpy + Clarabel on a parameterised (DPP) box QP of fixed size n and fixed bounds."""
 
@@ -53,7 +72,8 @@ class ClarabelQP:
         self.L = cp.Parameter((n, n))
         self.f = cp.Parameter(n)
         objective = cp.Minimize(0.5 * cp.sum_squares(self.L @ self.x) + self.f @ self.x)
-        self.problem = cp.Problem(objective, [self.x >= np.asarray(lb, float), self.x <= np.asarray(ub, float)])
+        self.lb, self.ub = np.asarray(lb, float), np.asarray(ub, float)
+        self.problem = cp.Problem(objective, [self.x >= self.lb, self.x <= self.ub])
         if not self.problem.is_dpp():
             raise RuntimeError("ClarabelQP: the parameterised problem is not DPP")
         self.settings = dict(tol_gap_abs=tolerance, tol_gap_rel=tolerance, tol_feas=tolerance,
@@ -68,9 +88,11 @@ class ClarabelQP:
             self.problem.solve(solver=cp.CLARABEL, **self.settings)
         except cp.error.SolverError as exc:
             return QPResult(np.full(len(f), np.nan), False, time.perf_counter() - t0, message=str(exc))
-        elapsed = time.perf_counter() - t0
         ok = self.problem.status == cp.OPTIMAL and self.x.value is not None
         x = np.array(self.x.value, float) if self.x.value is not None else np.full(len(f), np.nan)
+        if ok:
+            x = polish(H, self.f.value, self.lb, self.ub, x)
+        elapsed = time.perf_counter() - t0
         iters = self.problem.solver_stats.num_iters or 0
         return QPResult(x, ok, elapsed, iters, message=str(self.problem.status))
 
