@@ -49,3 +49,31 @@ def nrmse(reference, estimate) -> float:
     reference, estimate = np.asarray(reference, float), np.asarray(estimate, float)
     scale = np.linalg.norm(reference - reference.mean())
     return float(np.linalg.norm(estimate - reference) / scale) if scale > 0 else float("nan")
+
+
+def saturation_time(time, commands, lower, upper, tol: float = 1e-9) -> float:
+    """Time [s] during which any channel sits at its bound; sample k counts for the step [t_k, t_k+1)."""
+    time = np.asarray(time, dtype=float)
+    c = np.asarray(commands, dtype=float).reshape(len(time), -1)
+    if len(time) < 2 or c.shape[1] == 0:
+        return 0.0
+    at = np.any((c <= np.asarray(lower) + tol) | (c >= np.asarray(upper) - tol), axis=1)
+    return float(np.sum(np.diff(time)[at[:-1]]))
+
+
+def attitude_angle(quaternions) -> np.ndarray:
+    """Rotation angle [rad] of each attitude quaternion (rows q0..q3, scalar first) from the identity (target):
+    theta = 2 atan2(|q_vec|, |q0|), in [0, pi]; exact for large errors, unlike the small-angle 2 |q_vec|."""
+    q = np.atleast_2d(np.asarray(quaternions, dtype=float))
+    return 2.0 * np.arctan2(np.linalg.norm(q[:, 1:], axis=1), np.abs(q[:, 0]))
+
+
+def tip_metrics(time, x, band: float, reference=None) -> dict:
+    """RMS and peak of a tip deflection [m], settling time into +-band [m] (from t = 0), and, given the
+    open-loop response `reference`, the amplitude reductions 100 (1 - RMS/RMS_ref) and 100 (1 - peak/peak_ref)."""
+    entry = {"rms_m": rms(x), "peak_m": peak(x), "settling_band_m": float(band),
+             "settling_time_s": settling_time(time, x, band)}
+    if reference is not None:
+        entry["reduction_rms_percent"] = reduction_percent(entry["rms_m"], rms(reference))
+        entry["reduction_peak_percent"] = reduction_percent(entry["peak_m"], peak(reference))
+    return entry

@@ -18,3 +18,33 @@ def format_table(header: list[str], rows: list[list]) -> str:
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in cells]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr, drawn only when stderr is a terminal, at most every 0.1 s.
+
+    Call it as progress(k, n) after step k of n; `close()` ends the line."""
+
+    def __init__(self, label: str, stream=None, width: int = 30):
+        import sys
+        self.stream = stream or sys.stderr
+        self.enabled = self.stream.isatty()
+        self.label, self.width = label, width
+        self._last = 0.0
+
+    def __call__(self, k: int, n: int) -> None:
+        import time
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if now - self._last < 0.1 and k < n:
+            return
+        self._last = now
+        filled = int(self.width * k / max(n, 1))
+        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {k}/{n}")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()

@@ -1,0 +1,154 @@
+"""One run end to end: check the system file, co-simulate, record, compute the metrics, write the summary.
+
+    run_system("scenarios/pd_rom_impulse.toml", "out/impulse") -> RunOutcome
+
+writes out/impulse/results.csv, results.mat (cosim/recorder.py) and summary.json:
+
+    {"system": name, "result": {status, steps, time, message, failure, ...}, "metrics": {...},
+     "reference": {...} (the open-loop twin's result, when there is one), "warnings": [...]}
+
+Metrics (cosim/metrics.py), from the recorded signals chosen in [metrics] (defaults by port name):
+tip deflection RMS / peak / settling time for every `tip` signal, their reduction against the open-loop twin
+(`metrics.open_loop`, run into out/<dir>/open_loop) or a reference run folder, control effort and saturation
+time of the `commands`, RMS and peak attitude error from the quaternion `attitude`.
+"""
+from __future__ import annotations
+
+import csv
+import fnmatch
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from plant.params import PatchParams
+
+from . import metrics, scenarios
+from .master import Master, RunResult
+from .recorder import Recorder, package_versions
+from .system import CheckedSystem, check_system, load_system
+
+
+@dataclass
+class RunOutcome:
+    result: RunResult
+    summary: dict
+    out_dir: Path
+    reference: "RunOutcome | None" = None
+
+    @property
+    def ok(self) -> bool:
+        return self.result.ok and (self.reference is None or self.reference.ok)
+
+
+def run_system(path, out_dir, fmu_dir=None, progress=None, reference_dir=None, twin: bool = True) -> RunOutcome:
+    """Run system file `path` into `out_dir` (see the module doc). SystemDescriptionError before anything runs."""
+    desc = load_system(path)
+    checked = check_system(desc, fmu_dir)
+    out_dir = Path(out_dir)
+    reference = None
+    if twin and desc.metrics.open_loop and reference_dir is None:
+        reference = run_system(desc.base_dir / desc.metrics.open_loop, out_dir / "open_loop", fmu_dir, progress,
+                               twin=False)
+        reference_dir = reference.out_dir
+    recorder = Recorder(out_dir, [p.name for p in checked.record], [p.variable.unit or "" for p in checked.record],
+                        desc.n_steps + 1, run_metadata(checked))
+    result = Master(checked, recorder, progress).run()
+    recorder.close(result.to_dict())
+    ref_signals = load_results(reference_dir)[1] if reference_dir else None
+    summary = {"system": desc.name, "file": str(desc.path), "result": result.to_dict(),
+               "metrics": run_metrics(checked, recorder, ref_signals),
+               "reference": reference.summary["result"] if reference else (
+                   {"folder": str(reference_dir)} if reference_dir else None),
+               "warnings": checked.warnings}
+    (out_dir / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2))
+    return RunOutcome(result, summary, out_dir, reference)
+
+
+def run_metadata(checked: CheckedSystem) -> dict:
+    desc = checked.description
+    fmu_seeds = {f"{name}.{var}": value for name, spec in desc.fmus.items()
+                 for var, value in spec.parameters.items() if "seed" in var.lower()}
+    for name, md in checked.model_descriptions.items():
+        for v in md.modelVariables:
+            full = f"{name}.{v.name}"
+            if "seed" in v.name.lower() and v.causality == "parameter" and full not in fmu_seeds:
+                fmu_seeds[full] = v.start
+    return {
+        "system_name": desc.name,
+        "system_file": str(desc.path),
+        "system_toml": desc.text,
+        "versions": package_versions(),
+        "seeds": {"scenario": desc.scenario_seed, "sources": scenarios.seeds([s for _, s in checked.sources]),
+                  "fmu_parameters": fmu_seeds},
+        "order": desc.order, "step": desc.step, "start_time": desc.start_time, "stop_time": desc.stop_time,
+        "fmus": {name: {"file": str(checked.paths[name]), "fmi_version": md.fmiVersion, "guid": md.guid,
+                        "generation_tool": md.generationTool} for name, md in checked.model_descriptions.items()},
+        "warnings": checked.warnings,
+    }
+
+
+def load_results(folder) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(time, {name: signal}) from a run folder's results.csv."""
+    with open(Path(folder) / "results.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    header, data = rows[0], np.array(rows[1:], dtype=float).reshape(-1, len(rows[0]))
+    return data[:, 0], {name: data[:, k] for k, name in enumerate(header) if k}
+
+
+def _select(names: list[str], chosen, pattern: str) -> list[str]:
+    return list(chosen) if chosen is not None else [n for n in names if fnmatch.fnmatchcase(n, pattern)]
+
+
+def run_metrics(checked: CheckedSystem, recorder: Recorder, reference: dict | None = None) -> dict:
+    """The metrics of a run from its recorded signals (see the module doc); signals not recorded are skipped."""
+    m = checked.description.metrics
+    names = recorder.names
+    t = recorder.time
+    out: dict = {"duration_s": float(t[-1] - t[0]) if len(t) else 0.0}
+    tips = [n for n in _select(names, m.tip, "*.tip_deflection") if n in names]
+    out["tip"] = {n: metrics.tip_metrics(t, recorder.signal(n), m.settling_band,
+                                         reference.get(n) if reference else None) for n in tips}
+    commands = [n for n in _select(names, m.commands, "*.voltage") if n in names
+                and checked.port(n).variable.causality == "output"]
+    if commands:
+        c = np.column_stack([recorder.signal(n) for n in commands])
+        lower, upper = _limits(checked, commands, m.command_limits)
+        out["control"] = {"signals": commands, "effort_rms": metrics.control_effort(t, c),
+                          "limits": [lower.tolist(), upper.tolist()],
+                          "saturation_time_s": metrics.saturation_time(t, c, lower, upper),
+                          "saturation_fraction": metrics.saturation_fraction(c, lower, upper)}
+    prefix = m.attitude or next((n[:-1] for n in names if n.endswith(".hub.q0")), None)
+    if prefix and all(f"{prefix}{k}" in names for k in range(4)):
+        angle = metrics.attitude_angle(np.column_stack([recorder.signal(f"{prefix}{k}") for k in range(4)]))
+        out["attitude"] = {"quaternion": prefix, "rms_rad": metrics.rms(angle), "peak_rad": metrics.peak(angle)}
+    return out
+
+
+def _limits(checked: CheckedSystem, commands: list[str], configured) -> tuple[np.ndarray, np.ndarray]:
+    """Command bounds: [metrics] command_limits, else each variable's min/max, else the parameter set's PZT
+    voltage bounds (plant.params.PatchParams defaults)."""
+    if configured is not None:
+        return np.full(len(commands), float(configured[0])), np.full(len(commands), float(configured[1]))
+    default = PatchParams(start=0.0, end=0.1)
+    lo, hi = [], []
+    for n in commands:
+        v = checked.port(n).variable
+        lo.append(float(v.min) if v.min is not None else default.voltage_min)
+        hi.append(float(v.max) if v.max is not None else default.voltage_max)
+    return np.array(lo), np.array(hi)
+
+
+def _json_safe(x):
+    """inf and NaN as strings (JSON has neither), numpy scalars as floats."""
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else str(float(x))
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
