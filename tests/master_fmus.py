@@ -1,0 +1,157 @@
+"""Small FMUs for the master's tests, built in a temporary folder.
+
+`build_test_fmus(folder)` builds, with pythonfmu (each slave script with its own module name, pythonfmu#228):
+
+    mt_lag      dx/dt = -a x + b u, stepped exactly with u held: x+ = e^{-a h} x + b (1 - e^{-a h}) / a u;
+                y = x; get/set state (x is a registered variable, so pythonfmu's default state holds it)
+    mt_gain     u = -k y, computed in doStep from the input at the step start (a sampled controller)
+    mt_nan      output y = number of steps taken, NaN from step `n_bad` on
+    mt_stiff    mt_lag that discards every step longer than `h_max` (fmi2Discard); get/set state
+    mt_awkward  needs a fixed step (canHandleVariableCommunicationStepSize false), fails on any time
+                discontinuity or step other than `h`, has no state get/set, output NaN before its first step
+
+`description_fmu(path, variables, dependencies)` writes an FMU holding only a modelDescription.xml (enough for
+the system checks, which read model descriptions only).
+"""
+from __future__ import annotations
+
+import textwrap
+import zipfile
+from pathlib import Path
+
+from pythonfmu import FmuBuilder
+
+HEADER = "import math\nfrom pythonfmu import Fmi2Slave, Fmi2Causality, Fmi2Variability, Real, Integer\n"
+
+LAG_BODY = '''
+class {cls}(Fmi2Slave):
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.a, self.b, self.x0, self.h_max = 2.0, 1.0, 1.0, 1e9
+        self.u, self.y = 0.0, 1.0
+        for name in ("a", "b", "x0", "h_max"):
+            self.register_variable(Real(name, causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.fixed))
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def exit_initialization_mode(self):
+        self.y = self.x0
+
+    def do_step(self, t, h):
+        if h > self.h_max * (1 + 1e-12):
+            return False
+        e = math.exp(-self.a * h)
+        self.y = e * self.y + self.b * (1 - e) / self.a * self.u
+        return True
+'''
+
+GAIN = HEADER + '''
+class MtGain(Fmi2Slave):
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.k, self.y, self.u = 3.0, 0.0, 0.0
+        self.register_variable(Real("k", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
+        self.register_variable(Real("y", causality=Fmi2Causality.input))
+        self.register_variable(Real("u", causality=Fmi2Causality.output))
+
+    def do_step(self, t, h):
+        self.u = -self.k * self.y
+        return True
+'''
+
+NAN = HEADER + '''
+class MtNan(Fmi2Slave):
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.n_bad, self.count, self.y, self.u = 5, 0, 0.0, 0.0
+        self.register_variable(Integer("n_bad", causality=Fmi2Causality.parameter,
+                                       variability=Fmi2Variability.fixed))
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def do_step(self, t, h):
+        self.count += 1
+        self.y = float("nan") if self.count >= self.n_bad else float(self.count)
+        return True
+'''
+
+AWKWARD = HEADER + '''
+class MtAwkward(Fmi2Slave):
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.h, self.time, self.stepped, self.value, self.u = 0.01, 0.0, False, 0.0, 0.0
+        self.register_variable(Real("h", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output, getter=self._y))
+
+    def _y(self):
+        return self.value if self.stepped else float("nan")
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self.time = start_time
+
+    def do_step(self, t, h):
+        if t != self.time or h != self.h:
+            raise RuntimeError(f"time discontinuity or variable step: t = {t!r} (expected {self.time!r}), h = {h!r}")
+        self.time = t + h
+        self.stepped = True
+        self.value = self.time + self.u
+        return True
+'''
+
+SCRIPTS = {
+    "mt_lag": (HEADER + LAG_BODY.format(cls="MtLag"), {"canGetAndSetFMUstate": True}),
+    "mt_stiff": (HEADER + LAG_BODY.format(cls="MtStiff"), {"canGetAndSetFMUstate": True}),
+    "mt_gain": (GAIN, {"canGetAndSetFMUstate": True}),
+    "mt_nan": (NAN, {}),
+    "mt_awkward": (AWKWARD, {"canHandleVariableCommunicationStepSize": False}),
+}
+
+
+def build_test_fmus(folder: Path) -> dict[str, Path]:
+    folder = Path(folder)
+    src = folder / "src"
+    src.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for name, (code, options) in SCRIPTS.items():
+        script = src / f"{name}.py"
+        script.write_text(code)
+        paths[name] = Path(FmuBuilder.build_FMU(script, dest=folder / f"{name}.fmu", **options))
+    return paths
+
+
+def description_fmu(path: Path, variables: list[tuple], dependencies: dict | None = None,
+                    can_get_set_state: bool = True, fmi_version: str = "2.0") -> Path:
+    """An FMU file with only a modelDescription.xml.
+
+    variables: (name, causality, type, start or None); dependencies: output name -> list of input names
+    (an output missing from the dict gets no `dependencies` attribute: it depends on every input).
+    """
+    dependencies = dependencies or {}
+    rows, outputs = [], []
+    for k, (name, causality, type_, start) in enumerate(variables, start=1):
+        start_attr = f' start="{start}"' if start is not None else ""
+        variability = ' variability="fixed"' if causality == "parameter" else ""
+        rows.append(f'<ScalarVariable name="{name}" valueReference="{k}" causality="{causality}"{variability}>'
+                    f'<{type_}{start_attr}/></ScalarVariable>')
+        if causality == "output":
+            outputs.append((k, name))
+    index = {name: k for k, (name, *_rest) in enumerate(variables, start=1)}
+    unknowns = []
+    for k, name in outputs:
+        deps = dependencies.get(name)
+        attr = "" if deps is None else f' dependencies="{" ".join(str(index[d]) for d in deps)}"'
+        unknowns.append(f'<Unknown index="{k}"{attr}/>')
+    xml = textwrap.dedent(f"""\
+        <?xml version="1.0" encoding="UTF-8"?>
+        <fmiModelDescription fmiVersion="{fmi_version}" modelName="{path.stem}" guid="{{{path.stem}}}">
+        <CoSimulation modelIdentifier="{path.stem}" canGetAndSetFMUstate="{str(can_get_set_state).lower()}"
+                      canHandleVariableCommunicationStepSize="true"/>
+        <ModelVariables>{''.join(rows)}</ModelVariables>
+        <ModelStructure><Outputs>{''.join(unknowns)}</Outputs></ModelStructure>
+        </fmiModelDescription>
+        """)
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("modelDescription.xml", xml)
+    return path

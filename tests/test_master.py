@@ -1,0 +1,406 @@
+"""The co-simulation master: system-file checks, stepping orders against closed-form recurrences, rollback,
+failure handling, awkward FMUs, the ROM + PD FMUs against the in-process closed loop, `flexsat run` end to end."""
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.io import loadmat
+
+from controllers.closed_loop import simulate
+from controllers.pd import PDController
+from cosim import metrics
+from cosim.cli import main
+from cosim.master import Master
+from cosim.recorder import Recorder
+from cosim.runner import load_results, run_system
+from cosim.system import SystemDescriptionError, check_system, parse_system
+from master_fmus import build_test_fmus, description_fmu
+from plant.disturbances import DisturbanceSet, Impulse
+from plant.rom_plant import ROMPlant
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    return build_test_fmus(tmp_path_factory.mktemp("master_fmus"))
+
+
+@pytest.fixture(scope="module")
+def fmu_cache(tmp_path_factory):
+    """Our FMUs (rom_plant, pd_controller) are built once into this cache for the whole module."""
+    return tmp_path_factory.mktemp("fmu_cache")
+
+
+def write(tmp_path, text, name="system.toml"):
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def run_text(tmp_path, text, fmu_dir=None):
+    """Parse, check and run a system given as TOML text; returns (result, recorder)."""
+    desc = parse_system(text, write(tmp_path, text))
+    checked = check_system(desc, fmu_dir)
+    recorder = Recorder(tmp_path / "out", [p.name for p in checked.record], [""] * len(checked.record),
+                        desc.n_steps + 1, {"system_toml": text})
+    result = Master(checked, recorder).run()
+    recorder.close(result.to_dict())
+    return result, recorder
+
+
+def loop_system(fmus, order, stop=1.0, step=0.1, extra=""):
+    return f"""
+[system]
+step = {step}
+stop_time = {stop}
+order = "{order}"
+sequence = ["ctrl", "plant"]
+[fmus.plant]
+fmu = "{fmus['mt_lag']}"
+feedthrough = "none"
+parameters = {{ a = 2.0, b = 1.0, x0 = 1.0 }}
+[fmus.ctrl]
+fmu = "{fmus['mt_gain']}"
+feedthrough = "none"
+parameters = {{ k = 3.0 }}
+[[connections]]
+from = "plant.y"
+to = "ctrl.y"
+[[connections]]
+from = "ctrl.u"
+to = "plant.u"
+{extra}
+"""
+
+
+# --- stepping orders ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
+def test_stepping_orders_follow_their_recurrences(tmp_path, fmus, order):
+    """x' = -2 x + u, u = -3 y sampled. Gauss-Seidel (ctrl first): x+ = (phi - 3 gamma) x. Jacobi: the plant
+    holds the controller output of the previous exchange, c+ = -3 x, x+ = phi x + gamma c."""
+    result, rec = run_text(tmp_path, loop_system(fmus, order))
+    assert result.status == "completed" and result.steps == 10
+    h, a = 0.1, 2.0
+    phi, gamma = math.exp(-a * h), (1 - math.exp(-a * h)) / a
+    x, c, expected = 1.0, 0.0, [1.0]
+    for _ in range(10):
+        if order == "gauss-seidel":
+            x = (phi - 3 * gamma) * x
+        else:
+            x, c = phi * x + gamma * c, -3 * x
+        expected.append(x)
+    assert np.allclose(rec.signal("plant.y"), expected, rtol=0, atol=1e-14)
+    assert np.allclose(rec.time, np.arange(11) * h, atol=1e-12)
+
+
+def test_jacobi_and_gauss_seidel_differ_by_the_one_step_delay(tmp_path, fmus):
+    _, gs = run_text(tmp_path / "gs", loop_system(fmus, "gauss-seidel"))
+    _, jac = run_text(tmp_path / "jac", loop_system(fmus, "jacobi"))
+    assert gs.signal("plant.y")[1] != jac.signal("plant.y")[1]
+
+
+# --- rollback -------------------------------------------------------------------------------------------------
+def stiff_system(fmus, rollback: bool, refinements=3):
+    return f"""
+[system]
+step = 0.1
+stop_time = 0.5
+[fmus.stiff]
+fmu = "{fmus['mt_stiff']}"
+parameters = {{ a = 5.0, b = 2.0, x0 = 1.0, h_max = 0.03 }}
+[[scenario.sources]]
+kind = "sine"
+to = "stiff.u"
+amplitude = 1.0
+frequency = 0.0
+start = -1.0
+[rollback]
+enabled = {str(rollback).lower()}
+max_refinements = {refinements}
+"""
+
+
+def test_rollback_redoes_discarded_steps_in_substeps_and_restores_the_state(tmp_path, fmus):
+    """Every 0.1 s step exceeds h_max = 0.03: it is discarded, rolled back and redone as 4 x 0.025 s (two
+    halvings). With u constant (sin of frequency 0 from t = -1 is 0: u = 0) the result is the exact
+    x0 e^{-a t}; a state not restored would have advanced twice."""
+    result, rec = run_text(tmp_path, stiff_system(fmus, rollback=True))
+    assert result.status == "completed", result.message
+    assert result.rejections == 5 * (1 + 2)        # per step: the full step, then both halves
+    assert np.allclose(rec.signal("stiff.y"), np.exp(-5.0 * rec.time), rtol=1e-12)
+
+
+def test_without_rollback_a_discard_stops_the_run_naming_the_fmu(tmp_path, fmus):
+    result, rec = run_text(tmp_path, stiff_system(fmus, rollback=False))
+    assert result.status == "failed"
+    assert result.failure.fmu == "stiff" and result.failure.step == 1
+    assert "discarded" in result.message and rec.rows == 1
+
+
+def test_rollback_gives_up_after_max_refinements(tmp_path, fmus):
+    result, _ = run_text(tmp_path, stiff_system(fmus, rollback=True, refinements=1))
+    assert result.status == "failed" and "halvings" in result.failure.reason
+
+
+def test_max_change_rejects_a_step_and_the_substeps_match_the_fine_recurrence(tmp_path, fmus):
+    """A bound |dy| <= 0.3 rejects the first 0.1 s step of the closed loop (dy = 0.45); it is redone as two
+    half steps (dy = 0.24, 0.18) with an exchange in between: the Gauss-Seidel recurrence at h = 0.05."""
+    extra = '[rollback]\nenabled = true\nmax_refinements = 1\nmax_change = { "plant.y" = 0.3 }'
+    result, rec = run_text(tmp_path, loop_system(fmus, "gauss-seidel", stop=0.1, extra=extra))
+    assert result.status == "completed" and result.rejections == 1
+    h = 0.05
+    phi, gamma = math.exp(-2 * h), (1 - math.exp(-2 * h)) / 2
+    assert rec.signal("plant.y")[-1] == pytest.approx((phi - 3 * gamma) ** 2, abs=1e-14)
+
+
+# --- failures ---------------------------------------------------------------------------------------------------
+def test_nan_at_step_k_keeps_rows_before_and_says_where(tmp_path, fmus):
+    text = f"""
+[system]
+step = 0.01
+stop_time = 1.0
+[fmus.bad]
+fmu = "{fmus['mt_nan']}"
+parameters = {{ n_bad = 7 }}
+"""
+    result, rec = run_text(tmp_path, text)
+    assert result.status == "failed" and result.steps == 6
+    f = result.failure
+    assert (f.fmu, f.variable, f.step) == ("bad", "y", 7) and f.time == pytest.approx(0.06)
+    assert "nan" in f.reason
+    time, signals = load_results(tmp_path / "out")
+    assert len(time) == 7 and np.array_equal(signals["bad.y"], np.arange(7.0))
+    mat = loadmat(tmp_path / "out" / "results.mat")
+    assert mat["values"].shape == (7, 1)
+    status = json.loads(str(mat["metadata_json"][0]))["status"]
+    assert status["status"] == "failed" and status["failure"]["variable"] == "y"
+
+
+def test_awkward_fmu_runs_without_crashing(tmp_path, fmus):
+    """Fixed step, strict time continuity, no state get/set, no output before the first step."""
+    text = f"""
+[system]
+step = 0.01
+stop_time = 0.3
+[fmus.odd]
+fmu = "{fmus['mt_awkward']}"
+parameters = {{ h = 0.01 }}
+"""
+    result, rec = run_text(tmp_path, text)
+    assert result.status == "completed", result.message
+    assert any("before its first step" in n for n in result.notes)
+    y = rec.signal("odd.y")
+    assert y[0] == 0.0 and np.allclose(y[1:], rec.time[1:], atol=1e-12)
+
+
+def test_a_step_the_fmu_refuses_is_a_named_failure(tmp_path, fmus):
+    text = f"""
+[system]
+step = 0.02
+stop_time = 0.1
+[fmus.odd]
+fmu = "{fmus['mt_awkward']}"
+parameters = {{ h = 0.01 }}
+"""
+    result, _ = run_text(tmp_path, text)
+    assert result.status == "failed" and result.failure.fmu == "odd" and result.failure.step == 1
+
+
+# --- system checks ------------------------------------------------------------------------------------------
+@pytest.fixture
+def md_fmus(tmp_path):
+    """Description-only FMUs: a plant (y has no feedthrough), a controller with feedthrough u <- y, a counter
+    with an Integer output, and one without state get/set."""
+    return {
+        "plant": description_fmu(tmp_path / "plant.fmu", [("u", "input", "Real", "0"), ("d", "input", "Real", None),
+                                                          ("y", "output", "Real", None),
+                                                          ("gain", "parameter", "Real", "1")], {"y": []}),
+        "ctrl": description_fmu(tmp_path / "ctrl.fmu", [("y", "input", "Real", "0"), ("u", "output", "Real", None)]),
+        "count": description_fmu(tmp_path / "count.fmu", [("n", "output", "Integer", None)], {"n": []},
+                                 can_get_set_state=False),
+    }
+
+
+def problems_of(tmp_path, text):
+    with pytest.raises(SystemDescriptionError) as info:
+        check_system(parse_system(text, write(tmp_path, text)))
+    return info.value.problems
+
+
+def base(md, connections, extra=""):
+    return f"""
+[system]
+step = 0.01
+stop_time = 1.0
+[fmus.plant]
+fmu = "{md['plant']}"
+parameters = {{ d = 0.0 }}
+[fmus.ctrl]
+fmu = "{md['ctrl']}"
+[fmus.count]
+fmu = "{md['count']}"
+{connections}
+{extra}
+"""
+
+
+def conn(a, b):
+    return f'[[connections]]\nfrom = "{a}"\nto = "{b}"\n'
+
+
+def test_a_valid_system_passes_the_checks(tmp_path, md_fmus):
+    text = base(md_fmus, conn("plant.y", "ctrl.y") + conn("ctrl.u", "plant.u"))
+    checked = check_system(parse_system(text, write(tmp_path, text)))
+    assert [(a.name, b.name) for a, b in checked.connections] == [("plant.y", "ctrl.y"), ("ctrl.u", "plant.u")]
+
+
+@pytest.mark.parametrize("connections, extra, expected", [
+    (conn("plnt.y", "ctrl.y"), "", "unknown FMU 'plnt'"),
+    (conn("plant.yy", "ctrl.y"), "", "no variable 'yy'; did you mean y"),
+    (conn("plant.y", "ctrl.u"), "", "causality mismatch: ctrl.u is 'output'"),
+    (conn("plant.u", "ctrl.y"), "", "causality mismatch: plant.u is 'input'"),
+    (conn("count.n", "plant.u"), "", "type mismatch: count.n is Integer, plant.u is Real"),
+    (conn("plant.y", "ctrl.y") + conn("plant.y", "ctrl.y"), "", "input ctrl.y is already driven by plant.y"),
+    ("", "", "input plant.d is not connected and has no start value"),
+    (conn("plant.y", "ctrl.y"), "[rollback]\nenabled = true", "FMU 'count' cannot get and set its state"),
+    (conn("plant.y", "ctrl.y"), '[[scenario.sources]]\nkind = "impulse"\nto = "plant.z"\namplitude = 5.0',
+     "no variable 'z'"),
+    (conn("plant.y", "ctrl.y"), '[[scenario.sources]]\nkind = "impulse"\nto = "ctrl.y"\namplitude = 5.0',
+     "input ctrl.y is already driven"),
+    (conn("plant.y", "ctrl.y"), '[record]\nvariables = ["plant.nothing*"]', "matches no input or output"),
+])
+def test_each_check_names_its_culprit(tmp_path, md_fmus, connections, extra, expected):
+    text = base(md_fmus, connections, extra)
+    if "not connected" in expected:
+        text = text.replace("parameters = { d = 0.0 }", "")
+    problems = problems_of(tmp_path, text)
+    assert any(expected in p for p in problems), problems
+
+
+def test_algebraic_loop_is_found_from_the_dependencies(tmp_path):
+    """Two FMUs whose outputs have no `dependencies` attribute feed through (FMI semantics): a loop."""
+    a = description_fmu(tmp_path / "a.fmu", [("u", "input", "Real", "0"), ("y", "output", "Real", None)])
+    b = description_fmu(tmp_path / "b.fmu", [("u", "input", "Real", "0"), ("y", "output", "Real", None)])
+    text = f"""
+[system]
+step = 0.1
+stop_time = 1.0
+[fmus.a]
+fmu = "{a}"
+[fmus.b]
+fmu = "{b}"
+{conn("a.y", "b.u")}{conn("b.y", "a.u")}"""
+    problems = problems_of(tmp_path, text)
+    assert any("algebraic loop" in p and all(
+        edge in p for edge in ("a.y -> b.u", "b.u -> b.y", "b.y -> a.u", "a.u -> a.y")) for p in problems), problems
+    check_system(parse_system(text.replace('fmu = "' + str(b) + '"', f'fmu = "{b}"\nfeedthrough = "none"'),
+                              write(tmp_path, text)))
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("[system]\nstep = 0.03\nstop_time = 1.0\n[fmus.a]\nfmu = 'x.fmu'", "not a whole number of steps"),
+    ("[system]\nstep = 0.1\nstop_time = 1.0\nordr = 'jacobi'\n[fmus.a]\nfmu = 'x.fmu'", "unknown key 'ordr'"),
+    ("[system]\nstep = 0.1\nstop_time = 1.0\norder = 'newton'\n[fmus.a]\nfmu = 'x.fmu'", "'newton' is unknown"),
+    ("[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.a]\nfmu = 'missing.fmu'", "no FMU file"),
+    ("[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.a]\nfmu = 'not_ours'", "neither a .fmu file nor one of our"),
+    ("[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.a]\nfmu = 'x.fmu'\n[[scenario.sources]]\nkind = 'step'\n"
+     "to = 'a.u'", "kind 'step' is unknown"),
+])
+def test_file_level_errors(tmp_path, text, expected):
+    problems = problems_of(tmp_path, text)
+    assert any(expected in p for p in problems), problems
+
+
+def test_parameter_override_is_checked(tmp_path, md_fmus):
+    text = base(md_fmus, conn("plant.y", "ctrl.y")).replace("{ d = 0.0 }", '{ d = 0.0, gain = "big", y = 1.0 }')
+    problems = problems_of(tmp_path, text)
+    assert any("type mismatch: gain is Real" in p for p in problems)
+    assert any("y is a" in p and "output" in p for p in problems)
+
+
+# --- our FMUs ----------------------------------------------------------------------------------------------
+PD_ROM = """
+[system]
+step = 0.01
+stop_time = {stop}
+order = "gauss-seidel"
+sequence = ["ctrl", "plant"]
+[fmus.plant]
+fmu = "rom_plant"
+parameters = {{ seed = 3 }}
+[fmus.ctrl]
+fmu = "pd_controller"
+[[connections]]
+from = "plant"
+to = "ctrl"
+[[connections]]
+from = "ctrl"
+to = "plant"
+[[scenario.sources]]
+kind = "impulse"
+to = "plant.beam1.force1"
+amplitude = 10.0
+start = 0.02
+duration = 0.01
+"""
+
+
+def test_rom_and_pd_fmus_reproduce_the_in_process_closed_loop(tmp_path, fmu_cache, params):
+    """Gauss-Seidel with the controller first is exactly controllers.closed_loop.simulate (same seed)."""
+    result, rec = run_text(tmp_path, PD_ROM.format(stop=0.3), fmu_cache)
+    assert result.status == "completed", result.message
+    impulse = DisturbanceSet([Impulse("beam1.force1", 10.0, start=0.02, duration=0.01)])
+    tr = simulate(ROMPlant(params, seed=3), PDController(params), 0.3, 0.01, impulse)
+    for name in ("beam1.tip_deflection", "beam1.pzt1.sensor", "hub.rate_x"):
+        assert np.allclose(rec.signal(f"plant.{name}"), tr.output(name), rtol=1e-12, atol=1e-15), name
+    assert np.allclose(rec.signal("ctrl.beam1.pzt1.voltage")[1:], tr.command("beam1.pzt1.voltage")[:-1],
+                       rtol=1e-12, atol=1e-12)
+    assert np.max(np.abs(rec.signal("plant.beam1.tip_deflection"))) > 1e-4
+
+
+def test_flexsat_run_end_to_end_with_open_loop_twin(tmp_path, fmu_cache, capsys):
+    plant_only = PD_ROM.format(stop=0.2).split("[fmus.ctrl]")[0].replace('sequence = ["ctrl", "plant"]', "")
+    write(tmp_path, plant_only + PD_ROM[PD_ROM.index("[[scenario.sources]]"):], "twin.toml")
+    system = write(tmp_path, PD_ROM.format(stop=0.2) + '[metrics]\nopen_loop = "twin.toml"\n')
+    out = tmp_path / "run"
+    assert main(["run", str(system), "--out", str(out), "--fmu-cache", str(fmu_cache)]) == 0
+    printed = capsys.readouterr().out
+    assert "RMS reduction vs open loop" in printed
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["result"]["status"] == "completed" and summary["result"]["steps"] == 20
+    tip = summary["metrics"]["tip"]["plant.beam1.tip_deflection"]
+    time, signals = load_results(out)
+    _, open_loop = load_results(out / "open_loop")
+    x = signals["plant.beam1.tip_deflection"]
+    assert tip["rms_m"] == pytest.approx(metrics.rms(x))
+    assert tip["reduction_rms_percent"] == pytest.approx(
+        100 * (1 - metrics.rms(x) / metrics.rms(open_loop["plant.beam1.tip_deflection"])))
+    assert "control" in summary["metrics"] and "attitude" in summary["metrics"]
+    mat = loadmat(out / "results.mat")
+    meta = json.loads(str(mat["metadata_json"][0]))
+    assert "rom_plant" in meta["system_toml"] and meta["seeds"]["fmu_parameters"]["plant.seed"] == 3
+    assert meta["versions"]["fmpy"] != "not installed"
+    assert mat["values"].shape == (21, len(signals))
+
+
+def test_flexsat_run_exit_codes(tmp_path, fmus, capsys):
+    bad_file = write(tmp_path, "[system]\nstep = 0.1\n", "bad.toml")
+    assert main(["run", str(bad_file), "--out", str(tmp_path / "o1")]) == 2
+    assert "stop_time: missing" in capsys.readouterr().err
+    failing = write(tmp_path, f"[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.bad]\nfmu = \"{fmus['mt_nan']}\"\n"
+                              "parameters = { n_bad = 3 }\n", "nan.toml")
+    assert main(["run", str(failing), "--out", str(tmp_path / "o2")]) == 1
+    err = capsys.readouterr().err
+    assert "step 3" in err and "'bad'" in err and "'y'" in err
+    assert json.loads((tmp_path / "o2" / "summary.json").read_text())["result"]["steps"] == 2
+
+
+def test_example_scenarios_pass_the_checks(fmu_cache):
+    from pathlib import Path
+    from cosim.system import load_system
+    folder = Path(__file__).resolve().parent.parent / "scenarios"
+    files = sorted(folder.glob("*.toml"))
+    assert len(files) >= 6
+    for f in files:
+        check_system(load_system(f), fmu_cache)
