@@ -404,3 +404,70 @@ def test_example_scenarios_pass_the_checks(fmu_cache):
     assert len(files) >= 6
     for f in files:
         check_system(load_system(f), fmu_cache)
+
+
+# --- an FMU not made by pythonfmu (tests/cfmu, C) --------------------------------------------------------------
+def amplifier_response(u, h, gain, wn, zeta, limit):
+    """The C FMU's filter x'' = wn^2 (k u - x) - 2 zeta wn x', u held per step, exactly (ZOH), y = clamp(x)."""
+    from scipy.signal import cont2discrete
+    A = np.array([[0.0, 1.0], [-wn**2, -2 * zeta * wn]])
+    B = np.array([[0.0], [wn**2 * gain]])
+    Ad, Bd, *_ = cont2discrete((A, B, np.eye(2), np.zeros((2, 1))), h)
+    x, y = np.zeros(2), [0.0]
+    for value in u[1:]:
+        x = Ad @ x + Bd[:, 0] * value
+        y.append(float(np.clip(x[0], -limit, limit)))
+    return np.array(y)
+
+
+def test_rom_pd_and_c_amplifier_fmus_couple(tmp_path, fmu_cache, c_fmu, params):
+    """PD -> C amplifier -> ROM on PZT 1 of beam 1: the amplifier output is its exact filter response to the
+    recorded PD command (RK4 inside the FMU, clamped at 60 V), and the plant receives exactly that output."""
+    from plant import ports
+    amp = c_fmu()
+    commands = [p.name for p in ports.command_ports(params)]
+    routed = "beam1.pzt1.voltage"
+    conns = conn("ctrl." + routed, "amp.u") + conn("amp.y", "plant." + routed)
+    conns += "".join(conn(f"ctrl.{c}", f"plant.{c}") for c in commands if c != routed)
+    text = PD_ROM.format(stop=0.3).replace('sequence = ["ctrl", "plant"]', 'sequence = ["ctrl", "amp", "plant"]')
+    text = text.split("[[connections]]")[0] + f"""
+[fmus.amp]
+fmu = "{amp}"
+parameters = {{ gain = 1.0, limit = 60.0 }}
+{conn("plant", "ctrl")}{conns}
+[record]
+variables = ["plant.*", "ctrl.*", "amp.*"]
+""" + PD_ROM[PD_ROM.index("[[scenario.sources]]"):]
+    result, rec = run_text(tmp_path, text, fmu_cache)
+    assert result.status == "completed", result.message
+    u = rec.signal("amp.u")
+    assert np.array_equal(u[1:], rec.signal("ctrl." + routed)[1:])
+    expected = amplifier_response(u, 0.01, 1.0, 314.15926535897932, 0.7, 60.0)
+    assert np.max(np.abs(u)) > 10.0 and np.max(np.abs(expected)) == 60.0      # the limit is reached
+    assert np.allclose(rec.signal("amp.y"), expected, rtol=0, atol=1e-4)
+    # Gauss-Seidel: the plant steps after the amplifier and holds its output at the end of the same step.
+    assert np.array_equal(rec.signal("plant." + routed)[1:], rec.signal("amp.y")[1:])
+
+
+def test_c_fmu_with_fixed_step_no_state_and_late_outputs(tmp_path, c_fmu):
+    amp = c_fmu(fixed_step=True, state=False, outputs_after_first_step=True)
+    text = f"""
+[system]
+step = 0.001
+stop_time = 0.05
+[fmus.amp]
+fmu = "{amp}"
+[[scenario.sources]]
+kind = "sine"
+to = "amp.u"
+amplitude = 1.0
+frequency = 20.0
+"""
+    result, rec = run_text(tmp_path, text)
+    assert result.status == "completed", result.message
+    assert any("amp" in n and "before its first step" in n for n in result.notes)
+    expected = amplifier_response(rec.signal("amp.u"), 0.001, 1.0, 314.15926535897932, 0.7, 100.0)
+    assert np.allclose(rec.signal("amp.y"), expected, atol=1e-6)
+    problems = problems_of(tmp_path, text + "[rollback]\nenabled = true\n")
+    assert any("cannot get and set its state" in p for p in problems)
+    assert any("needs a fixed step" in p for p in problems)
