@@ -16,6 +16,7 @@ fmpy raises `FMICallException` for any status worse than warning; `do_step` turn
 from __future__ import annotations
 
 import ctypes
+import shutil
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,6 +77,7 @@ class Slave:
         self.fmi3 = model_description.fmiVersion.startswith("3")
         if model_description.coSimulation is None:
             raise ValueError(f"FMU {name!r} ({path}) has no co-simulation interface")
+        self._owns_unzip_dir = unzip_dir is None
         self.unzip_dir = unzip_dir or extract(str(path))
         cls = FMU3Slave if self.fmi3 else FMU2Slave
         self.fmu = cls(guid=model_description.guid, unzipDirectory=self.unzip_dir,
@@ -118,9 +120,11 @@ class Slave:
         except Exception:  # noqa: BLE001 - an FMU that failed may refuse to terminate; free it anyway
             pass
         try:
-            self.fmu.freeInstance()
+            self.fmu.freeInstance()          # fmiFreeInstance, then unload the library
         except Exception:  # noqa: BLE001
             pass
+        if self._owns_unzip_dir:
+            shutil.rmtree(self.unzip_dir, ignore_errors=True)
 
     # --- start values --------------------------------------------------------------------------------------
     def set_value(self, variable, value) -> None:

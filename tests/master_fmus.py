@@ -7,8 +7,10 @@
     mt_gain     u = -k y, computed in doStep from the input at the step start (a sampled controller)
     mt_nan      output y = number of steps taken, NaN from step `n_bad` on
     mt_stiff    mt_lag that discards every step longer than `h_max` (fmi2Discard); get/set state
-    mt_awkward  needs a fixed step (canHandleVariableCommunicationStepSize false), fails on any time
-                discontinuity or step other than `h`, has no state get/set, output NaN before its first step
+    mt_awkward  needs a fixed step (canHandleVariableCommunicationStepSize false), refuses (discard) any time
+                discontinuity or step other than `h`, has no state get/set, output NaN before its first step.
+                No slave raises: an exception inside a pythonfmu 0.7.0 slave corrupts the interpreter's memory
+                (segfaults later, in the garbage collector), so refusals return False.
 
 `description_fmu(path, variables, dependencies)` writes an FMU holding only a modelDescription.xml (enough for
 the system checks, which read model descriptions only).
@@ -93,7 +95,7 @@ class MtAwkward(Fmi2Slave):
 
     def do_step(self, t, h):
         if t != self.time or h != self.h:
-            raise RuntimeError(f"time discontinuity or variable step: t = {t!r} (expected {self.time!r}), h = {h!r}")
+            return False   # (raising here would corrupt memory: pythonfmu 0.7.0's exception path)
         self.time = t + h
         self.stepped = True
         self.value = self.time + self.u
