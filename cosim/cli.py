@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .commands import build_fmus, demo, modes
+from .commands import build_fmus, demo, modes, run
 
-COMMANDS = [modes, demo, build_fmus]
+COMMANDS = [modes, demo, build_fmus, run]
 
 
 def build_parser() -> argparse.ArgumentParser:
