@@ -189,6 +189,12 @@ class CoupledROM:
         self._station_p0 = np.array([s[0] for s in self._stations]).reshape(-1, 3)
         self._station_n = np.array([s[1] for s in self._stations]).reshape(-1, 3)
         self._station_psi = np.array([s[2] for s in self._stations]).reshape(-1, self.n_q)
+        # Disturbance vector positions (plant/ports.py order: per beam its point forces, then its uniform load).
+        self._force_ports, self._load_ports = [], []
+        for b in params.beams:
+            start = len(self._force_ports) + len(self._load_ports)
+            self._force_ports += list(range(start, start + len(b.force_stations)))
+            self._load_ports.append(start + len(b.force_stations))
         self._lawson_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
     # --- states ----------------------------------------------------------------------------------------------
@@ -242,7 +248,7 @@ class CoupledROM:
         voltages, tau_w = self.split_inputs(u)
         d = np.asarray(d, dtype=float)
         n_f = self._station_p0.shape[0]
-        f_point, loads, tau_d = d[:n_f], d[n_f:n_f + len(self.params.beams)], d[-3:]
+        f_point, loads, tau_d = d[self._force_ports], d[self._load_ports], d[-3:]
 
         p = self._points(eta)
         u_dot = self._n * (self._psi @ eta_dot)[:, None]

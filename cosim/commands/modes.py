@@ -11,13 +11,17 @@ from .common import add_config_argument, format_table, load_params
 def register(sub) -> None:
     p = sub.add_parser("modes", help="print natural frequencies of the plant model")
     add_config_argument(p)
-    p.add_argument("--plant", choices=["rom"], default="rom", help="which model (default: rom)")
+    p.add_argument("--plant", choices=["rom", "truth"], default="rom",
+                   help="which model: the coupled ROM or the Exudyn truth plant (default: rom)")
     p.add_argument("--clamped", action="store_true", help="beams clamped to a fixed hub")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(run=run)
 
 
 def frequencies(plant: str, params, clamped: bool) -> list[float]:
+    if plant == "truth":
+        from plant.truth import truth_frequencies     # imports Exudyn only when asked for
+        return [float(f) for f in truth_frequencies(params, clamped=clamped)]
     return [float(f) for f in CoupledROM(params).natural_frequencies(clamped=clamped)]
 
 

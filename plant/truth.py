@@ -1,0 +1,264 @@
+"""The Exudyn truth plant: a steppable Block (plant/block.py) with the ports of the ROM plant.
+
+Model: plant/truth_build.py (planar configuration: ANCF cable beams on a 2D rigid hub). Time integration:
+Exudyn's implicit generalized-alpha (spectral radius `spectral_radius`, default 0.9) at a fixed step
+`time_step` (default 1 ms), Newton relative and absolute tolerances 1e-6 (the default 1e-8 does not converge
+and the adaptive step collapses, physics.md), `automaticStepSize = False`.
+
+Stepping: one `exu.MainSolverImplicitSecondOrder` is initialised once; each `step(t, dt, u)` writes the nodal
+loads for the held inputs u (zero-order hold; point-force and uniform-load directions follow the hub attitude
+at the start of the step), sets the solver's start and end time and calls `SolveSteps`.
+
+Reaction wheels: the hub receives +tau_w (about the plane normal a) and the wheel momentum, kept here in body
+components for all three axes, follows dh_w/dt = -tau_w, as in the ROM. Torque components off a act on
+nothing in the planar model (the hub is held in the plane).
+
+Outputs (same signals as plant/rom_plant.py, noise from its MeasurementModel):
+    sensor   v = plant.pzt.sensor_gain * (phi(y2) - phi(y1)), phi the hub-frame tangent angle at the nodes
+    q, rate  rotation by theta about a, rate a dtheta/dt
+    tip      hub-frame deflection of the tip node along the beam's deflection direction [m]
+    modes    W_s = int rhoA psi_s w dy over the hub-frame deflection (ROM's mass-normalised shapes)
+
+State for rollback: ODE2 coordinates, velocities and accelerations, the generalized-alpha algorithmic
+accelerations, the algebraic (Lagrange multiplier) coordinates, time, wheel momentum, noise generator.
+"""
+from __future__ import annotations
+
+import copy
+
+import exudyn as exu
+import numpy as np
+
+from . import ports, pzt
+from .block import Block
+from .params import SatelliteParams
+from .rom_plant import MeasurementModel
+from .truth_build import PlanarModel
+from .truth_kinematics import rotation_2d
+from .truth_mesh import DEFAULT_ELEMENTS
+
+DEFAULT_TIME_STEP = 1e-3
+NEWTON_TOLERANCE = 1e-6
+
+
+def solver_settings(time_step: float, spectral_radius: float = 0.9) -> exu.SimulationSettings:
+    """Generalized-alpha, fixed step `time_step` [s], Newton tolerances 1e-6, no output files."""
+    s = exu.SimulationSettings()
+    ti = s.timeIntegration
+    for newton in (ti.newton, s.staticSolver.newton):
+        newton.relativeTolerance = NEWTON_TOLERANCE
+        newton.absoluteTolerance = NEWTON_TOLERANCE
+        newton.weightTolerancePerCoordinate = True    # RMS residual per coordinate: above the round-off floor
+    s.staticSolver.verboseMode = 0
+    s.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+    ti.automaticStepSize = False
+    ti.startTime, ti.endTime, ti.numberOfSteps = 0.0, time_step, 1
+    ti.generalizedAlpha.spectralRadius = spectral_radius
+    ti.verboseMode = 0
+    s.solution.file.write = False
+    s.solution.sensors.active = False
+    s.show.computationTime = False
+    s.show.statistics = False
+    s.show.globalTimers = False
+    return s
+
+
+def truth_frequencies(params: SatelliteParams, clamped: bool = False, elements_per_beam: int = DEFAULT_ELEMENTS,
+                      count: int | None = None) -> np.ndarray:
+    """Undamped natural frequencies [Hz] of the planar truth model at rest, ascending.
+
+    Free hub: the 3 rigid-body modes (plane translation, rotation) are dropped. `count` defaults to the ROM's
+    number of modes (sum of n_modes over the beams).
+    """
+    model = PlanarModel(params, elements_per_beam, clamped=clamped)
+    count = params.n_modes if count is None else count
+    rigid = 0 if clamped else 3
+    freqs, _ = model.mbs.ComputeODE2Eigenvalues(numberOfEigenvalues=count + rigid, convert2Frequencies=True)
+    return np.sort(np.asarray(freqs))[rigid:rigid + count]
+
+
+class TruthPlant(Block):
+    """The planar Exudyn satellite as a plant Block (inputs plant_input_ports, outputs plant_output_ports).
+
+    Args:
+        params: the satellite (the ROM's parameter set).
+        elements_per_beam: mesh target (plant/truth_mesh.py).
+        time_step: integrator step [s]; a communication step dt is split into ceil(dt / time_step) steps.
+        noise: False gives exact measurements.
+        seed: noise seed.
+        initial_rate: initial hub rate about the plane normal [rad/s] (beams move rigidly with the hub).
+        clamped: hub locked to ground (cantilever beams), for checks against beam theory.
+    """
+
+    def __init__(self, params: SatelliteParams, elements_per_beam: int = DEFAULT_ELEMENTS,
+                 time_step: float = DEFAULT_TIME_STEP, noise: bool = True, seed: int | None = 0,
+                 spectral_radius: float = 0.9, initial_rate: float = 0.0, clamped: bool = False):
+        self.params = params
+        self.model = PlanarModel(params, elements_per_beam, clamped=clamped)
+        self.time_step = time_step
+        self.noise = noise
+        inputs, outputs = ports.plant_input_ports(params), ports.plant_output_ports(params)
+        self.input_names, self.input_units = ports.names(inputs), [p.unit for p in inputs]
+        self.output_names, self.output_units = ports.names(outputs), [p.unit for p in outputs]
+        self._index_inputs()
+        self._sensor_gains = [np.array([pzt.sensor_gain(b.params, p) for p in b.params.patches])
+                              for b in self.model.beams]
+        self._patch_nodes = [(np.searchsorted(b.stations, [p.start - 1e-9 for p in b.params.patches]),
+                              np.searchsorted(b.stations, [p.end - 1e-9 for p in b.params.patches]))
+                             for b in self.model.beams]
+        self.settings = solver_settings(time_step, spectral_radius)
+        self.solver = exu.MainSolverImplicitSecondOrder()
+        if initial_rate:
+            self._set_initial_rate(initial_rate)
+        self.solver.InitializeSolver(self.model.mbs, self.settings)
+        self._last_loads: dict[int, tuple] = {}
+        self._initial = self._solver_state()
+        self.reset(seed)
+
+    # --- inputs ----------------------------------------------------------------------------------------------
+    def _index_inputs(self) -> None:
+        idx = {n: k for k, n in enumerate(self.input_names)}
+        self._voltage_index, self._force_index, self._load_index = [], [], []
+        for i, b in enumerate(self.params.beams):
+            self._voltage_index.append([idx[ports.voltage(i + 1, j + 1)] for j in range(len(b.patches))])
+            self._force_index.append([idx[f"beam{i + 1}.force{k + 1}"] for k in range(len(b.force_stations))])
+            self._load_index.append(idx[f"beam{i + 1}.distributed_load"])
+        self._wheel_index = [idx[f"hub.wheel_torque_{a}"] for a in ports.AXES]
+        self._disturbance_torque_index = [idx[f"hub.disturbance_torque_{a}"] for a in ports.AXES]
+
+    def _set_initial_rate(self, rate: float) -> None:
+        """Rigid rotation at `rate` about the hub centre: v = omega x r for every node, slopes rotate too."""
+        mbs, m = self.model.mbs, self.model
+        v = np.zeros(mbs.systemData.ODE2Size())
+        v[m.hub_ode2[2]] = rate
+        for beam in m.beams:
+            ref = beam.reference
+            v[beam.ode2[:, 0]] = -rate * ref[:, 1]
+            v[beam.ode2[:, 1]] = rate * ref[:, 0]
+            v[beam.ode2[:, 2]] = -rate * ref[:, 3]
+            v[beam.ode2[:, 3]] = rate * ref[:, 2]
+        mbs.systemData.SetODE2Coordinates_t(v, configuration=exu.ConfigurationType.Initial)
+
+    def _set_loads(self, u: np.ndarray, theta: float) -> None:
+        mbs = self.model.mbs
+        R = rotation_2d(theta)
+        for beam, vi, fi, li in zip(self.model.beams, self._voltage_index, self._force_index, self._load_index):
+            torques = beam.torque_map @ np.append(u[vi], u[li])
+            forces = beam.force_map @ np.append(u[fi], u[li])
+            direction = R @ beam.normal
+            for load, T in zip(beam.torque_loads, torques):
+                self._write_load(load, (0.0, 0.0, float(T)))
+            for load, F in zip(beam.force_loads, forces):
+                self._write_load(load, (float(F * direction[0]), float(F * direction[1]), 0.0))
+        tau = (u[self._wheel_index] + u[self._disturbance_torque_index]) @ self.model.basis.axis
+        self._write_load(self.model.hub_torque_load, (0.0, 0.0, float(tau)))
+
+    def _write_load(self, load: int, vector: tuple) -> None:
+        if self._last_loads.get(load) != vector:
+            self.model.mbs.SetLoadParameter(load, "loadVector", list(vector))
+            self._last_loads[load] = vector
+
+    # --- Block -----------------------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> None:
+        self._restore_solver_state(self._initial)
+        self.t = 0.0
+        self.wheel_momentum = np.zeros(3)
+        self._noise = MeasurementModel(self.params, seed)
+        self._y = self._measure()
+
+    def step(self, t: float, dt: float, u) -> np.ndarray:
+        u = np.asarray(u, dtype=float)
+        if u.shape != (len(self.input_names),):
+            raise ValueError(f"TruthPlant.step: expected {len(self.input_names)} inputs, got shape {u.shape}")
+        mbs = self.model.mbs
+        _, theta = self.model.hub(mbs.systemData.GetODE2Coordinates())
+        self._set_loads(u, theta)
+        it = self.solver.it
+        it.startTime, it.currentTime, it.endTime = t, t, t + dt
+        if not self.solver.SolveSteps(mbs, self.settings):
+            raise RuntimeError(f"TruthPlant: Exudyn solver failed in the step {t:.6g} s -> {t + dt:.6g} s")
+        self.wheel_momentum = self.wheel_momentum - u[self._wheel_index] * dt
+        self.t = t + dt
+        self._y = self._measure()
+        return self._y
+
+    def outputs(self) -> np.ndarray:
+        return self._y
+
+    def static_outputs(self, u) -> np.ndarray:
+        """Exact (noise-free) outputs of the static equilibrium under held inputs u (Exudyn static solver,
+        geometrically nonlinear). Needs an equilibrium: use a clamped plant or self-equilibrated loads.
+        The dynamic state is restored afterwards."""
+        saved = self.get_state()
+        self._set_loads(np.asarray(u, dtype=float), 0.0)
+        settings = solver_settings(self.time_step)
+        if not self.model.mbs.SolveStatic(settings):
+            raise RuntimeError("TruthPlant: Exudyn static solver did not converge")
+        s = self.exact_signals()
+        y = np.concatenate([s["sensor"], s["quaternion"], s["rate"], s["tip"], s["modal"]])
+        self.set_state(saved)
+        return y
+
+    # --- signals ---------------------------------------------------------------------------------------------
+    def exact_signals(self) -> dict[str, np.ndarray]:
+        """Noise-free signals at the current state: sensor, quaternion, rate, tip, modal."""
+        m = self.model
+        q = m.mbs.systemData.GetODE2Coordinates()
+        v = m.mbs.systemData.GetODE2Coordinates_t()
+        _, theta = m.hub(q)
+        sensors, tips, modal = [], [], []
+        for beam, gains, (k1, k2) in zip(m.beams, self._sensor_gains, self._patch_nodes):
+            phi = m.slope_angles(beam, q)
+            sensors.append(gains * (phi[k2] - phi[k1]))
+            tips.append(m.tip_deflection(beam, q))
+            modal.append(m.modal_coordinates(beam, q))
+        a = m.basis.axis
+        quaternion = np.array([np.cos(theta / 2), *(np.sin(theta / 2) * a)])
+        return {"sensor": np.concatenate(sensors), "quaternion": quaternion, "rate": a * v[m.hub_ode2[2]],
+                "tip": np.array(tips), "modal": np.concatenate(modal)}
+
+    def _measure(self) -> np.ndarray:
+        s = self.exact_signals()
+        v, q, w = s["sensor"], s["quaternion"], s["rate"]
+        if self.noise:
+            v, q, w = self._noise.measure(v, q, w)
+        return np.concatenate([v, q, w, s["tip"], s["modal"]])
+
+    def angular_momentum(self) -> float:
+        """Total angular momentum about the plane normal, wheels included [N m s]."""
+        sd = self.model.mbs.systemData
+        H = self.model.angular_momentum(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t())
+        return H + float(self.wheel_momentum @ self.model.basis.axis)
+
+    # --- state -----------------------------------------------------------------------------------------------
+    def _solver_state(self) -> dict:
+        sd = self.model.mbs.systemData
+        return {"q": np.array(sd.GetODE2Coordinates()), "v": np.array(sd.GetODE2Coordinates_t()),
+                "a": np.array(sd.GetODE2Coordinates_tt()), "a_alg": np.array(self.solver.GetAAlgorithmic()),
+                "ae": np.array(sd.GetAECoordinates())}
+
+    def _restore_solver_state(self, s: dict) -> None:
+        """Write a saved state back: generalized-alpha takes its algorithmic accelerations from the initial
+        accelerations when it initialises without computing them; the true accelerations are set after."""
+        sd, Initial, Current = self.model.mbs.systemData, exu.ConfigurationType.Initial, exu.ConfigurationType.Current
+        sd.SetODE2Coordinates(s["q"], configuration=Initial)
+        sd.SetODE2Coordinates_t(s["v"], configuration=Initial)
+        sd.SetODE2Coordinates_tt(s["a_alg"], configuration=Initial)
+        sd.SetAECoordinates(s["ae"], configuration=Initial)
+        ga = self.settings.timeIntegration.generalizedAlpha
+        ga.computeInitialAccelerations = False
+        self.solver.InitializeSolverInitialConditions(self.model.mbs, self.settings)
+        ga.computeInitialAccelerations = True
+        sd.SetODE2Coordinates_tt(s["a"], configuration=Current)
+        sd.SetAECoordinates(s["ae"], configuration=Current)
+
+    def get_state(self) -> dict:
+        return {"solver": self._solver_state(), "t": self.t, "wheel_momentum": self.wheel_momentum.copy(),
+                "noise": copy.deepcopy(self._noise), "y": self._y.copy()}
+
+    def set_state(self, state: dict) -> None:
+        self._restore_solver_state(state["solver"])
+        self.t = state["t"]
+        self.wheel_momentum = state["wheel_momentum"].copy()
+        self._noise = copy.deepcopy(state["noise"])
+        self._y = state["y"].copy()

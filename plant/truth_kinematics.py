@@ -1,0 +1,59 @@
+"""Kinematics of ANCF cable elements for reading the truth plant: positions, slopes, hub-frame deflection.
+
+An ANCF cable element of length h between nodes a and b carries position r and slope vector r' = dr/dy at each
+node; inside the element (xi = x / h in [0, 1]) the centre line is the cubic Hermite interpolation
+
+    r(xi) = S1 r_a + S2 r'_a + S3 r_b + S4 r'_b,
+    S1 = 1 - 3 xi^2 + 2 xi^3,  S2 = h (xi - 2 xi^2 + xi^3),  S3 = 3 xi^2 - 2 xi^3,  S4 = h (xi^3 - xi^2),
+
+the same interpolation Exudyn's ObjectANCFCable2D uses, so positions and velocities at Gauss points follow
+exactly from the nodal coordinates (no Python call per point). Gauss-Legendre points, `points_per_element`
+per element, integrate the mass-weighted products of these cubics exactly (degree 6 needs 4 points).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def hermite_shapes(xi: np.ndarray, h: float) -> np.ndarray:
+    """(len(xi), 4) values of S1..S4 at xi for an element of length h [m]."""
+    xi = np.asarray(xi, dtype=float)
+    return np.stack([1 - 3 * xi**2 + 2 * xi**3, h * (xi - 2 * xi**2 + xi**3),
+                     3 * xi**2 - 2 * xi**3, h * (xi**3 - xi**2)], axis=1)
+
+
+class BeamInterpolation:
+    """Interpolation of one beam's nodal data [r_0, r'_0, r_1, r'_1, ...] to quadrature points.
+
+    Attributes:
+        stations: node stations y_k [m]; y: quadrature stations [m]; weights: quadrature weights [m];
+        matrix: (n_points, 2 n_nodes) with rows such that r(y_g) = matrix[g] @ nodal (nodal stacked by rows).
+    """
+
+    def __init__(self, stations: np.ndarray, points_per_element: int = 4):
+        self.stations = np.asarray(stations, dtype=float)
+        xi, wi = np.polynomial.legendre.leggauss(points_per_element)
+        xi, wi = 0.5 * (xi + 1.0), 0.5 * wi
+        n_nodes = len(self.stations)
+        rows, ys, ws = [], [], []
+        for k, (a, b) in enumerate(zip(self.stations[:-1], self.stations[1:])):
+            h = b - a
+            block = np.zeros((len(xi), 2 * n_nodes))
+            block[:, 2 * k: 2 * k + 4] = hermite_shapes(xi, h)
+            rows.append(block)
+            ys.append(a + h * xi)
+            ws.append(h * wi)
+        self.matrix = np.vstack(rows)
+        self.y = np.concatenate(ys)
+        self.weights = np.concatenate(ws)
+
+
+def rotation_2d(theta: float) -> np.ndarray:
+    """Planar rotation matrix R(theta) (hub frame -> inertial plane components)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def cross_2d(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Scalar (z) cross product of rows of (N, 2) arrays."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]

@@ -1,0 +1,200 @@
+"""The Exudyn truth plant against beam theory, conservation laws, closed forms and the ROM."""
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from cosim.cli import main
+from cosim.metrics import nrmse
+from plant import pzt
+from plant.modes import cantilever_frequencies
+from plant.params import default_params
+from plant.rom import CoupledROM
+from plant.rom_plant import ROMPlant
+from plant.truth import TruthPlant, truth_frequencies
+from plant.truth_build import PlanarConfigurationError
+from plant.truth_mesh import DEFAULT_ELEMENTS, node_stations
+from tests.conftest import REDUCED
+
+
+def undamped(params):
+    for b in params.beams:
+        b.damping_ratio = 0.0
+    return params
+
+
+def diagonal_inertia(params):
+    """Table I without products of inertia: the planar model represents this hub exactly."""
+    params.hub.inertia = np.diag(np.diag(np.asarray(params.hub.inertia))).tolist()
+    return params
+
+
+def run(plant, inputs_at, steps, dt=0.01):
+    """Outputs after each step; inputs_at(k) -> dict of port values for step k."""
+    return np.array([plant.step(k * dt, dt, plant.input_vector(inputs_at(k))) for k in range(steps)])
+
+
+def impulse_nrmse(params, amplitude, steps, names):
+    """NRMSE of truth against ROM outputs for a 10 ms tip pulse `amplitude` [N] on beam 1 at t = 0.1 s."""
+    truth, rom = TruthPlant(params, noise=False), ROMPlant(params, noise=False)
+    pulse = lambda k: {"beam1.force1": amplitude if k == 10 else 0.0}  # noqa: E731
+    yt, yr = run(truth, pulse, steps), run(rom, pulse, steps)
+    cols = [truth.output_names.index(n) for n in names]
+    return {n: nrmse(yr[:, c], yt[:, c]) for n, c in zip(names, cols)}
+
+
+# --- mesh ----------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("elements", [4, 7, DEFAULT_ELEMENTS, 32])
+def test_nodes_fall_on_patch_edges_and_force_stations(params, elements):
+    stations = node_stations(params.beams[0], elements)
+    for y in (0.0, 0.1, 0.2, 0.5, 0.6, 0.9, 1.0):
+        assert np.min(np.abs(stations - y)) < 1e-12
+    assert np.all(np.diff(stations) > 0)
+
+
+# --- frequencies ---------------------------------------------------------------------------------------------
+def test_clamped_frequencies_converge_to_euler_bernoulli(params):
+    b = params.beams[0]
+    exact = cantilever_frequencies(3, b.length, b.bending_stiffness, b.mass_per_length) / (2 * np.pi)
+    errors = []
+    for n in (2, 5, DEFAULT_ELEMENTS):
+        f = truth_frequencies(params, clamped=True, elements_per_beam=n)[::2]   # two identical beams
+        errors.append(np.abs(f / exact - 1))
+    errors = np.array(errors)
+    assert np.all(np.diff(errors[:, 1:], axis=0) < 0), errors      # modes 2, 3 converge monotonically
+    assert errors[-1].max() < 1e-3, errors[-1]                        # < 0.1 % at the default mesh
+
+
+def test_free_hub_frequencies_agree_with_rom():
+    params = diagonal_inertia(default_params())
+    truth = truth_frequencies(params)
+    rom = CoupledROM(params).natural_frequencies()
+    # Both have hub translation and rotation; the ROM's 3-mode truncation is the difference (< 0.05 %).
+    np.testing.assert_allclose(truth, rom, rtol=5e-4)
+    clamped = truth_frequencies(params, clamped=True)
+    assert truth[1] > 1.5 * clamped[1]        # the rotation-coupled first mode stiffens strongly (2.50 Hz)
+
+
+def test_cli_modes_truth_prints_frequencies(capsys):
+    assert main(["modes", "--plant", "truth", "--clamped", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["plant"] == "truth" and abs(out["frequencies_hz"][0] - 1.6333) < 1e-3
+
+
+# --- ports and state -----------------------------------------------------------------------------------------
+def test_ports_match_rom_plant(params):
+    truth, rom = TruthPlant(params), ROMPlant(params)
+    assert truth.input_names == rom.input_names and truth.output_names == rom.output_names
+    assert truth.input_units == rom.input_units and truth.output_units == rom.output_units
+
+
+def test_get_set_state_rolls_back_exactly(params):
+    plant = TruthPlant(params, seed=3)
+    run(plant, lambda k: {"beam1.force1": 5.0, "beam2.pzt1.voltage": 50.0}, 5)
+    saved = plant.get_state()
+    first = [plant.step((5 + k) * 0.01, 0.01, plant.input_vector({"hub.wheel_torque_x": 0.1})) for k in range(5)]
+    plant.set_state(saved)
+    again = [plant.step((5 + k) * 0.01, 0.01, plant.input_vector({"hub.wheel_torque_x": 0.1})) for k in range(5)]
+    np.testing.assert_array_equal(np.array(first), np.array(again))     # noise, solver, wheels all restored
+    plant.reset(3)
+    y0 = run(plant, lambda k: {"beam1.force1": 5.0}, 3)
+    plant.reset(3)
+    np.testing.assert_array_equal(y0, run(plant, lambda k: {"beam1.force1": 5.0}, 3))
+
+
+def test_out_of_plane_beam_is_rejected(params):
+    params.beams[1] = dataclasses.replace(params.beams[1], deflection=[1.0, 0.0, 0.0])
+    with pytest.raises(PlanarConfigurationError, match=r"beams\[1\]\.deflection"):
+        TruthPlant(params)
+
+
+# --- conservation --------------------------------------------------------------------------------------------
+def test_angular_momentum_held_without_external_torque(params):
+    """Spinning hub, PZT voltages and wheel torque (internal exchanges): H incl. wheels held.
+
+    Band: 2e-5 |H0| over 1 s (generalized-alpha's numerical dissipation at spectral radius 0.9) plus
+    max|tau_w| h / 2 (a held torque enters the integrator half a 1 ms step late after each change).
+    """
+    plant = TruthPlant(params, noise=False, initial_rate=0.05)
+    H0 = plant.angular_momentum()
+    H = []
+    for k in range(100):
+        plant.step(k * 0.01, 0.01, plant.input_vector({"beam1.pzt1.voltage": 100.0, "beam2.pzt2.voltage": -80.0,
+                                                       "hub.wheel_torque_x": 0.05 * np.sin(k / 10)}))
+        H.append(plant.angular_momentum())
+    rhoA = params.beams[0].mass_per_length
+    assert H0 == pytest.approx(0.05 * (plant.model.hub_inertia + 2 * rhoA * (1.25**3 - 0.25**3) / 3), rel=1e-9)
+    band = 2e-5 * abs(H0) + 0.5 * 0.05 * plant.time_step
+    assert np.max(np.abs(np.array(H) - H0)) < band, np.max(np.abs(np.array(H) - H0))
+
+
+def test_pzt_pairs_exert_no_net_torque(params):
+    plant = TruthPlant(params, noise=False)
+    y = run(plant, lambda k: {"beam1.pzt1.voltage": 100.0, "beam2.pzt1.voltage": 100.0}, 100)
+    rate = y[:, plant.output_names.index("hub.rate_x")]
+    assert abs(plant.angular_momentum()) < 1e-9
+    # The same moment as an external hub torque would spin the hub up to M t / J_total after 1 s.
+    M = pzt.moment_per_volt(params.beams[0], params.beams[0].patches[0]) * 100.0
+    J_total = plant.model.hub_inertia + 2 * params.beams[0].mass_per_length * (1.25**3 - 0.25**3) / 3
+    assert np.max(np.abs(rate)) < 0.02 * M * 1.0 / J_total
+    assert abs(rate.mean()) < 0.2 * np.max(np.abs(rate))
+
+
+# --- statics -------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("j", [0, 1, 2])
+def test_static_pzt_deflection_matches_closed_form_and_rom(params, j):
+    plant = TruthPlant(params, noise=False, clamped=True)
+    beam, patch = params.beams[0], params.beams[0].patches[j]
+    y = plant.output_dict(plant.static_outputs(plant.input_vector({f"beam1.pzt{j + 1}.voltage": 100.0})))
+    assert y["beam1.tip_deflection"] == pytest.approx(pzt.static_tip_deflection(beam, patch, 100.0), rel=1e-5)
+    # Own sensor: slope jump M l / EI across the patch, exactly.
+    expected = pzt.sensor_gain(beam, patch) * pzt.moment_per_volt(beam, patch) * 100.0 * patch.length / \
+        beam.bending_stiffness
+    assert y[f"beam1.pzt{j + 1}.sensor"] == pytest.approx(expected, rel=1e-5)
+    # ROM statics K W = B V: the projection of the exact static shape gives exactly these W.
+    rom = CoupledROM(params)
+    W = np.linalg.solve(rom.stiffness, rom.pzt_modal_force @ plant.input_vector(
+        {f"beam1.pzt{j + 1}.voltage": 100.0})[:rom.n_pzt])
+    np.testing.assert_allclose([y[f"beam1.mode{s}"] for s in (1, 2, 3)], W[:3], rtol=1e-4, atol=1e-12)
+    if j == 0:   # the root patch: the 3-mode ROM's tip is within 1 % of the truth (truncation)
+        assert rom.tip_deflections(rom.initial_state(modal=W))[0] == pytest.approx(y["beam1.tip_deflection"],
+                                                                                      rel=0.01)
+
+
+# --- dynamics against the ROM --------------------------------------------------------------------------------
+IMPULSE_OUTPUTS = ["beam1.tip_deflection", "beam2.tip_deflection", "beam1.mode1", "beam2.mode1", "hub.rate_x"]
+
+
+def test_small_impulse_response_agrees_with_rom():
+    """1 N x 10 ms at beam 1's tip, 2 s, no structural damping (so that only the models differ).
+
+    Bound: NRMSE < 5 % on tips and first modal coordinates, < 20 % on the hub rate (which carries the
+    high modes the 3-mode ROM drops and the 1 ms generalized-alpha step disperses).
+    """
+    params = diagonal_inertia(undamped(default_params()))
+    err = impulse_nrmse(params, 1.0, 200, IMPULSE_OUTPUTS)
+    for name in IMPULSE_OUTPUTS[:4]:
+        assert err[name] < 0.05, err
+    assert err["hub.rate_x"] < 0.2, err
+
+
+def test_large_impulse_departs_from_rom():
+    """At 100 N x 10 ms (tip ~0.25 m, 25 % of the length) the geometric nonlinearity shows."""
+    params = diagonal_inertia(undamped(default_params()))
+    small = impulse_nrmse(params, 1.0, 150, IMPULSE_OUTPUTS[:1])["beam1.tip_deflection"]
+    large = impulse_nrmse(params, 100.0, 150, IMPULSE_OUTPUTS[:1])["beam1.tip_deflection"]
+    assert large > 2 * small, (small, large)
+
+
+@pytest.mark.validation
+def test_rom_validity_limit_sweep():
+    """NRMSE of the tip response against pulse amplitude: grows monotonically; the ROM stays within 10 %
+    up to about 100 N x 10 ms (peak tip deflection ~0.25 m, docs/truth.md)."""
+    params = diagonal_inertia(undamped(default_params()))
+    amplitudes = [1.0, 50.0, 150.0] if REDUCED else [1.0, 20.0, 50.0, 100.0, 150.0, 200.0]
+    steps = 150 if REDUCED else 300
+    errors = [impulse_nrmse(params, a, steps, IMPULSE_OUTPUTS[:1])["beam1.tip_deflection"] for a in amplitudes]
+    print("amplitude [N] -> tip NRMSE:", dict(zip(amplitudes, np.round(errors, 4))))
+    assert np.all(np.diff(errors) > 0), errors
+    assert errors[0] < 0.05 and errors[-1] > 0.1, errors
