@@ -24,6 +24,7 @@ from .adapter import PARAMS_RESOURCE
 REGISTRY: dict[str, str] = {
     "rom_plant": "fmus.rom_plant_fmu",
     "pd_controller": "fmus.pd_fmu",
+    "truth_plant": "fmus.truth_plant_fmu",
 }
 
 PACKAGES = ("plant", "controllers", "fmus")

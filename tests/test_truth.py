@@ -198,3 +198,47 @@ def test_rom_validity_limit_sweep():
     print("amplitude [N] -> tip NRMSE:", dict(zip(amplitudes, np.round(errors, 4))))
     assert np.all(np.diff(errors) > 0), errors
     assert errors[0] < 0.05 and errors[-1] > 0.1, errors
+
+
+# --- FMU -----------------------------------------------------------------------------------------------------
+def test_truth_fmu_matches_the_block_and_rolls_back(tmp_path, params):
+    from fmpy import extract, read_model_description, simulate_fmu
+    from fmpy.fmi2 import FMU2Slave
+
+    from fmus.build import build_fmu
+
+    path = build_fmu("truth_plant", tmp_path / "fmus")
+    result = simulate_fmu(str(path), stop_time=0.1, step_size=0.01,
+                          start_values={"beam1.force1": 2.0, "noise": False}, output=["beam1.tip_deflection"])
+    plant = TruthPlant(params, noise=False)
+    y = run(plant, lambda k: {"beam1.force1": 2.0}, 10)
+    tip = y[:, plant.output_names.index("beam1.tip_deflection")]
+    assert tip[-1] > 1e-4
+    np.testing.assert_allclose(result["beam1.tip_deflection"][1:], tip, rtol=1e-9, atol=1e-14)
+
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path), unzipdir=tmp_path / "x"),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="truth")
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.setReal([vr["beam1.force1"]], [5.0])
+    for k in range(3):
+        slave.doStep(k * 0.01, 0.01)
+    saved = slave.deSerializeFMUstate(slave.serializeFMUstate(slave.getFMUstate()))
+    outs = [vr[n] for n in plant.output_names]
+
+    def more():
+        rows = []
+        for k in range(3, 6):
+            slave.doStep(k * 0.01, 0.01)
+            rows.append(slave.getReal(outs))
+        return np.array(rows)
+
+    first = more()
+    slave.setFMUstate(saved)
+    np.testing.assert_array_equal(more(), first)
+    slave.terminate()
+    slave.freeInstance()

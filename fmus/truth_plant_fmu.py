@@ -1,0 +1,24 @@
+"""FMU slave script: the Exudyn truth plant (plant/truth.py) with the ports of plant/ports.py.
+
+Same inputs and outputs as the ROM plant FMU; whole-state get/set restores the Exudyn solver state
+(coordinates, velocities, accelerations, generalized-alpha algorithmic accelerations). Needs exudyn on the
+importing machine. The module name is unique among the FMU scripts (pythonfmu#228).
+"""
+from fmus import adapter
+from plant.truth import DEFAULT_TIME_STEP, TruthPlant
+from plant.truth_mesh import DEFAULT_ELEMENTS
+
+
+class FlexsatTruthPlant(adapter.BlockSlave):
+    description = "flexsat Exudyn truth plant: planar ANCF cable beams clamped to a rigid hub, PZT moment pairs"
+    options = {
+        "elements_per_beam": adapter.Option(DEFAULT_ELEMENTS, description="ANCF elements per beam (mesh target)"),
+        "time_step": adapter.Option(DEFAULT_TIME_STEP, "s", "generalized-alpha step"),
+        "noise": adapter.Option(True, description="add sensor noise of the parameter set to the measurements"),
+        "seed": adapter.Option(0, description="seed of the sensor-noise generator"),
+    }
+
+    @staticmethod
+    def make_block(params, options):
+        return TruthPlant(params, elements_per_beam=options["elements_per_beam"], time_step=options["time_step"],
+                          noise=options["noise"], seed=options["seed"])
