@@ -198,6 +198,12 @@ class CoupledROM:
         self._station_p0 = np.array([s[0] for s in self._stations]).reshape(-1, 3)
         self._station_n = np.array([s[1] for s in self._stations]).reshape(-1, 3)
         self._station_psi = np.array([s[2] for s in self._stations]).reshape(-1, self.n_q)
+        # Disturbance vector positions (plant/ports.py order: per beam its point forces, then its uniform load).
+        self._force_ports, self._load_ports = [], []
+        for b in params.beams:
+            start = len(self._force_ports) + len(self._load_ports)
+            self._force_ports += list(range(start, start + len(b.force_stations)))
+            self._load_ports.append(start + len(b.force_stations))
         self._etd_cache: dict[float, dict[str, np.ndarray]] = {}
 
     # --- states ----------------------------------------------------------------------------------------------
@@ -251,7 +257,7 @@ class CoupledROM:
         voltages, tau_w = self.split_inputs(u)
         d = np.asarray(d, dtype=float)
         n_f = self._station_p0.shape[0]
-        f_point, loads, tau_d = d[:n_f], d[n_f:n_f + len(self.params.beams)], d[-3:]
+        f_point, loads, tau_d = d[self._force_ports], d[self._load_ports], d[-3:]
 
         p = self._points(eta)
         u_dot = self._n * (self._psi @ eta_dot)[:, None]
@@ -447,17 +453,18 @@ class CoupledROM:
         Fu[6:, :self.n_pzt] = self.pzt_modal_force
         Fu[3:6, self.n_pzt:] = np.eye(3)
         Fd = np.zeros((nn, self.n_d))
-        n_f = self._station_p0.shape[0]
-        Fd[:3, :n_f] = self._station_n.T
-        Fd[3:6, :n_f] = np.cross(self._station_p0, self._station_n).T
-        Fd[6:, :n_f] = self._station_psi.T
+        fp = self._force_ports
+        Fd[:3, fp] = self._station_n.T
+        Fd[3:6, fp] = np.cross(self._station_p0, self._station_n).T
+        Fd[6:, fp] = self._station_psi.T
         p = self._points(eta)
         for i in range(len(self.params.beams)):
             on = self._owner == i
             F = self._n[on] * self._w[on][:, None]
-            Fd[:3, n_f + i] = F.sum(axis=0)
-            Fd[3:6, n_f + i] = _cross(p[on], F).sum(axis=0)
-            Fd[6:, n_f + i] = self._psi[on].T @ self._w[on]
+            k = self._load_ports[i]
+            Fd[:3, k] = F.sum(axis=0)
+            Fd[3:6, k] = _cross(p[on], F).sum(axis=0)
+            Fd[6:, k] = self._psi[on].T @ self._w[on]
         Fd[3:6, -3:] = np.eye(3)
         B = np.zeros((L.size, self.n_u))
         E = np.zeros((L.size, self.n_d))

@@ -188,3 +188,29 @@ def test_integrator_is_stable_and_accurate_with_stiff_upper_modes():
     assert np.all(np.isfinite(coarse))
     assert np.abs(coarse - fine).max() < 1e-6
     assert abs(rom.energy(coarse) - rom.energy(x)) / rom.energy(x) < 1e-6
+
+
+@pytest.mark.parametrize("port, closed_form", [
+    ("beam1.force1", lambda EI, L: L**3 / (3 * EI)),          # unit tip force: P L^3 / (3 EI)
+    ("beam1.distributed_load", lambda EI, L: L**4 / (8 * EI)),  # unit uniform load: q L^4 / (8 EI)
+    ("beam2.force1", lambda EI, L: L**3 / (3 * EI)),
+    ("beam2.distributed_load", lambda EI, L: L**4 / (8 * EI)),
+])
+def test_external_loads_reach_their_beam_with_the_cantilever_static_deflection(port, closed_form):
+    """Each disturbance port loads its own beam (port order of plant/ports.py) and, on the clamped modes,
+    gives the closed-form static tip deflection."""
+    from plant import ports
+    p = default_params(n_modes=12)
+    rom = CoupledROM(p)
+    d = np.zeros(rom.n_d)
+    d[ports.names(ports.disturbance_ports(p)).index(port)] = 1.0
+    Q = rom.generalized_forces(rom.initial_state(), np.zeros(rom.n_u), d)
+    static_modal = np.linalg.solve(rom.stiffness, Q[6:])
+    tips = rom.tip_matrix @ static_modal
+    loaded = int(port[4]) - 1
+    b = p.beams[loaded]
+    assert tips[loaded] == pytest.approx(closed_form(b.bending_stiffness, b.length), rel=1e-3)
+    assert tips[1 - loaded] == 0.0
+    _, E = rom.input_matrices(rom.initial_state())
+    _, _, E_fd = rom.jacobians(rom.initial_state(), np.zeros(rom.n_u))
+    assert np.allclose(E, E_fd, rtol=1e-6, atol=1e-9)
