@@ -33,7 +33,6 @@ from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
-from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.variables import Boolean, Integer, Real
 
@@ -90,7 +89,6 @@ class BlockSlave(Fmi2Slave):
         self._param_values = {f.name: f.start for f in self._flat}
         self._option_values = {name: opt.start for name, opt in self.options.items()}
         self._initialized = False
-        self._init_error: str | None = None
         self._time = 0.0
         self.block = self.make_block(self._base_params, dict(self._option_values))
         self._u = np.zeros(len(self.block.input_names))
@@ -164,32 +162,20 @@ class BlockSlave(Fmi2Slave):
         self._time = float(start_time)
 
     def exit_initialization_mode(self):
-        """Rebuild the block if a parameter or option changed; reset it (seeded); outputs valid from here.
-
-        A bad parameter is logged (status error) and fails the first doStep instead of raising: an exception
-        inside a pythonfmu 0.7.0 callback corrupts the interpreter's memory (a later segfault in the host).
-        """
+        """Rebuild the block if a parameter or option changed; reset it (seeded); outputs valid from here."""
         changed = {f.name: self._param_values[f.name] for f in self._flat
                    if self._param_values[f.name] != f.start}
-        try:
-            if changed or self._option_values != {n: o.start for n, o in self.options.items()}:
-                params = flat_parameters.apply(self._base_params, changed)
-                self.block = self.make_block(params, dict(self._option_values))
-            self._y = np.array(self.block.outputs(), dtype=float)
-        except Exception as exc:  # noqa: BLE001 - every error must stay inside the slave (see above)
-            self._init_error = f"initialization failed: {exc}"
-            self.log(self._init_error, status=Fmi2Status.error)
-            return
+        if changed or self._option_values != {n: o.start for n, o in self.options.items()}:
+            params = flat_parameters.apply(self._base_params, changed)
+            self.block = self.make_block(params, dict(self._option_values))
+        self._y = np.array(self.block.outputs(), dtype=float)
         self._initialized = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if self._init_error:
-            self.log(f"doStep({current_time}, {step_size}) refused: {self._init_error}", status=Fmi2Status.error)
-            return False
         try:
             self._y = np.array(self.block.step(current_time, step_size, self._u.copy()), dtype=float)
-        except Exception as exc:  # noqa: BLE001 - see exit_initialization_mode
-            self.log(f"doStep({current_time}, {step_size}) failed: {exc}", status=Fmi2Status.error)
+        except (FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:
+            self.log(f"doStep({current_time}, {step_size}) failed: {exc}")
             return False
         self._time = current_time + step_size
         return True

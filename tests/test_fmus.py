@@ -6,7 +6,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from fmpy import extract, fmi2, read_model_description, simulate_fmu
+from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
@@ -30,25 +30,15 @@ def fmu_dir(tmp_path_factory):
     return out
 
 
-def _capturing_callbacks(sink):
-    """FMI callbacks whose logger hands each message text to `sink`."""
-    callbacks = fmi2.fmi2CallbackFunctions()
-    callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(lambda env, name, status, category, message:
-                                                   sink(message.decode(errors="replace")))
-    callbacks.allocateMemory = fmi2.defaultCallbacks.allocateMemory
-    callbacks.freeMemory = fmi2.defaultCallbacks.freeMemory
-    return callbacks
-
-
 class Instance:
     """A bare fmpy FMI 2 co-simulation instance with name-based access (for the tests' own loops)."""
 
-    def __init__(self, path, name, start_values=None, tmp=None, logger=None):
+    def __init__(self, path, name, start_values=None, tmp=None):
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(path), unzipdir=tmp),
                                modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.slave.instantiate(callbacks=_capturing_callbacks(logger) if logger else None, loggingOn=bool(logger))
+        self.slave.instantiate()
         self.slave.setupExperiment(startTime=0.0)
         self.slave.enterInitializationMode()
         for key, value in (start_values or {}).items():
@@ -266,15 +256,9 @@ def test_fmi_parameter_set_before_initialization_rebuilds_the_block(fmu_dir, par
     plant.close()
 
 
-def test_invalid_fmi_parameter_fails_the_first_step_and_names_the_field(fmu_dir, tmp_path):
-    """The error stays inside the slave (pythonfmu 0.7.0 corrupts memory when a callback raises): it is logged
-    and the first doStep returns an error status."""
-    messages = []
-    inst = Instance(fmu_dir / "rom_plant.fmu", "bad", {"params.beams[1].length": -1.0}, tmp=tmp_path,
-                    logger=messages.append)
-    with pytest.raises(FMICallException, match="fmi2DoStep"):
-        inst.slave.doStep(0.0, 0.01)
-    assert any("beams[1].length" in m for m in messages)
+def test_invalid_fmi_parameter_fails_initialization(fmu_dir, tmp_path):
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
+        Instance(fmu_dir / "rom_plant.fmu", "bad", {"params.beams[1].length": -1.0}, tmp=tmp_path)
 
 
 # --- an FMU that pythonfmu did not make (tests/cfmu) ----------------------------------------------------------
