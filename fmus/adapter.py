@@ -25,6 +25,8 @@ the registered variables (pythonfmu's default); serialised states are pickled.
 """
 from __future__ import annotations
 
+import ctypes
+import functools
 import pickle
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,6 +67,30 @@ class UnitReal(Real):
         if self.unit:
             node.find("Real").set("unit", self.unit)
         return node
+
+
+def _hold_references(slave: Fmi2Slave) -> None:
+    """Work around a reference-count bug of pythonfmu 0.7.0's C++ layer.
+
+    When a Python call raises, pythonfmu (handle_py_exception -> cleanPyObject) releases its references to the
+    slave class, the slave instance and its log queue, returns fmi2Fatal, and releases them again in
+    fmi2FreeInstance. The second release frees objects that are still alive and the next garbage collection
+    of the host process crashes (measured: segfault in gc). One extra reference per raised exception balances it.
+    """
+    for obj in (type(slave), slave, slave.log_queue):
+        ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
+
+
+def _entry_point(method):
+    """Wrap an FMI entry point so that an exception leaving it keeps pythonfmu's references balanced."""
+    @functools.wraps(method)
+    def guarded(self, *args):
+        try:
+            return method(self, *args)
+        except BaseException:
+            _hold_references(self)
+            raise
+    return guarded
 
 
 class BlockSlave(Fmi2Slave):
@@ -158,9 +184,11 @@ class BlockSlave(Fmi2Slave):
         return root
 
     # --- FMI calls --------------------------------------------------------------------------------------
+    @_entry_point
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None):
         self._time = float(start_time)
 
+    @_entry_point
     def exit_initialization_mode(self):
         """Rebuild the block if a parameter or option changed; reset it (seeded); outputs valid from here."""
         changed = {f.name: self._param_values[f.name] for f in self._flat
@@ -171,6 +199,7 @@ class BlockSlave(Fmi2Slave):
         self._y = np.array(self.block.outputs(), dtype=float)
         self._initialized = True
 
+    @_entry_point
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
             self._y = np.array(self.block.step(current_time, step_size, self._u.copy()), dtype=float)
@@ -180,11 +209,24 @@ class BlockSlave(Fmi2Slave):
         self._time = current_time + step_size
         return True
 
+    set_real = _entry_point(Fmi2Slave.set_real)
+    set_integer = _entry_point(Fmi2Slave.set_integer)
+    set_boolean = _entry_point(Fmi2Slave.set_boolean)
+    set_string = _entry_point(Fmi2Slave.set_string)
+    get_real = _entry_point(Fmi2Slave.get_real)
+    get_integer = _entry_point(Fmi2Slave.get_integer)
+    get_boolean = _entry_point(Fmi2Slave.get_boolean)
+    get_string = _entry_point(Fmi2Slave.get_string)
+    enter_initialization_mode = _entry_point(Fmi2Slave.enter_initialization_mode)
+    terminate = _entry_point(Fmi2Slave.terminate)
+
     # --- whole-state get/set -------------------------------------------------------------------------
+    @_entry_point
     def _get_fmu_state(self) -> dict:
         return {"block": self.block.get_state(), "inputs": self._u.copy(), "outputs": self._y.copy(),
                 "time": self._time, "initialized": self._initialized}
 
+    @_entry_point
     def _set_fmu_state(self, state: dict) -> None:
         self.block.set_state(state["block"])
         self._u = state["inputs"].copy()

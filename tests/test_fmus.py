@@ -344,3 +344,25 @@ def test_c_fmu_coupled_with_our_fmus(fmu_dir, c_fmu, params, tmp_path):
     late = np.arange(1, len(tip) + 1) * dt > 1.5
     assert np.max(np.abs(amplified)) > 1.0                        # the amplifier carried the command
     assert np.sqrt(np.mean(np.array(tip)[late] ** 2)) < 0.7 * np.sqrt(np.mean(open_loop[1:][late] ** 2))
+
+
+def test_failed_fmi_call_keeps_python_references_balanced(fmu_dir, tmp_path):
+    """pythonfmu 0.7.0 releases the slave's references twice after a raised exception (fmus/adapter.py,
+    _hold_references). After a failed call and fmi2FreeInstance the slave instance must be released like after
+    a clean cycle (collected by the next gc); an unbalanced count leaves it in a corrupt state that crashes the
+    host at a later garbage collection."""
+    import gc
+
+    def live_slaves() -> int:
+        gc.collect()
+        return sum(type(o).__name__ == "FlexsatRomPlant" for o in gc.get_objects())
+
+    baseline = live_slaves()
+    for k, fail in enumerate([False, True]):
+        plant = Instance(fmu_dir / "rom_plant.fmu", f"refs{k}", tmp=tmp_path / f"r{k}")
+        assert live_slaves() == baseline + 1
+        if fail:
+            with pytest.raises(FMICallException, match="fmi2SetReal"):
+                plant.set(["params.hub.mass"], [1.0])
+        plant.close()
+        assert live_slaves() == baseline
