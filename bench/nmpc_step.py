@@ -2,7 +2,8 @@
 
 Runs the NMPC closed loop on the ROM under the 20 N tip impulse, records the QP of every sample, then solves
 each recorded QP with both paths (DAQP warm-started as in the controller) and times the whole controller step
-(Kalman update + linearisation + ZOH + condensing + QP + Kalman prediction) for both linearisation policies.
+(Kalman update + linearisation + ZOH + condensing + QP + Kalman prediction) in the closed loop, for the
+Clarabel path and for DAQP with both linearisation policies, and its parts.
 Prints median and 95th percentile [us] and the ratio. Usage: python bench/nmpc_step.py [duration_s]
 BLAS threads are pinned to 1 (tiny matrices: threading only adds contention).
 """
@@ -63,19 +64,25 @@ def main(duration: float = 1.0) -> None:
     print(f"ratio clarabel / daqp (median): {ratio:.0f}x; max |u0 difference| (scaled) "
           f"{np.abs(first['clarabel'] - first['daqp']).max():.1e}")
 
-    for label, settings in (("every sample", NMPCSettings(relinearize_tol=0.0)),
-                            ("reuse within 0.5", NMPCSettings(relinearize_tol=0.5)),
-                            ("clarabel, every sample", NMPCSettings(solver="clarabel"))):
+    base = None
+    for label, settings in (("clarabel, every sample", NMPCSettings(solver="clarabel", relinearize_tol=0.0)),
+                            ("daqp, every sample", NMPCSettings(relinearize_tol=0.0)),
+                            ("daqp, default tol 2", NMPCSettings())):
         c = NMPCController(params, settings)
         run_impulse(params, c, duration)
         med, p95 = stats(c.stats["step_time"])
+        base = base or med
         print(f"controller step ({label:22s}) median {med:8.1f} us   p95 {p95:8.1f} us   "
-              f"linearisations {c.stats['linearizations']}/{c.stats['steps']}")
+              f"linearisations {c.stats['linearizations']}/{c.stats['steps']}   ratio vs clarabel {base / med:5.1f}x")
     m = ctrl.model
     z = np.ones(m.n_z)
+    dm = m.discrete(z, np.zeros(3))
+    y0 = np.r_[np.zeros(m.n_pzt), 1.0, np.zeros(6)]
     for label, fun in (("CoupledROM.linearize (closed form)", lambda: m.rom.linearize(m.full_state(z), np.zeros(9))),
                        ("CoupledROM.jacobians (central diff.)", lambda: m.rom.jacobians(m.full_state(z), np.zeros(9))),
-                       ("ControlModel.discrete (lin. + ZOH)", lambda: m.discrete(z, np.zeros(3)))):
+                       ("ControlModel.discrete (lin. + ZOH)", lambda: m.discrete(z, np.zeros(3))),
+                       ("NMPCController.condense (LTI)", lambda: ctrl.condense([dm] * ctrl.settings.prediction_horizon)),
+                       ("KalmanEstimator.update", lambda: ctrl.estimator.update(y0))):
         t = []
         for _ in range(30):
             t0 = time.perf_counter()

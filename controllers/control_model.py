@@ -79,6 +79,8 @@ class ControlModel:
         self.input_min = np.concatenate([v_min, np.full(3, -tau)])
         self.input_max = np.concatenate([v_max, np.full(3, tau)])
         self.input_scale = np.maximum(np.abs(self.input_min), np.abs(self.input_max))
+        self._state_ratio = self.state_scale[None, :] / self.state_scale[:, None]    # A_s = S^-1 A S
+        self._input_ratio = self.input_scale[None, :] / self.state_scale[:, None]    # B_s = S^-1 B S_u
 
         # Scaled output maps: measurements y = [PZT sensor voltages, theta, omega], tip deflections.
         S = self.state_scale
@@ -130,20 +132,19 @@ class ControlModel:
         q0 = x[self.rom.layout.quaternion][0]
         n, k = self.n_z, 3
         A = np.zeros((n, n))
-        fz = np.zeros(n)
+        fz = np.empty(n)
         A[self.theta, self.theta] = -np.outer(omega, theta) / (4.0 * q0) - 0.5 * skew(omega)
         A[self.theta, self.rate] = q0 * np.eye(3) + 0.5 * skew(theta)
-        fz[self.theta] = q0 * omega + 0.5 * np.cross(theta, omega)
+        fz[self.theta] = q0 * omega + 0.5 * skew(theta) @ omega
         rows = self._rom_rows
-        A[k:, k:] = A_rom[np.ix_(rows, rows)]
+        A[k:, k:] = A_rom[rows][:, rows]
         fz[k:] = f[rows]
         B = np.zeros((n, self.n_u))
         B[k:] = B_rom[rows]
         # Scale: z = S^-1 z_phys, u = S_u^-1 u_phys.
-        S, Su = self.state_scale, self.input_scale
-        A_s = A * S[None, :] / S[:, None]
-        B_s = B * Su[None, :] / S[:, None]
-        f_s = fz / S
+        A_s = A * self._state_ratio
+        B_s = B * self._input_ratio
+        f_s = fz / self.state_scale
         return A_s, B_s, f_s - A_s @ z
 
     def discrete(self, z, h_w) -> DiscreteModel:

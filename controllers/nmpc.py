@@ -4,8 +4,9 @@ At each sample k (dt = 0.01 s):
 1. Kalman update with the measurements (controllers/estimator.py) -> scaled state estimate z_k.
 2. Linearise the nonlinear coupled ROM at z_k and discretise with a ZOH (controllers/control_model.py,
    plant.rom.CoupledROM.linearize): z(j+1) = Ad z(j) + Bd u(j) + cd (Eq. 22-24, with the affine term of a
-   linearisation away from equilibrium). The linearisation is reused while the estimate stays within
-   `relinearize_tol` (scaled units) of the last linearisation point (0: every sample, the paper's scheme).
+   linearisation away from equilibrium). The linearisation and its condensed QP (H, F, g0) are reused while
+   the estimate stays within `relinearize_tol` (scaled units, max norm; default 2) of the last linearisation
+   point: the affine model's error there is second order in the distance (0: every sample, the paper's scheme).
    Optionally (`sqp_iterations` > 0) re-linearise along the predicted trajectory, Eq. 27's A(g(k+j)), and
    re-solve (SQP-style iterations).
 3. Condensed QP over the prediction horizon Np = 10 with control horizon Nc = 5 (u(j) = u(Nc-1) for j >= Nc):
@@ -58,7 +59,8 @@ class NMPCSettings:
     control_horizon: int = 5
     solver: str = "daqp"           # "daqp" (fast path) or "clarabel" (cvxpy + Clarabel, DPP)
     terminal_cost: bool = True
-    relinearize_tol: float = 0.0   # re-linearise when max |z - z_lin| exceeds this (scaled); 0 = every sample
+    relinearize_tol: float = 2.0   # re-linearise when max |z - z_lin| exceeds this (scaled); 0 = every sample
+                                   # (docs/nmpc.md: tip RMS within 1e-5 of every-sample, ~1/3 of the samples)
     sqp_iterations: int = 0        # extra re-linearisations along the predicted trajectory per sample
     kkt_tol: float = 1e-6
     weights: NMPCWeights = field(default_factory=NMPCWeights)
@@ -87,6 +89,7 @@ class NMPCController(Controller):
         self.terminal = solve_discrete_are(rest.Ad, rest.Bd, self.Ky, self.Ks)
         BtP = rest.Bd.T @ self.terminal
         self.lqr_gain = np.linalg.solve(self.Ks + BtP @ rest.Bd, BtP @ rest.Ad)
+        self._condensing_structure()
         self.solver = make_solver(s.solver, self.n_x, self.lb, self.ub)
         self.estimator = KalmanEstimator(m, s.estimator)
         self.reset()
@@ -115,28 +118,73 @@ class NMPCController(Controller):
                           solve_time=[], step_time=[])
 
     # --- condensed QP ----------------------------------------------------------------------------------------
-    def condense(self, stages: list[DiscreteModel]):
-        """(H, F, g0): f(z0) = F z0 + g0 for the stage models of the horizon (one per prediction step)."""
+    def _condensing_structure(self):
+        """Constant parts of the condensed QP: the gather indices of the prediction matrix of an LTI horizon,
+        the stage weights stacked (K_y, ..., K_y, P_f) and the summed input weights sum_j E_j^T K_s E_j."""
         s, m = self.settings, self.model
-        n, nu, nc = m.n_z, m.n_u, s.control_horizon
-        Phi = np.eye(n)
-        Gam = np.zeros((n, self.n_x))
-        kap = np.zeros(n)
-        H = np.zeros((self.n_x, self.n_x))
-        F = np.zeros((self.n_x, n))
-        g0 = np.zeros(self.n_x)
+        npred, nc = s.prediction_horizon, s.control_horizon
+        # Gamma block (j, k), z_j = ... + Gamma_jk u_k, j = 1..Np, from the stack [0, Ad^i Bd (i < Np),
+        # sum_{l <= i} Ad^l Bd (i < Np)]: Ad^(j-1-k) Bd for k < Nc - 1, sum_{l <= j-Nc} Ad^l Bd for k = Nc - 1.
+        idx = np.zeros((npred, nc), dtype=int)
+        for j in range(1, npred + 1):
+            for k in range(nc - 1):
+                idx[j - 1, k] = 1 + (j - 1 - k) if j - 1 - k >= 0 else 0
+            idx[j - 1, nc - 1] = 1 + npred + (j - nc) if j - nc >= 0 else 0
+        self._gamma_index = idx
+        weights = np.repeat(self.Ky[None], npred, axis=0)
+        if s.terminal_cost:
+            weights[-1] = self.terminal
+        self._stage_weights = weights
+        counts = np.r_[np.ones(nc - 1), npred - nc + 1]
+        self._input_weight = np.kron(np.diag(counts), self.Ks)
+
+    def _lti_prediction(self, dm: DiscreteModel):
+        """Phi (Np, n, n), Gamma (Np, n, nx) and K (Np, n, n) of z_j = Phi_j z_0 + Gamma_j U + K_j cd, j = 1..Np,
+        for one model over the horizon: Phi_j = Ad^j, K_j = sum_{i<j} Ad^i, and the Gamma blocks gathered from
+        Ad^i Bd and their partial sums (no loop over the blocks)."""
+        s, m = self.settings, self.model
+        n, nu, npred = m.n_z, m.n_u, s.prediction_horizon
+        powers = np.empty((npred + 1, n, n))
+        powers[0] = np.eye(n)
+        for j in range(npred):
+            powers[j + 1] = dm.Ad @ powers[j]
+        AB = powers[:npred] @ dm.Bd
+        blocks = np.concatenate([np.zeros((1, n, nu)), AB, np.cumsum(AB, axis=0)])
+        Gam = blocks[self._gamma_index].transpose(0, 2, 1, 3).reshape(npred, n, self.n_x)
+        return powers[1:], Gam, np.cumsum(powers[:npred], axis=0)
+
+    def _tv_prediction(self, stages: list[DiscreteModel]):
+        """Phi, Gamma (as in _lti_prediction) and kappa (Np, n) for one model per stage (SQP iterations):
+        z_{j+1} = Ad_j z_j + Bd_j u_j + cd_j propagated stage by stage."""
+        m, nc = self.model, self.settings.control_horizon
+        n, nu, npred = m.n_z, m.n_u, len(stages)
+        Phi, Gam, kap = np.empty((npred, n, n)), np.empty((npred, n, self.n_x)), np.empty((npred, n))
+        P, G, k = np.eye(n), np.zeros((n, self.n_x)), np.zeros(n)
         for j, dm in enumerate(stages):
-            blk = slice(min(j, nc - 1) * nu, min(j, nc - 1) * nu + nu)
-            H[blk, blk] += self.Ks
-            Phi, kap = dm.Ad @ Phi, dm.Ad @ kap + dm.cd
-            Gam = dm.Ad @ Gam
-            Gam[:, blk] += dm.Bd
-            Q = self.terminal if (j == len(stages) - 1 and s.terminal_cost) else self.Ky
-            GQ = Gam.T @ Q
-            H += GQ @ Gam
-            F += GQ @ Phi
-            g0 += GQ @ kap
-        return 0.5 * (H + H.T), F, g0
+            blk = min(j, nc - 1) * nu
+            P, k, G = dm.Ad @ P, dm.Ad @ k + dm.cd, dm.Ad @ G
+            G[:, blk:blk + nu] += dm.Bd
+            Phi[j], Gam[j], kap[j] = P, G, k
+        return Phi, Gam, kap
+
+    def _stacked_cost(self, Phi, Gam):
+        """H = sum Gamma_j^T Q_j Gamma_j + sum E_j^T K_s E_j, F = sum Gamma_j^T Q_j Phi_j and the stack Q_j Gamma_j
+        (Q_j = K_y, P_f at j = Np), as stacked matrix products."""
+        npred, n = Phi.shape[:2]
+        QG = (self._stage_weights[:npred] @ Gam).reshape(npred * n, -1)
+        H = Gam.reshape(npred * n, -1).T @ QG
+        return 0.5 * (H + H.T) + self._input_weight, QG.T @ Phi.reshape(npred * n, n), QG
+
+    def condense(self, stages: list[DiscreteModel]):
+        """(H, F, g0): f(z0) = F z0 + g0 for the stage models of the horizon (one per prediction step); one
+        model for the whole horizon (the default) takes the LTI path without a loop over the stages."""
+        if len(stages) == self.settings.prediction_horizon and all(st is stages[0] for st in stages):
+            Phi, Gam, K = self._lti_prediction(stages[0])
+            kap = K @ stages[0].cd
+        else:
+            Phi, Gam, kap = self._tv_prediction(stages)
+        H, F, QG = self._stacked_cost(Phi, Gam)
+        return H, F, QG.T @ kap.ravel()
 
     def predict(self, stages: list[DiscreteModel], z0, U) -> np.ndarray:
         """Predicted states z_0 .. z_{Np-1} under plan U (the points for re-linearisation)."""
@@ -170,10 +218,8 @@ class NMPCController(Controller):
         if (self._model is None or s.relinearize_tol <= 0
                 or np.max(np.abs(z - self._model.point)) > s.relinearize_tol):
             self._model = est.linearize()
-            self.stats["linearizations"] += 1
-            self._qp = None
-        if self._qp is None:
             self._qp = self.condense([self._model] * s.prediction_horizon)
+            self.stats["linearizations"] += 1
         H, F, g0 = self._qp
         res, ok = self._solve(H, F @ z + g0)
         for _ in range(s.sqp_iterations if ok else 0):

@@ -47,9 +47,13 @@ from .params import SatelliteParams
 
 
 def _cross(a, b) -> np.ndarray:
-    """Row-wise cross product of (N, 3) arrays (or a 3-vector against rows), cheaper than np.cross here."""
-    a = np.broadcast_to(a, np.broadcast_shapes(np.shape(a), np.shape(b)))
-    b = np.broadcast_to(b, a.shape)
+    """Row-wise cross product of (N, 3) arrays, or of a 3-vector against rows (as one matmul with its skew
+    matrix: a x b_j = [a]x b_j), cheaper than np.cross on these small arrays."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if a.ndim == 1:
+        return b @ skew(a).T
+    if b.ndim == 1:
+        return a @ skew(b)
     out = np.empty(a.shape)
     out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
     out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
@@ -199,6 +203,24 @@ class CoupledROM:
         self._station_n = np.array([s[1] for s in self._stations]).reshape(-1, 3)
         self._station_psi = np.array([s[2] for s in self._stations]).reshape(-1, self.n_q)
         self._etd_cache: dict[float, dict[str, np.ndarray]] = {}
+        # f is affine in u and d with W-independent generalized-force columns: PZT modal forces, wheel torques,
+        # point forces f n at stations p0 + n w (moment (p0 + n w) x n f = p0 x n f), uniform loads.
+        nn = 6 + self.n_q
+        self._Fu = np.zeros((nn, self.n_u))
+        self._Fu[6:, :self.n_pzt] = self.pzt_modal_force
+        self._Fu[3:6, self.n_pzt:] = np.eye(3)
+        self._Fd = np.zeros((nn, self.n_d))
+        n_f = self._station_p0.shape[0]
+        self._Fd[:3, :n_f] = self._station_n.T
+        self._Fd[3:6, :n_f] = np.cross(self._station_p0, self._station_n).T
+        self._Fd[6:, :n_f] = self._station_psi.T
+        for i in range(len(params.beams)):
+            on = self._owner == i
+            F = self._n[on] * self._w[on][:, None]
+            self._Fd[:3, n_f + i] = F.sum(axis=0)
+            self._Fd[3:6, n_f + i] = np.cross(self._p0[on], F).sum(axis=0)
+            self._Fd[6:, n_f + i] = self._psi[on].T @ self._w[on]
+        self._Fd[3:6, -3:] = np.eye(3)
 
     # --- states ----------------------------------------------------------------------------------------------
     def initial_state(self, modal=None, rate=None, quaternion=None) -> np.ndarray:
@@ -243,42 +265,31 @@ class CoupledROM:
     def _point_velocities(self, p, v, omega, eta_dot):
         return v + _cross(omega, p) + self._n * (self._psi @ eta_dot)[:, None]
 
+    def _inertia_terms(self, x):
+        """Deformed points p, a_p = v + 2 du_p/dt + omega x p, m c_p = m omega x a_p, [omega]x and h(W, nu).
+
+        The point accelerations are a_p = L_p dnu/dt + c_p; h = (sum m c_p + m_h omega x v,
+        sum m p x c_p + omega x (J_h omega + h_w), sum m psi (n . c_p)).
+        """
+        L = self.layout
+        omega, v = x[L.rate], x[L.velocity]
+        p = self._points(x[L.modal])
+        Sw = skew(omega)
+        a = v + self._n * (2.0 * (self._psi @ x[L.modal_rate]))[:, None] + p @ Sw.T
+        mc = self._m[:, None] * (a @ Sw.T)
+        h = np.empty(6 + self.n_q)
+        h[:3] = mc.sum(axis=0) + self.hub_mass * (Sw @ v)
+        h[3:6] = _cross(p, mc).sum(axis=0) + Sw @ (self.hub_inertia @ omega + x[L.wheel_momentum])
+        h[6:] = self._psi.T @ (mc * self._n).sum(axis=1)
+        return p, a, mc, Sw, h
+
     def generalized_forces(self, x, u, d) -> np.ndarray:
         """Q - h: applied generalized forces minus velocity-dependent inertia terms, for nu."""
         L = self.layout
-        eta, v, omega = x[L.modal], x[L.velocity], x[L.rate]
-        eta_dot, h_w = x[L.modal_rate], x[L.wheel_momentum]
-        voltages, tau_w = self.split_inputs(u)
-        d = np.asarray(d, dtype=float)
-        n_f = self._station_p0.shape[0]
-        f_point, loads, tau_d = d[:n_f], d[n_f:n_f + len(self.params.beams)], d[-3:]
-
-        p = self._points(eta)
-        u_dot = self._n * (self._psi @ eta_dot)[:, None]
-        vp = v + _cross(omega, p) + u_dot
-        mc = self._m[:, None] * (_cross(omega, u_dot) + _cross(omega, vp))   # a_p = L_p dnu/dt + c
-
-        rhs = np.empty(6 + self.n_q)
-        omega_x = skew(omega)
-        rhs[:3] = -mc.sum(axis=0) - self.hub_mass * (omega_x @ v)
-        rhs[3:6] = -_cross(p, mc).sum(axis=0) - omega_x @ (self.hub_inertia @ omega + h_w) + tau_w + tau_d
-        rhs[6:] = (-self._psi.T @ (mc * self._n).sum(axis=1) + self.pzt_modal_force @ voltages
-                   - self.stiffness @ eta - self.damping @ eta_dot)
-
-        # Point forces f n at the deformed stations.
-        if n_f and np.any(f_point):
-            ps = self._station_p0 + self._station_n * (self._station_psi @ eta)[:, None]
-            F = self._station_n * f_point[:, None]
-            rhs[:3] += F.sum(axis=0)
-            rhs[3:6] += _cross(ps, F).sum(axis=0)
-            rhs[6:] += self._station_psi.T @ f_point
-        # Uniform loads p_i n_i over each beam.
-        if np.any(loads):
-            per_point = loads[self._owner] * self._w
-            F = self._n * per_point[:, None]
-            rhs[:3] += F.sum(axis=0)
-            rhs[3:6] += _cross(p, F).sum(axis=0)
-            rhs[6:] += self._psi.T @ per_point
+        x = np.asarray(x, dtype=float)
+        rhs = self._Fu @ np.asarray(u, dtype=float) + self._Fd @ np.asarray(d, dtype=float)
+        rhs -= self._inertia_terms(x)[-1]
+        rhs[6:] -= self.stiffness @ x[L.modal] + self.damping @ x[L.modal_rate]
         return rhs
 
     def dynamics(self, x, u, d=None) -> np.ndarray:
@@ -383,38 +394,38 @@ class CoupledROM:
         m, n, psi = self._m, self._n, self._psi
 
         Minv = np.linalg.inv(self.mass_matrix(eta))
-        nu_dot = Minv @ self.generalized_forces(x, u, d)
+        p, a, mc, Sw, h = self._inertia_terms(x)
+        F = self._Fu @ u + self._Fd @ d - h
+        F[6:] -= self.stiffness @ eta + self.damping @ eta_dot
+        nu_dot = Minv @ F
         alpha_v, alpha_w = nu_dot[:3], nu_dot[3:6]
 
-        p = self._points(eta)
-        a = v + 2.0 * n * (psi @ eta_dot)[:, None] + _cross(omega, p)
-        c = _cross(omega, a)
-        Sw = skew(omega)
-        n_psi = n[:, :, None] * psi[:, None, :]                       # (N, 3, nq): n_j psi_j^T
+        Sw_n = n @ Sw.T                                                # omega x n_j
         # dc_j/dz for z = v, omega, dW/dt, W: (N, 3, k)
         dc = np.empty((len(m), 3, nn + nq))
         dc[:, :, :3] = Sw
         dc[:, :, 3:6] = -_skew_rows(a) - Sw @ _skew_rows(p)
-        dc[:, :, 6:nn] = 2.0 * np.einsum("ab,jbq->jaq", Sw, n_psi)
-        dc[:, :, nn:] = np.einsum("ab,jbq->jaq", Sw @ Sw, n_psi)
+        dc[:, :, 6:nn] = 2.0 * Sw_n[:, :, None] * psi[:, None, :]
+        dc[:, :, nn:] = (Sw_n @ Sw.T)[:, :, None] * psi[:, None, :]
         mdc = m[:, None, None] * dc
         dF = np.empty((nn, nn + nq))                                   # columns: v, omega, dW/dt, W
         dF[:3] = -mdc.sum(axis=0)
         dF[3:6] = -np.einsum("jab,jbk->ak", _skew_rows(p), mdc)
-        dF[6:] = -np.einsum("jq,ja,jak->qk", psi, n, mdc)
+        dF[6:] = -psi.T @ np.einsum("ja,jak->jk", n, mdc)
         dF[:3, :3] -= self.hub_mass * Sw
         dF[:3, 3:6] += self.hub_mass * skew(v)
         dF[3:6, 3:6] += skew(self.hub_inertia @ omega + h_w) - Sw @ self.hub_inertia
-        dF[3:6, nn:] += np.einsum("jab,jbq->aq", _skew_rows(m[:, None] * c), n_psi)
+        dF[3:6, nn:] += _cross(mc, n).T @ psi                          # d(p x m c)/dW through p = p0 + n w
         dF[6:, 6:nn] -= self.damping
         dF[6:, nn:] -= self.stiffness
         # Mass-matrix derivative along W times the accelerations.
-        G = np.einsum("jaq,jb->qab", m[:, None, None] * n_psi, p)      # G_k = int psi_k n p^T dm
-        dpp = G + np.transpose(G, (0, 2, 1))
-        trace = np.trace(dpp, axis1=1, axis2=2)
-        dM_nu = np.zeros((nn, nq))
+        G = ((m[:, None] * psi).T @ (n[:, :, None] * p[:, None, :]).reshape(len(m), 9)).reshape(nq, 3, 3)
+        dpp = G + G.transpose(0, 2, 1)                                 # G_k = int psi_k n p^T dm
+        trace = 2.0 * (m[:, None] * psi).T @ (n * p).sum(axis=1)       # tr(G_k + G_k^T)
+        dM_nu = np.empty((nn, nq))
         dM_nu[:3] = _cross(alpha_w, self._M_v_eta.T).T
         dM_nu[3:6] = (_cross(self._M_v_eta.T, alpha_v) + trace[:, None] * alpha_w - dpp @ alpha_w).T
+        dM_nu[6:] = 0.0
         dF[:, nn:] -= dM_nu
 
         A = np.zeros((L.size, L.size))
@@ -424,52 +435,41 @@ class CoupledROM:
         A[nu, L.wheel_momentum] = -Minv[:, 3:6] @ Sw
         A[L.modal, L.modal_rate] = np.eye(nq)
         q0, qv = q[0], q[1:]
-        A[L.position, L.velocity] = rotation_matrix(q)
-        A[L.position, 3] = 2.0 * np.cross(qv, v)
-        A[L.position, 4:7] = -2.0 * (q0 * skew(v) + skew(np.cross(qv, v)) + skew(qv) @ skew(v))
-        A[L.quaternion, L.quaternion] = 0.5 * np.block([[np.zeros((1, 1)), -omega[None, :]],
-                                                        [omega[:, None], -Sw]])
-        A[L.quaternion, L.rate] = 0.5 * np.vstack([-qv[None, :], q0 * np.eye(3) + skew(qv)])
-        B, E = self._input_columns(Minv, eta)
+        R = rotation_matrix(q)
+        A[L.position, L.velocity] = R
+        Sq = skew(qv)
+        qv_x_v = Sq @ v
+        A[L.position, 3] = 2.0 * qv_x_v
+        A[L.position, 4:7] = -2.0 * (q0 * skew(v) + skew(qv_x_v) + Sq @ skew(v))
+        iq = L.quaternion.start
+        A[iq, iq + 1:iq + 4] = -0.5 * omega
+        A[iq + 1:iq + 4, iq] = 0.5 * omega
+        A[iq + 1:iq + 4, iq + 1:iq + 4] = -0.5 * Sw
+        A[iq, L.rate] = -0.5 * qv
+        A[iq + 1:iq + 4, L.rate] = 0.5 * (q0 * np.eye(3) + Sq)
+        B, E = self._input_columns(Minv)
         f = np.zeros(L.size)
-        f[L.position] = rotation_matrix(q) @ v
+        f[L.position] = R @ v
         f[L.quaternion] = quaternion_rate(q, omega)
         f[L.modal] = eta_dot
         f[nu] = nu_dot
         f[L.wheel_momentum] = -u[self.n_pzt:]
         return f, A, B, E
 
-    def _input_columns(self, Minv, eta):
-        """B = df/du and E = df/dd given M(W)^-1 (f is affine in u and d)."""
+    def _input_columns(self, Minv):
+        """B = df/du and E = df/dd given M(W)^-1 (f is affine in u and d, with constant force columns)."""
         L = self.layout
-        nn = 6 + self.n_q
-        Fu = np.zeros((nn, self.n_u))
-        Fu[6:, :self.n_pzt] = self.pzt_modal_force
-        Fu[3:6, self.n_pzt:] = np.eye(3)
-        Fd = np.zeros((nn, self.n_d))
-        n_f = self._station_p0.shape[0]
-        Fd[:3, :n_f] = self._station_n.T
-        Fd[3:6, :n_f] = np.cross(self._station_p0, self._station_n).T
-        Fd[6:, :n_f] = self._station_psi.T
-        p = self._points(eta)
-        for i in range(len(self.params.beams)):
-            on = self._owner == i
-            F = self._n[on] * self._w[on][:, None]
-            Fd[:3, n_f + i] = F.sum(axis=0)
-            Fd[3:6, n_f + i] = _cross(p[on], F).sum(axis=0)
-            Fd[6:, n_f + i] = self._psi[on].T @ self._w[on]
-        Fd[3:6, -3:] = np.eye(3)
         B = np.zeros((L.size, self.n_u))
         E = np.zeros((L.size, self.n_d))
-        B[L.generalized_velocity] = Minv @ Fu
+        B[L.generalized_velocity] = Minv @ self._Fu
         B[L.wheel_momentum, self.n_pzt:] = -np.eye(3)
-        E[L.generalized_velocity] = Minv @ Fd
+        E[L.generalized_velocity] = Minv @ self._Fd
         return B, E
 
     def input_matrices(self, x) -> tuple[np.ndarray, np.ndarray]:
         """B = df/du and E = df/dd at state x: exact, since f is affine in u and d for fixed x."""
         eta = np.asarray(x, dtype=float)[self.layout.modal]
-        return self._input_columns(np.linalg.inv(self.mass_matrix(eta)), eta)
+        return self._input_columns(np.linalg.inv(self.mass_matrix(eta)))
 
     def natural_frequencies(self, clamped: bool = False) -> np.ndarray:
         """Undamped natural frequencies [Hz], ascending, of the linearisation at rest (rigid modes dropped).

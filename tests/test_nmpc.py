@@ -4,7 +4,7 @@ import pytest
 from scipy.linalg import solve_discrete_are
 
 from conftest import REDUCED
-from controllers.control_model import ControlModel
+from controllers.control_model import ControlModel, DiscreteModel
 from controllers.estimator import KalmanEstimator
 from controllers.nmpc import NMPCController, NMPCSettings
 from controllers.pd import PDController, PDGains
@@ -143,6 +143,54 @@ def test_get_set_state_reproduces_the_next_commands(params):
     ctrl.set_state(saved)
     again = [ctrl.step(0, 0.01, y).copy() for y in ys[4:]]
     np.testing.assert_array_equal(np.array(first), np.array(again))
+
+
+def test_lti_condensing_equals_stage_by_stage_propagation(params):
+    """The gathered LTI prediction matrices equal the generic stage-by-stage recursion (distinct copies of the
+    same model take the time-varying path) and a brute-force evaluation of the cost."""
+    ctrl = NMPCController(params)
+    m, rng = ctrl.model, np.random.default_rng(7)
+    z0 = rng.standard_normal(m.n_z)
+    dm = m.discrete(z0, 0.1 * rng.standard_normal(3))
+    fast = ctrl.condense([dm] * ctrl.settings.prediction_horizon)
+    copies = [DiscreteModel(dm.Ad.copy(), dm.Bd.copy(), dm.cd.copy(), dm.point, dm.h_w)
+              for _ in range(ctrl.settings.prediction_horizon)]
+    slow = ctrl.condense(copies)
+    for a, b in zip(fast, slow):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+    # Brute force: 1/2 U^T H U + f^T U + const equals the simulated stage cost for random plans U.
+    H, F, g0 = fast
+    nu, nc = m.n_u, ctrl.settings.control_horizon
+
+    def cost(U):
+        z, c = z0, 0.0
+        for j in range(ctrl.settings.prediction_horizon):
+            u = U[min(j, nc - 1) * nu:(min(j, nc - 1) + 1) * nu]
+            z = dm.Ad @ z + dm.Bd @ u + dm.cd
+            Q = ctrl.terminal if j == ctrl.settings.prediction_horizon - 1 else ctrl.Ky
+            c += 0.5 * z @ Q @ z + 0.5 * u @ ctrl.Ks @ u
+        return c
+
+    U1, U2 = rng.uniform(-1, 1, (2, ctrl.n_x))
+    quad = lambda U: 0.5 * U @ H @ U + (F @ z0 + g0) @ U     # noqa: E731
+    assert abs((cost(U1) - cost(U2)) - (quad(U1) - quad(U2))) < 1e-9 * abs(cost(U1))
+
+
+def test_reusing_the_linearisation_within_the_threshold_keeps_the_closed_loop(params):
+    """Default relinearize_tol (2 scaled units) against re-linearising every sample on the impulse: tip RMS
+    within 1e-4 (relative), commands within 1 % of their limits (RMS); measured 87 linearisations in 150 samples
+    (the transient right after the impulse needs most of them)."""
+    assert NMPCSettings().relinearize_tol == 2.0
+    runs = []
+    for tol in (0.0, 2.0):
+        ctrl = NMPCController(params, NMPCSettings(relinearize_tol=tol))
+        tr = run_impulse(params, ctrl, 1.5)
+        runs.append((tip_rms(tr, params), tr.commands / ctrl.model.input_scale, ctrl.stats))
+    (rms0, c0, s0), (rms1, c1, s1) = runs
+    assert s0["linearizations"] == s0["steps"]
+    assert s1["linearizations"] < 0.7 * s1["steps"]
+    assert abs(rms1 / rms0 - 1) < 1e-4, (rms0, rms1)
+    assert np.sqrt(np.mean((c1 - c0) ** 2)) < 1e-2
 
 
 # --- closed loop -------------------------------------------------------------------------------------------
