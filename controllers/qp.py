@@ -64,7 +64,7 @@ class ClarabelQP:
 
     name = "clarabel"
 
-    def __init__(self, n: int, lb, ub, tolerance: float = 1e-10):
+    def __init__(self, n: int, lb, ub, tolerance: float = 1e-10, gap_tolerance: float = 1e-12):
         import cvxpy as cp
 
         self._cp = cp
@@ -76,7 +76,10 @@ class ClarabelQP:
         self.problem = cp.Problem(objective, [self.x >= self.lb, self.x <= self.ub])
         if not self.problem.is_dpp():
             raise RuntimeError("ClarabelQP: the parameterised problem is not DPP")
-        self.settings = dict(tol_gap_abs=tolerance, tol_gap_rel=tolerance, tol_feas=tolerance,
+        # Duality-gap tolerance 1e-12, not 1e-10: a weakly active bound (multiplier ~3e-5) may otherwise stop at
+        # slack ~1e-4 (slack x multiplier ~3e-9 is inside a 1e-10 relative gap on an objective ~10), outside
+        # the polish window, leaving a 3e-5 KKT residual (docs/nmpc.md). Costs ~1 iteration.
+        self.settings = dict(tol_gap_abs=gap_tolerance, tol_gap_rel=gap_tolerance, tol_feas=tolerance,
                              tol_ktratio=1e-8, max_iter=100)
 
     def solve(self, H, f, warm: np.ndarray | None = None) -> QPResult:

@@ -92,6 +92,30 @@ def test_solver_paths_agree_and_satisfy_kkt(params):
     assert n_active > 0                          # bounds were active: a constrained, not just a linear, solve
 
 
+def test_clarabel_is_accurate_on_recorded_closed_loop_qps(params):
+    """The closed-loop QPs right after the impulse include a weakly active bound (multiplier ~3e-5, sample 31)
+    on which a 1e-10 duality-gap tolerance left a 3.2e-5 KKT residual; with 1e-12 every solve is exact after the
+    active-set polish and agrees with DAQP."""
+    recorded = []
+
+    class Recorder(NMPCController):
+        def _solve(self, H, f):
+            recorded.append((H.copy(), f.copy()))
+            return super()._solve(H, f)
+
+    ctrl = Recorder(params, NMPCSettings(relinearize_tol=0.0))
+    run_impulse(params, ctrl, 0.4)
+    clarabel = make_solver("clarabel", ctrl.n_x, ctrl.lb, ctrl.ub)
+    daqp = make_solver("daqp", ctrl.n_x, ctrl.lb, ctrl.ub)
+    worst = 0.0
+    for H, f in recorded:
+        r, d = clarabel.solve(H, f), daqp.solve(H, f)
+        assert r.ok and d.ok
+        worst = max(worst, kkt_residual(H, f, ctrl.lb, ctrl.ub, r.x))
+        assert np.abs(r.x[:ctrl.n_u] - d.x[:ctrl.n_u]).max() < 1e-6
+    assert worst < 1e-8, worst
+
+
 def test_kkt_residual_rejects_non_minimisers(params):
     ctrl, H, f = next(_random_qps(params, 1, seed=4))
     x = make_solver("daqp", ctrl.n_x, ctrl.lb, ctrl.ub).solve(H, f).x
@@ -217,6 +241,19 @@ def test_nmpc_beats_the_best_swept_pd_on_the_impulse(params):
           f"NMPC {settle_mpc:.2f} s, PD {settle_pd:.2f} s")
     assert rms_mpc < 0.9 * rms_pd
     assert settle_mpc < settle_pd
+
+
+def test_sqp_iterations_run_and_respect_bounds(params):
+    """One SQP iteration on the 100 N impulse: re-linearises at every predicted stage, solves, stays in bounds."""
+    ctrl = NMPCController(params, NMPCSettings(relinearize_tol=0.0, sqp_iterations=1))
+    tr = run_impulse(params, ctrl, 0.3, amplitude=100.0)
+    s = ctrl.stats
+    assert s["solver_failures"] == 0
+    assert s["linearizations"] == s["steps"] * (1 + ctrl.settings.prediction_horizon)
+    assert s["solves"] == 2 * s["steps"]
+    c = tr.commands
+    assert np.all(c >= ctrl.command_min - 1e-12) and np.all(c <= ctrl.command_max + 1e-12)
+    assert np.abs(c[:, :6]).max() > 99.0                 # the 100 N impulse saturates the PZTs
 
 
 @pytest.mark.validation
