@@ -61,9 +61,9 @@ class KalmanEstimator:
         E_z = E[m._rom_rows] / m.state_scale[3:, None]
         E_s = np.vstack([np.zeros((3, rom.n_d)), E_z])
         _, G = discretize(A, E_s, m.dt)
-        n_f = sum(rom.n_stations)
-        sig = np.concatenate([np.full(n_f, t.force_std), np.full(len(m.params.beams), t.load_std),
-                              np.full(3, t.torque_std)])
+        sig = np.full(rom.n_d, t.torque_std)              # disturbance-port order (plant/ports.py)
+        sig[rom._force_ports] = t.force_std
+        sig[rom._load_ports] = t.load_std
         accel = np.zeros(m.n_z)
         accel[m.rate] = t.accel_std * m.dt / m.state_scale[m.rate]
         accel[m.modal_rate] = t.accel_std * m.dt / m.state_scale[m.modal_rate]

@@ -25,6 +25,7 @@ REGISTRY: dict[str, str] = {
     "rom_plant": "fmus.rom_plant_fmu",
     "pd_controller": "fmus.pd_fmu",
     "nmpc_controller": "fmus.nmpc_fmu",
+    "truth_plant": "fmus.truth_plant_fmu",
 }
 
 PACKAGES = ("plant", "controllers", "fmus")

@@ -209,17 +209,23 @@ class CoupledROM:
         self._Fu = np.zeros((nn, self.n_u))
         self._Fu[6:, :self.n_pzt] = self.pzt_modal_force
         self._Fu[3:6, self.n_pzt:] = np.eye(3)
+        # Disturbance vector positions (plant/ports.py order: per beam its point forces, then its uniform load).
+        self._force_ports, self._load_ports = [], []
+        for b in params.beams:
+            start = len(self._force_ports) + len(self._load_ports)
+            self._force_ports += list(range(start, start + len(b.force_stations)))
+            self._load_ports.append(start + len(b.force_stations))
         self._Fd = np.zeros((nn, self.n_d))
-        n_f = self._station_p0.shape[0]
-        self._Fd[:3, :n_f] = self._station_n.T
-        self._Fd[3:6, :n_f] = np.cross(self._station_p0, self._station_n).T
-        self._Fd[6:, :n_f] = self._station_psi.T
-        for i in range(len(params.beams)):
+        fp = self._force_ports
+        self._Fd[:3, fp] = self._station_n.T
+        self._Fd[3:6, fp] = np.cross(self._station_p0, self._station_n).T
+        self._Fd[6:, fp] = self._station_psi.T
+        for i, col in enumerate(self._load_ports):
             on = self._owner == i
             F = self._n[on] * self._w[on][:, None]
-            self._Fd[:3, n_f + i] = F.sum(axis=0)
-            self._Fd[3:6, n_f + i] = np.cross(self._p0[on], F).sum(axis=0)
-            self._Fd[6:, n_f + i] = self._psi[on].T @ self._w[on]
+            self._Fd[:3, col] = F.sum(axis=0)
+            self._Fd[3:6, col] = np.cross(self._p0[on], F).sum(axis=0)
+            self._Fd[6:, col] = self._psi[on].T @ self._w[on]
         self._Fd[3:6, -3:] = np.eye(3)
 
     # --- states ----------------------------------------------------------------------------------------------
