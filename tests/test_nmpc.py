@@ -266,3 +266,30 @@ def test_pd_sweep_best_is_the_documented_baseline(params):
     assert best_gains == BEST_PD
     nmpc = NMPCController(params)
     assert tip_rms(run_impulse(params, nmpc, DURATION), params) < 0.9 * best_rms
+
+
+@pytest.mark.validation
+def test_same_controller_damps_the_truth_plant(params):
+    """The NMPC designed on the ROM, unchanged, on the Exudyn truth plant (plant/truth.py) under the 20 N tip
+    impulse: tip RMS below the truth plant's open loop, bounds respected, no fallback (1 s reduced, 3 s full).
+    Measured: 3 s open loop 19.45 mm, NMPC 19.09 mm (-1.8 %; on the ROM -35 %): it stabilises but barely damps
+    the truth plant; docs/nmpc.md records this ROM/truth mismatch as open."""
+    from controllers.closed_loop import simulate
+    from controllers.tuning import impulse_disturbance
+    from plant.truth import TruthPlant
+
+    class OpenLoop(PDController):
+        def step(self, t, dt, y):
+            return np.zeros(len(self.output_names))
+
+    duration = 1.0 if REDUCED else DURATION
+    nmpc = NMPCController(params)
+    rms = {}
+    for name, ctrl in (("open", OpenLoop(params, BEST_PD)), ("nmpc", nmpc)):
+        tr = simulate(TruthPlant(params, seed=1), ctrl, duration, 0.01, impulse_disturbance(params))
+        rms[name] = tip_rms(tr, params)
+        c = tr.commands
+        assert np.all(np.isfinite(c)) and np.all(c >= nmpc.command_min - 1e-12) and np.all(c <= nmpc.command_max + 1e-12)
+    print(f"truth plant tip RMS: open loop {rms['open'] * 1e3:.3f} mm, NMPC {rms['nmpc'] * 1e3:.3f} mm")
+    assert nmpc.stats["solver_failures"] == 0
+    assert rms["nmpc"] < rms["open"], rms
