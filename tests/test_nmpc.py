@@ -4,7 +4,7 @@ import pytest
 from scipy.linalg import solve_discrete_are
 
 from conftest import REDUCED
-from controllers.control_model import ControlModel
+from controllers.control_model import ControlModel, DiscreteModel
 from controllers.estimator import KalmanEstimator
 from controllers.nmpc import NMPCController, NMPCSettings
 from controllers.pd import PDController, PDGains
@@ -92,6 +92,30 @@ def test_solver_paths_agree_and_satisfy_kkt(params):
     assert n_active > 0                          # bounds were active: a constrained, not just a linear, solve
 
 
+def test_clarabel_is_accurate_on_recorded_closed_loop_qps(params):
+    """The closed-loop QPs right after the impulse include a weakly active bound (multiplier ~3e-5, sample 31)
+    on which a 1e-10 duality-gap tolerance left a 3.2e-5 KKT residual; with 1e-12 every solve is exact after the
+    active-set polish and agrees with DAQP."""
+    recorded = []
+
+    class Recorder(NMPCController):
+        def _solve(self, H, f):
+            recorded.append((H.copy(), f.copy()))
+            return super()._solve(H, f)
+
+    ctrl = Recorder(params, NMPCSettings(relinearize_tol=0.0))
+    run_impulse(params, ctrl, 0.4)
+    clarabel = make_solver("clarabel", ctrl.n_x, ctrl.lb, ctrl.ub)
+    daqp = make_solver("daqp", ctrl.n_x, ctrl.lb, ctrl.ub)
+    worst = 0.0
+    for H, f in recorded:
+        r, d = clarabel.solve(H, f), daqp.solve(H, f)
+        assert r.ok and d.ok
+        worst = max(worst, kkt_residual(H, f, ctrl.lb, ctrl.ub, r.x))
+        assert np.abs(r.x[:ctrl.n_u] - d.x[:ctrl.n_u]).max() < 1e-6
+    assert worst < 1e-8, worst
+
+
 def test_kkt_residual_rejects_non_minimisers(params):
     ctrl, H, f = next(_random_qps(params, 1, seed=4))
     x = make_solver("daqp", ctrl.n_x, ctrl.lb, ctrl.ub).solve(H, f).x
@@ -145,6 +169,54 @@ def test_get_set_state_reproduces_the_next_commands(params):
     np.testing.assert_array_equal(np.array(first), np.array(again))
 
 
+def test_lti_condensing_equals_stage_by_stage_propagation(params):
+    """The gathered LTI prediction matrices equal the generic stage-by-stage recursion (distinct copies of the
+    same model take the time-varying path) and a brute-force evaluation of the cost."""
+    ctrl = NMPCController(params)
+    m, rng = ctrl.model, np.random.default_rng(7)
+    z0 = rng.standard_normal(m.n_z)
+    dm = m.discrete(z0, 0.1 * rng.standard_normal(3))
+    fast = ctrl.condense([dm] * ctrl.settings.prediction_horizon)
+    copies = [DiscreteModel(dm.Ad.copy(), dm.Bd.copy(), dm.cd.copy(), dm.point, dm.h_w)
+              for _ in range(ctrl.settings.prediction_horizon)]
+    slow = ctrl.condense(copies)
+    for a, b in zip(fast, slow):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+    # Brute force: 1/2 U^T H U + f^T U + const equals the simulated stage cost for random plans U.
+    H, F, g0 = fast
+    nu, nc = m.n_u, ctrl.settings.control_horizon
+
+    def cost(U):
+        z, c = z0, 0.0
+        for j in range(ctrl.settings.prediction_horizon):
+            u = U[min(j, nc - 1) * nu:(min(j, nc - 1) + 1) * nu]
+            z = dm.Ad @ z + dm.Bd @ u + dm.cd
+            Q = ctrl.terminal if j == ctrl.settings.prediction_horizon - 1 else ctrl.Ky
+            c += 0.5 * z @ Q @ z + 0.5 * u @ ctrl.Ks @ u
+        return c
+
+    U1, U2 = rng.uniform(-1, 1, (2, ctrl.n_x))
+    quad = lambda U: 0.5 * U @ H @ U + (F @ z0 + g0) @ U     # noqa: E731
+    assert abs((cost(U1) - cost(U2)) - (quad(U1) - quad(U2))) < 1e-9 * abs(cost(U1))
+
+
+def test_reusing_the_linearisation_within_the_threshold_keeps_the_closed_loop(params):
+    """Default relinearize_tol (2 scaled units) against re-linearising every sample on the impulse: tip RMS
+    within 1e-4 (relative), commands within 1 % of their limits (RMS); measured 87 linearisations in 150 samples
+    (the transient right after the impulse needs most of them)."""
+    assert NMPCSettings().relinearize_tol == 2.0
+    runs = []
+    for tol in (0.0, 2.0):
+        ctrl = NMPCController(params, NMPCSettings(relinearize_tol=tol))
+        tr = run_impulse(params, ctrl, 1.5)
+        runs.append((tip_rms(tr, params), tr.commands / ctrl.model.input_scale, ctrl.stats))
+    (rms0, c0, s0), (rms1, c1, s1) = runs
+    assert s0["linearizations"] == s0["steps"]
+    assert s1["linearizations"] < 0.7 * s1["steps"]
+    assert abs(rms1 / rms0 - 1) < 1e-4, (rms0, rms1)
+    assert np.sqrt(np.mean((c1 - c0) ** 2)) < 1e-2
+
+
 # --- closed loop -------------------------------------------------------------------------------------------
 DURATION = 3.0
 SETTLING_BAND = 15e-3    # [m] tip band for the settling time: 30 % of the 49 mm open-loop peak
@@ -171,6 +243,19 @@ def test_nmpc_beats_the_best_swept_pd_on_the_impulse(params):
     assert settle_mpc < settle_pd
 
 
+def test_sqp_iterations_run_and_respect_bounds(params):
+    """One SQP iteration on the 100 N impulse: re-linearises at every predicted stage, solves, stays in bounds."""
+    ctrl = NMPCController(params, NMPCSettings(relinearize_tol=0.0, sqp_iterations=1))
+    tr = run_impulse(params, ctrl, 0.3, amplitude=100.0)
+    s = ctrl.stats
+    assert s["solver_failures"] == 0
+    assert s["linearizations"] == s["steps"] * (1 + ctrl.settings.prediction_horizon)
+    assert s["solves"] == 2 * s["steps"]
+    c = tr.commands
+    assert np.all(c >= ctrl.command_min - 1e-12) and np.all(c <= ctrl.command_max + 1e-12)
+    assert np.abs(c[:, :6]).max() > 99.0                 # the 100 N impulse saturates the PZTs
+
+
 @pytest.mark.validation
 def test_pd_sweep_best_is_the_documented_baseline(params):
     """Re-run the documented sweep (reduced grid under FLEXSAT_REDUCED=1) and check NMPC beats its best."""
@@ -181,3 +266,30 @@ def test_pd_sweep_best_is_the_documented_baseline(params):
     assert best_gains == BEST_PD
     nmpc = NMPCController(params)
     assert tip_rms(run_impulse(params, nmpc, DURATION), params) < 0.9 * best_rms
+
+
+@pytest.mark.validation
+def test_same_controller_damps_the_truth_plant(params):
+    """The NMPC designed on the ROM, unchanged, on the Exudyn truth plant (plant/truth.py) under the 20 N tip
+    impulse: tip RMS below the truth plant's open loop, bounds respected, no fallback (1 s reduced, 3 s full).
+    Measured: 3 s open loop 19.45 mm, NMPC 19.09 mm (-1.8 %; on the ROM -35 %): it stabilises but barely damps
+    the truth plant; docs/nmpc.md records this ROM/truth mismatch as open."""
+    from controllers.closed_loop import simulate
+    from controllers.tuning import impulse_disturbance
+    from plant.truth import TruthPlant
+
+    class OpenLoop(PDController):
+        def step(self, t, dt, y):
+            return np.zeros(len(self.output_names))
+
+    duration = 1.0 if REDUCED else DURATION
+    nmpc = NMPCController(params)
+    rms = {}
+    for name, ctrl in (("open", OpenLoop(params, BEST_PD)), ("nmpc", nmpc)):
+        tr = simulate(TruthPlant(params, seed=1), ctrl, duration, 0.01, impulse_disturbance(params))
+        rms[name] = tip_rms(tr, params)
+        c = tr.commands
+        assert np.all(np.isfinite(c)) and np.all(c >= nmpc.command_min - 1e-12) and np.all(c <= nmpc.command_max + 1e-12)
+    print(f"truth plant tip RMS: open loop {rms['open'] * 1e3:.3f} mm, NMPC {rms['nmpc'] * 1e3:.3f} mm")
+    assert nmpc.stats["solver_failures"] == 0
+    assert rms["nmpc"] < rms["open"], rms
