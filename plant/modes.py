@@ -111,3 +111,18 @@ class CantileverModes:
 
     def curvature(self, y) -> np.ndarray:
         return self.evaluate(y, 2)
+
+
+def modal_damping_ratios(omega: np.ndarray, damping_ratio: float, model: str) -> np.ndarray:
+    """Damping ratio of each cantilever mode [-] from the first mode's ratio zeta.
+
+    "stiffness": bending damping proportional to the bending stiffness (Kelvin-Voigt, moment EI kappa + c_b
+    dkappa/dt with c_b = 2 zeta EI / omega_1), so zeta_s = zeta omega_s / omega_1; "modal": zeta_s = zeta.
+    Either way the damping matrix is diagonal in modal coordinates (the paper's Eq. 6).
+    """
+    omega = np.asarray(omega, dtype=float)
+    if model == "stiffness":
+        return damping_ratio * omega / omega[0]
+    if model == "modal":
+        return np.full(omega.shape, damping_ratio)
+    raise ValueError(f"damping model must be 'stiffness' or 'modal', got {model!r}")

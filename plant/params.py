@@ -74,7 +74,9 @@ class BeamParams:
     poisson: float = 0.33             # nu
     rigidity_model: str = "beam"      # "beam": EI = E w h^3/12; "plate": D w = E w h^3/(12 (1 - nu^2))
     n_modes: int = 3                  # cantilever modes kept in the ROM
-    damping_ratio: float = 0.005      # modal damping zeta, all modes (assumption: 0.5 %, bare aluminium)
+    damping_ratio: float = 0.005      # damping ratio zeta of the first mode (assumption: 0.5 %, bare aluminium)
+    damping_model: str = "stiffness"  # "stiffness": zeta_s = zeta omega_s / omega_1 (Kelvin-Voigt bending damping,
+                                      # what the truth plant's ANCF element has); "modal": zeta_s = zeta
     force_stations: list[float] = field(default_factory=lambda: [1.0])  # where point forces act [m]
     patches: list[PatchParams] = field(default_factory=list)
 
@@ -237,6 +239,8 @@ def validate(p: SatelliteParams) -> None:
             raise ParameterError(f"{where}.n_modes: must be 1..30, got {b.n_modes}")
         if not 0 <= b.damping_ratio < 1:
             raise ParameterError(f"{where}.damping_ratio: must be in [0, 1), got {b.damping_ratio}")
+        if b.damping_model not in ("stiffness", "modal"):
+            raise ParameterError(f"{where}.damping_model: 'stiffness' or 'modal', got {b.damping_model!r}")
         if len(b.root) != 3:
             raise ParameterError(f"{where}.root: must be a 3-vector")
         axis = _unit_vector(b.axis, f"{where}.axis")

@@ -42,7 +42,7 @@ from scipy.linalg import eigh, expm
 
 from . import pzt
 from .kinematics import quaternion_rate, rotation_matrix, skew
-from .modes import CantileverModes
+from .modes import CantileverModes, modal_damping_ratios
 from .params import SatelliteParams
 
 
@@ -175,7 +175,8 @@ class CoupledROM:
         self._M_const[6:, 6:] = self._M_eta_eta
 
         omega = np.concatenate([md.omega for md in self.modes])
-        zeta = np.concatenate([np.full(b.n_modes, b.damping_ratio) for b in params.beams])
+        zeta = np.concatenate([modal_damping_ratios(md.omega, b.damping_ratio, b.damping_model)
+                               for b, md in zip(params.beams, self.modes)])
         self.modal_omega = omega
         self.stiffness = np.diag(omega**2)
         self.damping = np.diag(2.0 * zeta * omega)

@@ -38,7 +38,7 @@ from exudyn.itemInterface import (GenericJoint, LoadForceVector, LoadTorqueVecto
 
 from . import pzt
 from .modes import CantileverModes
-from .params import BeamParams, SatelliteParams
+from .params import BeamParams, ParameterError, SatelliteParams
 from .truth_kinematics import BeamInterpolation, cross_2d, rotation_2d
 from .truth_mesh import DEFAULT_ELEMENTS, node_index, node_stations
 
@@ -75,7 +75,11 @@ def planar_basis(params: SatelliteParams, tol: float = 1e-9) -> PlanarBasis:
 
 
 def bending_damping(beam: BeamParams) -> float:
-    """c_b = 2 zeta EI / omega_1 [N m^2 s]: damping ratio zeta at the first cantilever mode."""
+    """c_b = 2 zeta EI / omega_1 [N m^2 s]: damping ratio zeta at the first cantilever mode, proportional to
+    stiffness above it (plant.modes.modal_damping_ratios, model "stiffness": the only one the element has)."""
+    if beam.damping_model != "stiffness":
+        raise ParameterError(f"beam {beam.name}: damping_model {beam.damping_model!r} is not available in the "
+                             "truth plant (ANCF bending damping is stiffness-proportional); use 'stiffness'")
     omega1 = CantileverModes(1, beam.length, beam.mass_per_length, beam.bending_stiffness).omega[0]
     return 2.0 * beam.damping_ratio * beam.bending_stiffness / omega1
 

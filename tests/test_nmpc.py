@@ -122,7 +122,11 @@ def test_kkt_residual_rejects_non_minimisers(params):
     assert kkt_residual(H, f, ctrl.lb, ctrl.ub, x) < 1e-8
     free = np.flatnonzero((x > ctrl.lb + 1e-3) & (x < ctrl.ub - 1e-3))
     y = x.copy()
-    y[free[0]] += 1e-3
+    if free.size:                      # off the minimiser along a free direction
+        y[free[0]] += 1e-3
+    else:                              # every input at a bound: step inside, against its multiplier
+        k = 0
+        y[k] += 1e-3 if x[k] <= ctrl.lb[k] + 1e-9 else -1e-3
     assert kkt_residual(H, f, ctrl.lb, ctrl.ub, y) > 1e-6
     assert kkt_residual(H, f, ctrl.lb, ctrl.ub, np.clip(-np.linalg.solve(H, f), -10, 10)) > 1e-3 or \
         np.all((x > ctrl.lb) & (x < ctrl.ub))

@@ -214,3 +214,18 @@ def test_external_loads_reach_their_beam_with_the_cantilever_static_deflection(p
     _, E = rom.input_matrices(rom.initial_state())
     _, _, E_fd = rom.jacobians(rom.initial_state(), np.zeros(rom.n_u))
     assert np.allclose(E, E_fd, rtol=1e-6, atol=1e-9)
+
+
+def test_stiffness_proportional_damping_matches_the_truth_plants_bending_damping():
+    """zeta_s = zeta omega_s / omega_1 (default), i.e. D = c_b / rhoA diag(psi''-weighted) = beta K with one
+    beta = 2 zeta / omega_1: the damping of a Kelvin-Voigt beam, which is what the ANCF truth element has."""
+    from plant.truth_build import bending_damping
+    p = default_params()
+    rom = CoupledROM(p)
+    b = p.beams[0]
+    beta = bending_damping(b) / b.bending_stiffness          # c_b / EI [s]
+    assert np.allclose(rom.damping, beta * rom.stiffness, rtol=1e-12)
+    p.beams[0].damping_model = "modal"
+    p.beams[1].damping_model = "modal"
+    rom = CoupledROM(p)
+    assert np.allclose(np.diag(rom.damping) / (2 * rom.modal_omega), b.damping_ratio)
