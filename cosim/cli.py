@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .commands import build_fmus, demo, modes, run
+from .commands import build_fmus, demo, modes, run, validate
 
-COMMANDS = [modes, demo, build_fmus, run]
+COMMANDS = [modes, demo, build_fmus, run, validate]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -63,7 +63,7 @@ def run_system(path, out_dir, fmu_dir=None, progress=None, reference_dir=None, t
                "reference": reference.summary["result"] if reference else (
                    {"folder": str(reference_dir)} if reference_dir else None),
                "warnings": checked.warnings}
-    (out_dir / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2))
+    (out_dir / "summary.json").write_text(json.dumps(json_safe(summary), indent=2))
     return RunOutcome(result, summary, out_dir, reference)
 
 
@@ -141,12 +141,12 @@ def _limits(checked: CheckedSystem, commands: list[str], configured) -> tuple[np
     return np.array(lo), np.array(hi)
 
 
-def _json_safe(x):
+def json_safe(x):
     """inf and NaN as strings (JSON has neither), numpy scalars as floats."""
     if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
+        return {k: json_safe(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
+        return [json_safe(v) for v in x]
     if isinstance(x, (float, np.floating)):
         return float(x) if math.isfinite(x) else str(float(x))
     if isinstance(x, np.integer):

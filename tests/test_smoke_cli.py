@@ -8,3 +8,23 @@ def test_modes_json_clamped_gives_euler_bernoulli(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["plant"] == "rom" and out["clamped"] is True
     assert abs(out["frequencies_hz"][0] - 1.6333) < 1e-3
+
+
+def test_help_lists_every_subcommand(capsys):
+    import pytest
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    for command in ("modes", "demo", "build-fmus", "run", "validate"):
+        assert command in out
+
+
+def test_demo_runs_the_default_validation_with_no_argument(tmp_path, monkeypatch, capsys):
+    """The README's main job: `flexsat demo` from an empty folder."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["demo"]) == 0
+    out = capsys.readouterr().out
+    assert "checks passed" in out and "report:" in out
+    metrics = json.loads((tmp_path / "flexsat-demo" / "metrics.json").read_text())
+    assert set(metrics["closed_loop"]) == {"pd", "nmpc"}
+    assert (tmp_path / "flexsat-demo" / "report.html").stat().st_size > 100_000

@@ -1,0 +1,318 @@
+"""Model-fidelity validation: does a design made on the ROM hold on the FE truth? (`flexsat validate`)
+
+Every time response is a co-simulation run of FMUs through the master (cosim/runner.py): the ROM plant FMU and
+the truth plant FMU get the same disturbance inputs, alone (open loop) and with each controller designed on the
+ROM. The report (cosim/report.py) and metrics.json hold:
+
+1. frequencies: Euler-Bernoulli clamped values, ROM and truth, clamped and free-floating, relative errors;
+2. open loop: each of the paper's disturbances at a small and a large amplitude; ROM vs truth NRMSE and peak
+   error of the tip deflection, a patch sensor and the attitude angle;
+3. closed loop: each controller on the ROM and on the truth under the paper's impulse: RMS / peak tip deflection,
+   reduction against open loop, settling time, control effort, time in saturation, attitude error, and the gap
+   between ROM-predicted and truth performance;
+4. the paper's figures: mode shapes (Fig. 4), modal coefficients and PZT modal force of NMPC vs PD (Fig. 5, 6) and
+   NARX vs PD on the truth plant, i.e. under model uncertainty (Fig. 7, 8); truth modal coefficients are the
+   projection of its deflection on the ROM's mode shapes.
+
+Checks against `Tolerances` (cosim/validation_config.py) are listed at the top; `passed` is their conjunction.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from fmus.build import build_fmu
+from plant import params as parameters
+from plant import pzt
+from plant.modes import cantilever_frequencies
+from plant.rom import CoupledROM
+from plant.truth import truth_frequencies
+
+from . import figures, metrics
+from .controller_assets import prepare_controller_fmu
+from .report import Report
+from .commands.common import ProgressBar
+from .runner import json_safe, load_results, run_system
+from .validation_config import ValidationConfig
+
+PLANT_FMUS = {"rom": "rom_plant", "truth": "truth_plant"}
+IMPULSE_CLOSED_LOOP = 10.0  # [N], the paper's mid-range impulse for the controller comparison
+
+
+def rom_params(nominal: parameters.SatelliteParams, stiffness_factor: float) -> parameters.SatelliteParams:
+    """The parameter set the ROM (and every controller designed on it) is built from."""
+    if stiffness_factor == 1.0:
+        return nominal
+    beams = [dataclasses.replace(b, youngs_modulus=b.youngs_modulus * stiffness_factor) for b in nominal.beams]
+    return nominal.replace(beams=beams)
+
+
+def _source(kind: str, amplitude: float, params: parameters.SatelliteParams) -> dict:
+    d = params.disturbances
+    target = "plant.beam1.force1"
+    if kind == "impulse":
+        return {"kind": "impulse", "to": target, "amplitude": amplitude, "start": 0.1,
+                "duration": d.impulse_duration}
+    if kind == "sine":
+        return {"kind": "sine", "to": target, "amplitude": amplitude, "frequency": d.sine_frequency}
+    return {"kind": "random", "to": target, "std": amplitude, "bandwidth": d.random_bandwidth}
+
+
+class Validation:
+    def __init__(self, config: ValidationConfig, out_dir: str | Path, stream=None):
+        self.config = config
+        self.out = Path(out_dir).resolve()
+        self.nominal = parameters.load(config.params) if config.params else parameters.default_params()
+        self.rom_params = rom_params(self.nominal, config.rom_stiffness_factor)
+        self.rom = CoupledROM(self.rom_params)
+        n_runs = 2 * (2 * len(config.amplitudes) + len(config.validity_amplitudes) + 1 + len(config.controllers))
+        self._total, self._done = n_runs + 2 + len(config.controllers), 0
+        self._bar = ProgressBar("flexsat validate", stream)
+        self.report = Report("flexsat model-fidelity validation")
+        self.metrics: dict = {"config": dataclasses.asdict(config)}
+
+    def _advance(self, label: str) -> None:
+        self._done += 1
+        self._bar(self._done, self._total)
+        if self._done == self._total:
+            self._bar.close()
+
+    # --- FMUs and runs ----------------------------------------------------------------------------------------
+    def build(self) -> None:
+        fmu_dir = self.out / "fmus"
+        self.fmus = {"rom": build_fmu("rom_plant", fmu_dir / "rom", self.rom_params)}
+        self._advance("ROM FMU")
+        self.fmus["truth"] = build_fmu("truth_plant", fmu_dir / "truth", self.nominal)
+        self._advance("truth FMU")
+        for name in self.config.controllers:
+            self.fmus[name] = prepare_controller_fmu(name, self.rom_params, fmu_dir / name, self.config.seed)
+            self._advance(f"{name} controller FMU")
+
+    def run(self, name: str, plant: str, controller: str | None, source: dict, duration: float,
+            noise: bool) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        folder = self.out / "runs" / name
+        folder.mkdir(parents=True, exist_ok=True)
+        plant_parameters = {"noise": noise, "seed": self.config.seed}
+        if plant == "truth":
+            plant_parameters["elements_per_beam"] = self.config.truth_elements
+        system = {
+            "system": {"name": name, "step": self.config.step, "stop_time": duration, "order": "gauss-seidel",
+                       "sequence": (["ctrl", "plant"] if controller else ["plant"])},
+            "fmus": {"plant": {"fmu": str(self.fmus[plant]), "parameters": plant_parameters}},
+            "scenario": {"seed": self.config.seed, "sources": [source]},
+        }
+        if controller:
+            system["fmus"]["ctrl"] = {"fmu": str(self.fmus[controller])}
+            system["connections"] = [{"from": "plant", "to": "ctrl"}, {"from": "ctrl", "to": "plant"}]
+        path = folder / "system.toml"
+        path.write_text(tomli_w.dumps(system))
+        outcome = run_system(path, folder, twin=False)
+        self._advance(name)
+        if not outcome.ok:
+            raise RuntimeError(f"run {name} failed: {outcome.result.message}")
+        return load_results(folder)
+
+    # --- sections ---------------------------------------------------------------------------------------------
+    def frequencies(self) -> None:
+        cfg, tol, r = self.config, self.config.tolerances, self.report
+        beam = self.nominal.beams[0]
+        analytic = cantilever_frequencies(beam.n_modes, beam.length, beam.bending_stiffness,
+                                          beam.mass_per_length) / (2 * np.pi)
+        rom_c = np.unique(np.round(self.rom.natural_frequencies(clamped=True), 9))[:beam.n_modes]
+        truth_c = np.asarray(truth_frequencies(self.nominal, clamped=True,
+                                               elements_per_beam=cfg.truth_elements))[::2][:beam.n_modes]
+        n_free = 4
+        rom_f = self.rom.natural_frequencies()[:n_free]
+        truth_f = np.asarray(truth_frequencies(self.nominal, clamped=False,
+                                               elements_per_beam=cfg.truth_elements))[:n_free]
+        err = lambda a, b: 100 * np.abs(np.asarray(a) - b) / b  # noqa: E731
+        self.metrics["frequencies"] = {
+            "analytic_clamped_hz": analytic.tolist(), "rom_clamped_hz": rom_c.tolist(),
+            "truth_clamped_hz": truth_c.tolist(), "rom_free_hz": rom_f.tolist(), "truth_free_hz": truth_f.tolist(),
+            "rom_clamped_error_percent": err(rom_c, analytic).tolist(),
+            "truth_clamped_error_percent": err(truth_c, analytic).tolist(),
+            "free_gap_percent": err(rom_f, truth_f).tolist()}
+        r.check("ROM clamped frequencies vs Euler-Bernoulli", err(rom_c, analytic).max(),
+                tol.rom_clamped_frequency_error_percent, "%")
+        r.check("truth clamped frequencies vs Euler-Bernoulli", err(truth_c, analytic).max(),
+                tol.truth_clamped_frequency_error_percent, "%")
+        r.check("free-floating frequencies, ROM vs truth", err(rom_f, truth_f).max(),
+                tol.free_frequency_gap_percent, "%")
+        r.heading("Natural frequencies")
+        r.paragraph("Clamped: the beams on a fixed hub; free: the hub floating free (rigid-body modes dropped). "
+                    "Errors of the ROM and the truth against Euler-Bernoulli theory, and the ROM against the truth.")
+        r.table(["mode", "Euler-Bernoulli [Hz]", "ROM clamped [Hz]", "truth clamped [Hz]", "ROM err [%]",
+                 "truth err [%]"],
+                [[k + 1, analytic[k], rom_c[k], truth_c[k], err(rom_c, analytic)[k], err(truth_c, analytic)[k]]
+                 for k in range(len(analytic))])
+        r.table(["mode", "ROM free [Hz]", "truth free [Hz]", "gap [%]"],
+                [[k + 1, rom_f[k], truth_f[k], err(rom_f, truth_f)[k]] for k in range(n_free)])
+        r.figure(figures.mode_shapes(self.rom.modes[0], 4), "Fig. 4: clamped-free mode shapes of the beam")
+
+    def open_loop(self) -> None:
+        cfg, r = self.config, self.report
+        r.heading("Open loop: ROM against truth")
+        r.paragraph("The same disturbance on beam 1's tip force input of both plant FMUs, no controller, noise off. "
+                    "NRMSE = |ROM - truth| / |truth - mean(truth)|; peak error relative to the truth's peak. "
+                    "Patch strain: mean bending strain of the beam surface under patch 1 of beam 1, from its sensor.")
+        rows, results = [], {}
+        for kind, amplitudes in cfg.amplitudes.items():
+            for label, amp in zip(("small", "large"), amplitudes):
+                src = _source(kind, amp, self.nominal)
+                t, rom = self.run(f"open_{kind}_{label}_rom", "rom", None, src, cfg.open_loop_duration, False)
+                _, truth = self.run(f"open_{kind}_{label}_truth", "truth", None, src, cfg.open_loop_duration, False)
+                entry = _fidelity(rom, truth)
+                results[f"{kind}_{label}"] = {"amplitude": amp, **entry}
+                rows.append([kind, label, amp, entry["tip_nrmse"], entry["tip_peak_error"],
+                             entry["sensor_nrmse"], entry["attitude_nrmse"]])
+                both = {"ROM": rom, "truth": truth}
+                r.figure(figures.panels(t, [
+                    ("tip deflection [mm]", {k: 1e3 * v["plant.beam1.tip_deflection"] for k, v in both.items()}),
+                    ("patch strain [1e-6]", {k: 1e6 * self._patch_strain(v) for k, v in both.items()}),
+                    ("attitude [mrad]", {k: 1e3 * _attitude(v) for k, v in both.items()})],
+                    f"{kind} {amp:g} ({label}): ROM vs truth"),
+                    f"Open loop, {kind} disturbance, {label} amplitude {amp:g}: beam 1 tip, patch 1 strain, attitude")
+                if label == "small":
+                    r.check(f"open-loop tip NRMSE, {kind} small", entry["tip_nrmse"],
+                            cfg.tolerances.open_loop_tip_nrmse_small)
+        self.metrics["open_loop"] = results
+        r.table(["disturbance", "amplitude", "value", "tip NRMSE", "tip peak error", "sensor NRMSE",
+                 "attitude NRMSE"], rows)
+
+    def validity(self) -> None:
+        """Where the (small-deflection) ROM stops being valid: impulse amplitude sweep on both plants."""
+        cfg, r = self.config, self.report
+        amps = cfg.validity_amplitudes
+        nrmse = []
+        for amp in amps:
+            src = _source("impulse", amp, self.nominal)
+            _, rom = self.run(f"validity_{amp:g}_rom", "rom", None, src, cfg.open_loop_duration, False)
+            _, truth = self.run(f"validity_{amp:g}_truth", "truth", None, src, cfg.open_loop_duration, False)
+            nrmse.append(_fidelity(rom, truth)["tip_nrmse"])
+        limit = cfg.tolerances.open_loop_tip_nrmse_small
+        valid = [a for a, e in zip(amps, nrmse) if e <= limit]
+        self.metrics["validity"] = {"impulse_amplitudes_n": list(amps), "tip_nrmse": nrmse,
+                                    "largest_valid_impulse_n": max(valid) if valid else None}
+        r.heading("Validity of the ROM")
+        r.paragraph("The ROM's deflection is linear along the undeformed beam; the truth plant is geometrically "
+                    f"nonlinear. Tip NRMSE of the ROM against the truth for growing impulses: the ROM holds to "
+                    f"{limit:g} NRMSE up to {max(valid) if valid else 'none'} N of the amplitudes tried.")
+        r.table(["impulse [N]", "tip NRMSE"], [[a, e] for a, e in zip(amps, nrmse)])
+        r.figure(figures.amplitude_sweep(amps, {"tip deflection": np.array(nrmse)}, limit, "impulse amplitude [N]",
+                                         "ROM validity"), "Tip-deflection NRMSE, ROM vs truth, against impulse amplitude")
+
+    def closed_loop(self) -> None:
+        cfg, tol, r = self.config, self.config.tolerances, self.report
+        src = _source("impulse", IMPULSE_CLOSED_LOOP, self.nominal)
+        runs: dict[tuple[str, str], tuple] = {}
+        for plant in ("rom", "truth"):
+            runs[(plant, "open")] = self.run(f"closed_open_{plant}", plant, None, src, cfg.closed_loop_duration, True)
+            for ctrl in cfg.controllers:
+                runs[(plant, ctrl)] = self.run(f"closed_{ctrl}_{plant}", plant, ctrl, src,
+                                               cfg.closed_loop_duration, True)
+        lower, upper = self.rom_params.voltage_bounds()
+        table, results = [], {}
+        for ctrl in cfg.controllers:
+            results[ctrl] = {}
+            for plant in ("rom", "truth"):
+                t, sig = runs[(plant, ctrl)]
+                _, ref = runs[(plant, "open")]
+                results[ctrl][plant] = _performance(t, sig, ref, lower, upper, cfg.settling_fraction)
+            rom_rms, truth_rms = results[ctrl]["rom"]["rms_tip_m"], results[ctrl]["truth"]["rms_tip_m"]
+            gap = 100 * abs(truth_rms / rom_rms - 1)
+            results[ctrl]["rms_gap_percent"] = gap
+            r.check(f"{ctrl}: truth RMS tip vs ROM prediction", gap, tol.closed_loop_rms_gap_percent, "%")
+            r.check(f"{ctrl}: RMS tip reduction on the truth plant", results[ctrl]["truth"]["reduction_percent"],
+                    tol.closed_loop_min_reduction_percent, "%", at_least=True)
+            for plant in ("rom", "truth"):
+                e = results[ctrl][plant]
+                table.append([ctrl, plant, e["rms_tip_m"] * 1e3, e["peak_tip_m"] * 1e3, e["reduction_percent"],
+                              e["settling_time_s"], e["effort_rms_v"], e["saturation_time_s"],
+                              e["attitude_rms_rad"] * 1e3])
+        self.metrics["closed_loop"] = results
+        r.heading("Closed loop: controllers designed on the ROM, run on the ROM and on the truth")
+        r.paragraph(f"{IMPULSE_CLOSED_LOOP:g} N impulse for {self.nominal.disturbances.impulse_duration:g} s at "
+                    f"the tip of beam 1, sensor noise on. Settling: the time after which the tip stays within "
+                    f"{100 * cfg.settling_fraction:g} % of the open-loop peak on the same plant (inf: not within the run). "
+                    "Reduction: of the RMS tip deflection against open loop on the same plant.")
+        r.table(["controller", "plant", "RMS tip [mm]", "peak tip [mm]", "reduction [%]", "settling [s]",
+                 "effort RMS [V]", "saturated [s]", "attitude RMS [mrad]"], table)
+        self._paper_figures(runs)
+
+    def _paper_figures(self, runs) -> None:
+        r = self.report
+        pairs = [("nmpc", "Fig. 5 / 6", "NMPC vs PD"),
+                 ("narx", "Fig. 7 / 8", "NARX-NND vs PD under model uncertainty (truth plant)")]
+        for ctrl, fig, title in pairs:
+            if ctrl not in self.config.controllers or "pd" not in self.config.controllers:
+                continue
+            t, _ = runs[("truth", "pd")]
+            sigs = {name.upper(): runs[("truth", name)][1] for name in ("pd", ctrl)}
+            coeff = {k: _modal_coefficients(v, 3) for k, v in sigs.items()}
+            force = {k: self._modal_force(v, 3) for k, v in sigs.items()}
+            r.figure(figures.panels(t, [(f"W{s + 1} [kg^0.5 m]", {k: v[:, s] for k, v in coeff.items()})
+                                        for s in range(3)], f"{title}: modal coefficients"),
+                     f"{fig}: first three modal coefficients of beam 1 on the truth plant, {title}")
+            r.figure(figures.panels(t, [(f"F_c{s + 1} [N m kg^-0.5]", {k: v[:, s] for k, v in force.items()})
+                                        for s in range(3)], f"{title}: PZT modal force"),
+                     f"{fig}: PZT modal force F_c = sum_j P_y (psi'(y2) - psi'(y1)) V_j on beam 1's first modes, "
+                     f"{title}")
+
+    def _patch_strain(self, sig: dict) -> np.ndarray:
+        """Mean surface strain under beam 1's patch 1 from its sensor voltage (plant/pzt.py)."""
+        beam = self.rom_params.beams[0]
+        patch = beam.patches[0]
+        slope_difference = sig["plant.beam1.pzt1.sensor"] / pzt.sensor_gain(beam, patch)
+        return pzt.mean_surface_strain(beam, patch, slope_difference)
+
+    def _modal_force(self, sig: dict, n_modes: int) -> np.ndarray:
+        """F_c(t) for beam 1's first modes from the recorded PZT voltages (Eq. 16-17 corrected)."""
+        sl = self.rom.modal_slices[0]
+        cols = [k for k, (i, _, _) in enumerate(self.rom_params.patches()) if i == 0]
+        V = np.column_stack([sig[f"plant.beam1.pzt{j + 1}.voltage"] for j in range(len(cols))])
+        return V @ self.rom.pzt_modal_force[sl, cols].T[:, :n_modes]
+
+    # --- the whole validation ---------------------------------------------------------------------------------
+    def execute(self) -> tuple[Report, dict]:
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.build()
+        self.frequencies()
+        self.open_loop()
+        self.validity()
+        self.closed_loop()
+        self.metrics["checks"] = [c.as_dict() for c in self.report.checks]
+        self.metrics["passed"] = self.report.passed
+        self.report.write(self.out / "report.html")
+        (self.out / "metrics.json").write_text(json.dumps(json_safe(self.metrics), indent=2))
+        return self.report, self.metrics
+
+
+def _modal_coefficients(sig: dict, n_modes: int) -> np.ndarray:
+    return np.column_stack([sig[f"plant.beam1.mode{s + 1}"] for s in range(n_modes)])
+
+
+def _attitude(sig: dict) -> np.ndarray:
+    return metrics.attitude_angle(np.column_stack([sig[f"plant.hub.q{k}"] for k in range(4)]))
+
+
+def _fidelity(rom: dict, truth: dict) -> dict:
+    tip_r, tip_t = rom["plant.beam1.tip_deflection"], truth["plant.beam1.tip_deflection"]
+    return {"tip_nrmse": metrics.nrmse(tip_t, tip_r),
+            "tip_peak_error": abs(metrics.peak(tip_r) - metrics.peak(tip_t)) / metrics.peak(tip_t),
+            "sensor_nrmse": metrics.nrmse(truth["plant.beam1.pzt1.sensor"], rom["plant.beam1.pzt1.sensor"]),
+            "attitude_nrmse": metrics.nrmse(_attitude(truth), _attitude(rom))}
+
+
+def _performance(t, sig: dict, reference: dict, lower, upper, settling_fraction: float) -> dict:
+    tip, ref_tip = sig["plant.beam1.tip_deflection"], reference["plant.beam1.tip_deflection"]
+    commands = np.column_stack([sig[k] for k in sorted(sig) if k.startswith("plant.") and k.endswith(".voltage")])
+    return {"rms_tip_m": metrics.rms(tip), "peak_tip_m": metrics.peak(tip),
+            "reduction_percent": metrics.reduction_percent(metrics.rms(tip), metrics.rms(ref_tip)),
+            "settling_time_s": metrics.settling_time(t, tip, settling_fraction * metrics.peak(ref_tip)),
+            "effort_rms_v": metrics.control_effort(t, commands),
+            "saturation_time_s": metrics.saturation_time(t, commands, lower, upper),
+            "attitude_rms_rad": metrics.rms(_attitude(sig))}

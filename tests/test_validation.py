@@ -1,0 +1,77 @@
+"""`flexsat validate`: the report's numbers checked against physics, and a wrong ROM caught."""
+import json
+
+import pytest
+
+from cosim.cli import main
+from cosim.validation import Validation
+from cosim.validation_config import ConfigError, ValidationConfig, config_from_dict
+
+SHORT = dict(open_loop_duration=1.0, closed_loop_duration=1.5, amplitudes={"impulse": [5.0, 20.0]},
+             validity_amplitudes=[20.0, 400.0], controllers=["pd"])
+
+
+@pytest.fixture(scope="module")
+def nominal(tmp_path_factory):
+    out = tmp_path_factory.mktemp("validation")
+    report, metrics = Validation(ValidationConfig(**SHORT), out).execute()
+    return out, report, metrics
+
+
+def test_frequencies_in_the_report_are_those_of_euler_bernoulli_and_of_each_other(nominal):
+    _, _, m = nominal
+    f = m["frequencies"]
+    assert f["analytic_clamped_hz"] == pytest.approx([1.6333, 10.2354, 28.6594], rel=5e-4)
+    assert max(f["rom_clamped_error_percent"]) < 1e-4
+    assert max(f["truth_clamped_error_percent"]) < 0.1
+    # Free-floating hub: the coupled frequencies sit above the clamped ones, and both models agree.
+    assert f["rom_free_hz"][0] > f["rom_clamped_hz"][0] and max(f["free_gap_percent"]) < 0.1
+
+
+def test_open_loop_fidelity_and_the_rom_validity_limit(nominal):
+    _, _, m = nominal
+    assert m["open_loop"]["impulse_small"]["tip_nrmse"] < 0.03
+    assert m["open_loop"]["impulse_large"]["attitude_nrmse"] < 0.03
+    small, large = m["validity"]["tip_nrmse"]
+    # Geometric nonlinearity: at 400 N (tip ~0.7 m) the small-deflection ROM departs from the truth.
+    assert large > 0.2 and large > 10 * small
+    assert m["validity"]["largest_valid_impulse_n"] == 20.0
+
+
+def test_closed_loop_pd_performs_alike_on_rom_and_truth(nominal):
+    _, _, m = nominal
+    pd = m["closed_loop"]["pd"]
+    assert pd["rom"]["reduction_percent"] > 5 and pd["truth"]["reduction_percent"] > 5
+    assert pd["rms_gap_percent"] < 10
+    assert pd["truth"]["effort_rms_v"] > 0
+
+
+def test_report_and_metrics_are_written_and_agree(nominal):
+    out, report, m = nominal
+    html = (out / "report.html").read_text()
+    assert "Verdict" in html and html.count("<img") == 4 and "Fig. 4" in html
+    on_disk = json.loads((out / "metrics.json").read_text())
+    assert on_disk["passed"] == report.passed == all(c["passed"] for c in on_disk["checks"])
+    assert report.passed, [c for c in on_disk["checks"] if not c["passed"]]
+
+
+def test_a_wrong_rom_fails_the_fidelity_checks(tmp_path, capsys):
+    config = tmp_path / "wrong.toml"
+    config.write_text("rom_stiffness_factor = 1.5\nopen_loop_duration = 1.0\nclosed_loop_duration = 1.0\n"
+                      "controllers = ['pd']\nvalidity_amplitudes = [20.0]\n[amplitudes]\nimpulse = [5.0, 20.0]\n")
+    assert main(["validate", "--config", str(config), "--out", str(tmp_path / "out")]) == 1
+    failed = {c["name"] for c in json.loads((tmp_path / "out" / "metrics.json").read_text())["checks"]
+              if not c["passed"]}
+    assert "ROM clamped frequencies vs Euler-Bernoulli" in failed
+    assert "free-floating frequencies, ROM vs truth" in failed
+    assert "open-loop tip NRMSE, impulse small" in failed
+    assert "FAIL" in capsys.readouterr().out
+
+
+def test_bad_configuration_names_the_key():
+    with pytest.raises(ConfigError, match="controllers"):
+        config_from_dict({"controllers": ["lqr"]})
+    with pytest.raises(ConfigError, match="tolerances.nope"):
+        config_from_dict({"tolerances": {"nope": 1.0}})
+    with pytest.raises(ConfigError, match="amplitudes.impulse"):
+        config_from_dict({"amplitudes": {"impulse": [5.0]}})
