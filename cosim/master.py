@@ -21,6 +21,7 @@ first step (a get error or a non-finite value) take their start value, else 0, a
 """
 from __future__ import annotations
 
+import math
 import time as wallclock
 from dataclasses import dataclass, field
 
@@ -141,8 +142,9 @@ class Master:
         self.out = np.zeros(n_out)
         self.inp = np.zeros(n_in)
         self.out_names = {p: n for n, p in out_pos.items()}
-        self._real_out = {name: np.array([out_pos[f"{name}.{v.name}"] for v in self.out_vars[name]
-                                          if type_category(v.type) == "real"], dtype=int) for name in self.sequence}
+        # Real outputs checked for NaN/Inf: the fast-path ones lead each FMU's slice (then Float32 ones).
+        self._real_out = {name: slice(self._out_slice[name].start, self._out_slice[name].start + sum(
+            type_category(v.type) == "real" for v in self.out_vars[name])) for name in self.sequence}
         # Connections, per target FMU and for all (Jacobi).
         self._gather = {}
         for name in self.sequence:
@@ -155,6 +157,9 @@ class Master:
         self._disturbances = DisturbanceSet([src for _, src in s.sources])
         self._source_names = list(dict.fromkeys(p.name for p, _ in s.sources))
         self._source_idx = np.array([in_pos[n] for n in self._source_names], dtype=int)
+        # One source per port (the usual case): evaluate each source straight into its input.
+        self._direct_sources = [src for _, src in s.sources] if len(self._source_names) == len(s.sources) else None
+        self._direct_idx = np.array([in_pos[p.name] for p, _ in s.sources], dtype=int)
         # Recording: columns from the output and the input arrays.
         rec_out = [(k, out_pos[p.name]) for k, p in enumerate(s.record) if p.variable.causality == "output"]
         rec_in = [(k, in_pos[p.name]) for k, p in enumerate(s.record) if p.variable.causality == "input"
@@ -280,7 +285,10 @@ class Master:
 
     # --- stepping -----------------------------------------------------------------------------------------
     def _apply_sources(self, t: float) -> None:
-        if self._source_names:
+        if self._direct_sources is not None:
+            if self._direct_sources:
+                self.inp[self._direct_idx] = [src.value(t) for src in self._direct_sources]
+        else:                   # several sources on one port: their sum (plant.disturbances.DisturbanceSet)
             self.inp[self._source_idx] = self._disturbances.vector(t, self._source_names)
 
     def _advance(self, step, t: float, h: float, depth: int) -> float:
@@ -342,11 +350,12 @@ class Master:
             raise _Rejected(name, None, f"discarded the step from t = {t:.6g} s by {h:.4g} s ({exc})") from exc
         except FMICallException as exc:
             raise _Failed(name, None, str(exc)) from exc
-        real = self._real_out[name]
-        if real.size and not np.isfinite(self.out[real]).all():
-            j = int(np.argmin(np.isfinite(self.out[real])))
-            full = self.out_names[int(real[j])]
-            raise _Rejected(name, full.split(".", 1)[1], f"output is {self.out[real[j]]!r} at t = {t + h:.6g} s")
+        real = self.out[self._real_out[name]]
+        # One reduction finds any NaN/Inf (a sum of finite values is finite unless it overflows: then look closer).
+        if not math.isfinite(np.add.reduce(real)) and not np.isfinite(real).all():
+            j = int(np.argmin(np.isfinite(real)))
+            full = self.out_names[self._real_out[name].start + j]
+            raise _Rejected(name, full.split(".", 1)[1], f"output is {real[j]!r} at t = {t + h:.6g} s")
         if result.terminate:
             raise _Terminated(t + h, name)
 

@@ -8,9 +8,10 @@ export is treated alike. The FMI call sequence is the one of the standard (and o
 
 Real (FMI 2 Real, FMI 3 Float64) inputs and outputs go through preallocated ctypes buffers that are views of
 the master's signal arrays, so a communication step costs one fmiSet, one fmiDoStep and one fmiGet call per
-FMU without list conversions. Integer and Boolean ports take fmpy's typed calls (slower, rarely used).
+FMU without list conversions; on this path the C functions fmpy loaded are called directly and their status
+checked here, as fmpy does. Integer and Boolean ports take fmpy's typed calls (slower, rarely used).
 
-fmpy raises `FMICallException` for any status worse than warning; `do_step` turns a *discard* into a
+Any status worse than warning raises `FMICallException` (fmpy's); `do_step` turns a *discard* into a
 `StepDiscarded` (the step may be redone after a rollback) and lets error and fatal propagate.
 """
 from __future__ import annotations
@@ -31,7 +32,7 @@ INTEGER_TYPES = {"Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "
                  "UInt64"}
 BOOLEAN_TYPES = {"Boolean"}
 STRING_TYPES = {"String"}
-DISCARD = 2
+WARNING, DISCARD = 1, 2
 
 
 def type_category(type_name: str) -> str:
@@ -47,9 +48,12 @@ class StepDiscarded(Exception):
     """doStep returned fmiDiscard: the FMU could not complete the step (it may succeed after a rollback)."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class StepResult:
     terminate: bool = False          # FMI 3 terminateSimulation flag
+
+
+_OK = StepResult()
 
 
 def _typed_call(fmi3: bool, type_name: str, direction: str) -> str:
@@ -98,6 +102,9 @@ class Slave:
         else:
             self.fmu.instantiate(visible=False, loggingOn=False)
         self.instantiated = True
+        names = ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep") if self.fmi3 else (
+            "fmi2SetReal", "fmi2GetReal", "fmi2DoStep")
+        self._c_set, self._c_get, self._c_step = (self.fmu._functions[n] for n in names)
 
     def enter_initialization(self, start_time: float, stop_time: float) -> None:
         if self.fmi3:
@@ -159,10 +166,10 @@ class Slave:
     def set_inputs(self, input_array: np.ndarray) -> None:
         """Push this FMU's slice of the master's input array into the FMU."""
         if self._n_in:
-            if self.fmi3:
-                self.fmu.fmi3SetFloat64(self.fmu.component, self._in_vr, self._n_in, self._in_ptr, self._n_in)
-            else:
-                self.fmu.fmi2SetReal(self.fmu.component, self._in_vr, self._n_in, self._in_ptr)
+            status = self._c_set(self.fmu.component, self._in_vr, self._n_in, self._in_ptr, self._n_in) \
+                if self.fmi3 else self._c_set(self.fmu.component, self._in_vr, self._n_in, self._in_ptr)
+            if status > WARNING:
+                raise FMICallException("fmi3SetFloat64" if self.fmi3 else "fmi2SetReal", status)
         for type_name, vrs, index in self._other_in:
             values = input_array[index]
             values = [bool(v) for v in values] if type_name == "Boolean" else [int(round(v)) for v in values]
@@ -171,11 +178,10 @@ class Slave:
     def get_outputs(self, output_array: np.ndarray) -> None:
         """Read this FMU's outputs into its slice of the master's output array."""
         if self._n_out:
-            if self.fmi3:
-                self.fmu.fmi3GetFloat64(self.fmu.component, self._out_vr, self._n_out, self._out_ptr,
-                                        self._n_out)
-            else:
-                self.fmu.fmi2GetReal(self.fmu.component, self._out_vr, self._n_out, self._out_ptr)
+            status = self._c_get(self.fmu.component, self._out_vr, self._n_out, self._out_ptr, self._n_out) \
+                if self.fmi3 else self._c_get(self.fmu.component, self._out_vr, self._n_out, self._out_ptr)
+            if status > WARNING:
+                raise FMICallException("fmi3GetFloat64" if self.fmi3 else "fmi2GetReal", status)
         for type_name, vrs, index in self._other_out:
             output_array[index] = getattr(self.fmu, _typed_call(self.fmi3, type_name, "get"))(vrs)
 
@@ -186,12 +192,16 @@ class Slave:
             if self.fmi3:
                 _, terminate, _, _ = self.fmu.doStep(t, h)
                 return StepResult(terminate=bool(terminate))
-            self.fmu.fmi2DoStep(self.fmu.component, t, h, 1)
-            return StepResult()
         except FMICallException as exc:
             if exc.status == DISCARD:
                 raise StepDiscarded(str(exc)) from exc
             raise
+        status = self._c_step(self.fmu.component, t, h, 1)
+        if status == DISCARD:
+            raise StepDiscarded(f"fmi2DoStep returned status {status} (discard)")
+        if status > WARNING:
+            raise FMICallException("fmi2DoStep", status)
+        return _OK
 
     # --- state for rollback ------------------------------------------------------------------------------------
     def save_state(self) -> None:

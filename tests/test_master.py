@@ -471,3 +471,35 @@ frequency = 20.0
     problems = problems_of(tmp_path, text + "[rollback]\nenabled = true\n")
     assert any("cannot get and set its state" in p for p in problems)
     assert any("needs a fixed step" in p for p in problems)
+
+
+def test_sources_on_one_port_add_and_are_held_over_each_step(tmp_path, fmus):
+    """Two impulses on plant.u overlap on [0.2, 0.3): the input is their sum, evaluated at each step start."""
+    text = f"""
+[system]
+step = 0.1
+stop_time = 0.5
+[fmus.plant]
+fmu = "{fmus['mt_lag']}"
+[[scenario.sources]]
+kind = "impulse"
+to = "plant.u"
+amplitude = 5.0
+start = 0.1
+duration = 0.2
+[[scenario.sources]]
+kind = "impulse"
+to = "plant.u"
+amplitude = 7.0
+start = 0.2
+duration = 0.2
+"""
+    result, rec = run_text(tmp_path, text)
+    assert result.status == "completed"
+    # Row k holds the input held over [t_{k-1}, t_k): row 2 is u(0.1) = 5, row 3 is u(0.2) = 12, ...
+    assert np.array_equal(rec.signal("plant.u"), [0.0, 0.0, 5.0, 12.0, 7.0, 0.0])
+    x, expected = 1.0, [1.0]
+    for u in [0.0, 5.0, 12.0, 7.0, 0.0]:
+        x = math.exp(-0.2) * x + (1 - math.exp(-0.2)) / 2.0 * u
+        expected.append(x)
+    assert np.allclose(rec.signal("plant.y"), expected, rtol=1e-14)

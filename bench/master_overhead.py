@@ -1,0 +1,157 @@
+"""Master overhead per communication step, against the same FMUs called through fmpy in a bare loop.
+
+    /tmp/venv/bin/python bench/master_overhead.py [--quick]
+
+For two systems, the time per communication step of
+    master   cosim.master.Master (Gauss-Seidel, connections, sources, NaN/Inf checks, CSV + .mat recording)
+    bare     a hand-written loop: fmpy setReal / doStep / getReal on the same FMUs, same exchanges, no checks,
+             no recording (the baseline, measured in the same run)
+is measured as the difference between a long and a short run divided by the difference in steps (start-up,
+FMU instantiation and the .mat write cancel out). Printed: both times and the ratio master / bare (aim < 1.5).
+
+Systems: "rom+pd" (our ROM plant and PD controller FMUs, pythonfmu, 22 exchanged signals) and "c+c" (two of
+the C test FMUs of tests/cfmu chained, 2 signals, about 2 us per doStep: the worst case for the overhead).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from fmpy import extract, read_model_description  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+
+from cosim.master import Master  # noqa: E402
+from cosim.recorder import Recorder  # noqa: E402
+from cosim.system import check_system, parse_system  # noqa: E402
+from tests.cfmu.build import build_c_fmu  # noqa: E402
+
+ROM_PD = """
+[system]
+step = 0.01
+stop_time = {stop}
+sequence = ["ctrl", "plant"]
+[fmus.plant]
+fmu = "rom_plant"
+[fmus.ctrl]
+fmu = "pd_controller"
+[[connections]]
+from = "plant"
+to = "ctrl"
+[[connections]]
+from = "ctrl"
+to = "plant"
+[[scenario.sources]]
+kind = "impulse"
+to = "plant.beam1.force1"
+amplitude = 10.0
+"""
+
+C_C = """
+[system]
+step = 0.001
+stop_time = {stop}
+sequence = ["a", "b"]
+[fmus.a]
+fmu = "{fmu}"
+[fmus.b]
+fmu = "{fmu}"
+[[connections]]
+from = "a.y"
+to = "b.u"
+[[scenario.sources]]
+kind = "sine"
+to = "a.u"
+amplitude = 1.0
+frequency = 20.0
+"""
+
+
+def master_time(text: str, folder: Path, cache: Path) -> float:
+    desc = parse_system(text, folder / "system.toml")
+    checked = check_system(desc, cache)
+    rec = Recorder(folder / "out", [p.name for p in checked.record], [""] * len(checked.record),
+                   desc.n_steps + 1, {})
+    master = Master(checked, rec)
+    t0 = time.perf_counter()
+    result = master.run()
+    elapsed = time.perf_counter() - t0
+    rec.close(result.to_dict())
+    assert result.ok, result.message
+    return elapsed
+
+
+def bare_time(text: str, folder: Path, cache: Path) -> float:
+    """The same FMUs, exchanges and sources, called through fmpy's plain API in a loop."""
+    desc = parse_system(text, folder / "system.toml")
+    checked = check_system(desc, cache)
+    fmus, vr = {}, {}
+    for name in desc.sequence:
+        md = checked.model_descriptions[name]
+        f = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(checked.paths[name])),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        f.instantiate()
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        fmus[name] = f
+        vr[name] = {v.name: v.valueReference for v in md.modelVariables}
+    routes = {name: [(a.fmu, vr[a.fmu][a.variable.name], vr[name][b.variable.name])
+                     for a, b in checked.connections if b.fmu == name] for name in desc.sequence}
+    sources = {name: [(vr[name][p.variable.name], s) for p, s in checked.sources if p.fmu == name]
+               for name in desc.sequence}
+    outputs = {name: sorted({vr[name][a.variable.name] for a, _ in checked.connections if a.fmu == name})
+               for name in desc.sequence}
+    values = {name: dict.fromkeys(outputs[name], 0.0) for name in desc.sequence}
+    t, h = desc.start_time, desc.step
+    t0 = time.perf_counter()
+    for _ in range(desc.n_steps):
+        for name in desc.sequence:
+            f = fmus[name]
+            refs = [dst for _, _, dst in routes[name]] + [r for r, _ in sources[name]]
+            vals = [values[src][ref] for src, ref, _ in routes[name]] + [s.value(t) for _, s in sources[name]]
+            if refs:
+                f.setReal(refs, vals)
+            f.doStep(t, h)
+            if outputs[name]:
+                values[name] = dict(zip(outputs[name], f.getReal(outputs[name])))
+        t += h
+    elapsed = time.perf_counter() - t0
+    for f in fmus.values():
+        f.terminate()
+        f.freeInstance()
+    return elapsed
+
+
+def per_step(measure, template: str, short: int, long: int, step: float, folder: Path, cache: Path, **fmt):
+    times = []
+    for n in (short, long):
+        times.append(min(measure(template.format(stop=n * step, **fmt), folder, cache) for _ in range(2)))
+    return (times[1] - times[0]) / (long - short)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer steps (a smoke run)")
+    args = parser.parse_args()
+    scale = 0.2 if args.quick else 1.0
+    with tempfile.TemporaryDirectory(prefix="flexsat_bench_") as tmp:
+        folder, cache = Path(tmp), Path(tmp) / "fmus"
+        c_fmu = build_c_fmu(folder)
+        cases = [("rom+pd", ROM_PD, int(100 * scale), int(600 * scale), 0.01, {}),
+                 ("c+c", C_C, int(1000 * scale), int(6000 * scale), 0.001, {"fmu": c_fmu})]
+        print(f"{'system':8s} {'master [us/step]':>17s} {'bare fmpy [us/step]':>20s} {'ratio':>6s}")
+        for name, template, short, long, step, fmt in cases:
+            m = per_step(master_time, template, short, long, step, folder, cache, **fmt)
+            b = per_step(bare_time, template, short, long, step, folder, cache, **fmt)
+            print(f"{name:8s} {m * 1e6:17.1f} {b * 1e6:20.1f} {m / b:6.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
