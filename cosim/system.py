@@ -401,9 +401,9 @@ def check_system(desc: SystemDescription, fmu_dir=None) -> CheckedSystem:
         if port.variable.causality != "input" or port.category != "real":
             problems.append(f"{what}: {port.name} must be a real input, it is a {port.variable.type} "
                             f"{port.variable.causality}")
-        elif port.name in driven:
+        elif port.name in driven and not driven[port.name].startswith("scenario"):
             problems.append(f"{what}: input {port.name} is already driven by {driven[port.name]}")
-        else:
+        else:                               # several sources on one input add up
             driven[port.name] = f"scenario.sources[{k}]"
             sources.append((port, source))
 
