@@ -503,3 +503,31 @@ duration = 0.2
         x = math.exp(-0.2) * x + (1 - math.exp(-0.2)) / 2.0 * u
         expected.append(x)
     assert np.allclose(rec.signal("plant.y"), expected, rtol=1e-14)
+
+
+# --- FMI 3.0 ----------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def fmi3_lag(tmp_path_factory):
+    from tests.fmi3lag.build import build_fmi3_lag
+    return build_fmi3_lag(tmp_path_factory.mktemp("fmi3"))
+
+
+@pytest.mark.parametrize("rollback", [False, True])
+def test_fmi3_plant_with_fmi2_controller(tmp_path, fmus, fmi3_lag, rollback):
+    """The FMI 3 C lag (Float64 ports, FMU3Slave) in a loop with the FMI 2 pythonfmu gain: the Gauss-Seidel
+    recurrence of test_stepping_orders; with rollback and a max_change bound, the first step is redone as two
+    halves through fmi3Get/SetFMUState (the fine recurrence, as in test_max_change_...)."""
+    text = loop_system(fmus, "gauss-seidel", stop=0.1 if rollback else 1.0).replace(
+        f'fmu = "{fmus["mt_lag"]}"', f'fmu = "{fmi3_lag}"').replace("{ a = 2.0, b = 1.0, x0 = 1.0 }",
+                                                                  "{ a = 2.0, x0 = 1.0 }")
+    if rollback:
+        text += '[rollback]\nenabled = true\nmax_refinements = 1\nmax_change = { "plant.y" = 0.3 }'
+    result, rec = run_text(tmp_path, text)
+    assert result.status == "completed", result.message
+    h = 0.05 if rollback else 0.1
+    factor = math.exp(-2 * h) - 3 * (1 - math.exp(-2 * h)) / 2
+    if rollback:
+        assert result.rejections == 1
+        assert rec.signal("plant.y")[-1] == pytest.approx(factor**2, abs=1e-14)
+    else:
+        assert np.allclose(rec.signal("plant.y"), factor ** np.arange(11), rtol=0, atol=1e-14)
