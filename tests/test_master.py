@@ -531,3 +531,33 @@ def test_fmi3_plant_with_fmi2_controller(tmp_path, fmus, fmi3_lag, rollback):
         assert rec.signal("plant.y")[-1] == pytest.approx(factor**2, abs=1e-14)
     else:
         assert np.allclose(rec.signal("plant.y"), factor ** np.arange(11), rtol=0, atol=1e-14)
+
+
+# --- recorder and progress bar ---------------------------------------------------------------------------------
+def test_recorder_streams_rows_to_disk_before_the_end(tmp_path):
+    rec = Recorder(tmp_path, ["a.x", "b.y"], ["m", ""], 3, {"system_toml": "x"}, flush_interval=0.0)
+    rec.write(0.0, np.array([1.0, 2.0]))
+    rec.write(0.1, np.array([np.nan, np.inf]))
+    on_disk = (tmp_path / "results.csv").read_text().splitlines()      # before close
+    assert on_disk == ["time,a.x,b.y", "0.0,1.0,2.0", "0.1,nan,inf"]
+    rec.close({"status": "failed"})
+    mat = loadmat(tmp_path / "results.mat")
+    assert mat["values"].shape == (2, 2) and list(mat["names"][0]) == ["a.x", "b.y"]
+    assert mat["signals"]["a_x"][0, 0].ravel()[0] == 1.0
+
+
+def test_progress_bar_draws_only_on_a_terminal():
+    import io
+    from cosim.commands.common import ProgressBar
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term, pipe = Terminal(), io.StringIO()
+    for stream in (term, pipe):
+        bar = ProgressBar("run", stream=stream, width=10)
+        bar(5, 10)
+        bar(10, 10)
+        bar.close()
+    assert term.getvalue().endswith("\r" + "run [##########] 10/10\n") and pipe.getvalue() == ""
