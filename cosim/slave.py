@@ -86,7 +86,6 @@ class Slave:
         cls = FMU3Slave if self.fmi3 else FMU2Slave
         self.fmu = cls(guid=model_description.guid, unzipDirectory=self.unzip_dir,
                        modelIdentifier=model_description.coSimulation.modelIdentifier, instanceName=name)
-        self.can_get_set_state = bool(model_description.coSimulation.canGetAndSetFMUstate)
         self._in_vr = self._out_vr = None
         self._in_ptr = self._out_ptr = None
         self._n_in = self._n_out = 0
