@@ -7,7 +7,9 @@ For two systems, the time per communication step of
     bare     a hand-written loop: fmpy setReal / doStep / getReal on the same FMUs, same exchanges, no checks,
              no recording (the baseline, measured in the same run)
 is measured as the difference between a long and a short run divided by the difference in steps (start-up,
-FMU instantiation and the .mat write cancel out). Printed: both times and the ratio master / bare (aim < 1.5).
+FMU instantiation and the .mat write cancel out), in CPU time of this process (the FMUs run in it too) so that
+other load on a shared machine does not enter; best of 3. Printed: both times and the ratio master / bare
+(aim < 1.5).
 
 Systems: "rom+pd" (our ROM plant and PD controller FMUs, pythonfmu, 22 exchanged signals) and "c+c" (two of
 the C test FMUs of tests/cfmu chained, 2 signals, about 2 us per doStep: the worst case for the overhead).
@@ -78,9 +80,9 @@ def master_time(text: str, folder: Path, cache: Path) -> float:
     rec = Recorder(folder / "out", [p.name for p in checked.record], [""] * len(checked.record),
                    desc.n_steps + 1, {})
     master = Master(checked, rec)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     result = master.run()
-    elapsed = time.perf_counter() - t0
+    elapsed = time.process_time() - t0
     rec.close(result.to_dict())
     assert result.ok, result.message
     return elapsed
@@ -109,7 +111,7 @@ def bare_time(text: str, folder: Path, cache: Path) -> float:
                for name in desc.sequence}
     values = {name: dict.fromkeys(outputs[name], 0.0) for name in desc.sequence}
     t, h = desc.start_time, desc.step
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(desc.n_steps):
         for name in desc.sequence:
             f = fmus[name]
@@ -121,7 +123,7 @@ def bare_time(text: str, folder: Path, cache: Path) -> float:
             if outputs[name]:
                 values[name] = dict(zip(outputs[name], f.getReal(outputs[name])))
         t += h
-    elapsed = time.perf_counter() - t0
+    elapsed = time.process_time() - t0
     for f in fmus.values():
         f.terminate()
         f.freeInstance()
@@ -131,7 +133,7 @@ def bare_time(text: str, folder: Path, cache: Path) -> float:
 def per_step(measure, template: str, short: int, long: int, step: float, folder: Path, cache: Path, **fmt):
     times = []
     for n in (short, long):
-        times.append(min(measure(template.format(stop=n * step, **fmt), folder, cache) for _ in range(2)))
+        times.append(min(measure(template.format(stop=n * step, **fmt), folder, cache) for _ in range(3)))
     return (times[1] - times[0]) / (long - short)
 
 
