@@ -471,3 +471,93 @@ frequency = 20.0
     problems = problems_of(tmp_path, text + "[rollback]\nenabled = true\n")
     assert any("cannot get and set its state" in p for p in problems)
     assert any("needs a fixed step" in p for p in problems)
+
+
+def test_sources_on_one_port_add_and_are_held_over_each_step(tmp_path, fmus):
+    """Two impulses on plant.u overlap on [0.2, 0.3): the input is their sum, evaluated at each step start."""
+    text = f"""
+[system]
+step = 0.1
+stop_time = 0.5
+[fmus.plant]
+fmu = "{fmus['mt_lag']}"
+[[scenario.sources]]
+kind = "impulse"
+to = "plant.u"
+amplitude = 5.0
+start = 0.1
+duration = 0.2
+[[scenario.sources]]
+kind = "impulse"
+to = "plant.u"
+amplitude = 7.0
+start = 0.2
+duration = 0.2
+"""
+    result, rec = run_text(tmp_path, text)
+    assert result.status == "completed"
+    # Row k holds the input held over [t_{k-1}, t_k): row 2 is u(0.1) = 5, row 3 is u(0.2) = 12, ...
+    assert np.array_equal(rec.signal("plant.u"), [0.0, 0.0, 5.0, 12.0, 7.0, 0.0])
+    x, expected = 1.0, [1.0]
+    for u in [0.0, 5.0, 12.0, 7.0, 0.0]:
+        x = math.exp(-0.2) * x + (1 - math.exp(-0.2)) / 2.0 * u
+        expected.append(x)
+    assert np.allclose(rec.signal("plant.y"), expected, rtol=1e-14)
+
+
+# --- FMI 3.0 ----------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def fmi3_lag(tmp_path_factory):
+    from tests.fmi3lag.build import build_fmi3_lag
+    return build_fmi3_lag(tmp_path_factory.mktemp("fmi3"))
+
+
+@pytest.mark.parametrize("rollback", [False, True])
+def test_fmi3_plant_with_fmi2_controller(tmp_path, fmus, fmi3_lag, rollback):
+    """The FMI 3 C lag (Float64 ports, FMU3Slave) in a loop with the FMI 2 pythonfmu gain: the Gauss-Seidel
+    recurrence of test_stepping_orders; with rollback and a max_change bound, the first step is redone as two
+    halves through fmi3Get/SetFMUState (the fine recurrence, as in test_max_change_...)."""
+    text = loop_system(fmus, "gauss-seidel", stop=0.1 if rollback else 1.0).replace(
+        f'fmu = "{fmus["mt_lag"]}"', f'fmu = "{fmi3_lag}"').replace("{ a = 2.0, b = 1.0, x0 = 1.0 }",
+                                                                  "{ a = 2.0, x0 = 1.0 }")
+    if rollback:
+        text += '[rollback]\nenabled = true\nmax_refinements = 1\nmax_change = { "plant.y" = 0.3 }'
+    result, rec = run_text(tmp_path, text)
+    assert result.status == "completed", result.message
+    h = 0.05 if rollback else 0.1
+    factor = math.exp(-2 * h) - 3 * (1 - math.exp(-2 * h)) / 2
+    if rollback:
+        assert result.rejections == 1
+        assert rec.signal("plant.y")[-1] == pytest.approx(factor**2, abs=1e-14)
+    else:
+        assert np.allclose(rec.signal("plant.y"), factor ** np.arange(11), rtol=0, atol=1e-14)
+
+
+# --- recorder and progress bar ---------------------------------------------------------------------------------
+def test_recorder_streams_rows_to_disk_before_the_end(tmp_path):
+    rec = Recorder(tmp_path, ["a.x", "b.y"], ["m", ""], 3, {"system_toml": "x"}, flush_interval=0.0)
+    rec.write(0.0, np.array([1.0, 2.0]))
+    rec.write(0.1, np.array([np.nan, np.inf]))
+    on_disk = (tmp_path / "results.csv").read_text().splitlines()      # before close
+    assert on_disk == ["time,a.x,b.y", "0.0,1.0,2.0", "0.1,nan,inf"]
+    rec.close({"status": "failed"})
+    mat = loadmat(tmp_path / "results.mat")
+    assert mat["values"].shape == (2, 2) and list(mat["names"][0]) == ["a.x", "b.y"]
+    assert mat["signals"]["a_x"][0, 0].ravel()[0] == 1.0
+
+
+def test_progress_bar_draws_only_on_a_terminal():
+    import io
+    from cosim.commands.common import ProgressBar
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term, pipe = Terminal(), io.StringIO()
+    for stream in (term, pipe):
+        bar = ProgressBar("run", stream=stream, width=10)
+        bar(5, 10)
+        bar(10, 10)
+        bar.close()
+    assert term.getvalue().endswith("\r" + "run [##########] 10/10\n") and pipe.getvalue() == ""
