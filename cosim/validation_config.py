@@ -23,9 +23,10 @@ A TOML file may override any field; unknown keys are rejected by name:
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from plant.params import read_toml
 
 
 class ConfigError(ValueError):
@@ -71,14 +72,8 @@ KNOWN_SCENARIOS = ("impulse", "sine", "random")
 def load_config(path: str | Path | None) -> ValidationConfig:
     if path is None:
         return ValidationConfig()
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such validation configuration") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    return config_from_dict(data, base=path.parent)
+    data = read_toml(path, ConfigError, "validation configuration")
+    return config_from_dict(data, base=Path(path).parent)
 
 
 def config_from_dict(data: dict, base: Path = Path(".")) -> ValidationConfig:

@@ -317,15 +317,19 @@ def from_dict(data: dict) -> SatelliteParams:
     return _build(SatelliteParams, data, "")
 
 
-def load(path: str | Path) -> SatelliteParams:
+def read_toml(path: str | Path, error: type[Exception] = ParameterError, what: str = "parameter file") -> dict:
+    """The table of a TOML file; a missing or malformed file raises `error` naming the file."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
-        raise ParameterError(f"{path}: no such parameter file") from None
+        raise error(f"{path}: no such {what}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{path}: not valid TOML: {exc}") from None
-    return from_dict(data)
+        raise error(f"{path}: not valid TOML: {exc}") from None
+
+
+def load(path: str | Path) -> SatelliteParams:
+    return from_dict(read_toml(path))
 
 
 def save(params: SatelliteParams, path: str | Path) -> None:
