@@ -9,6 +9,9 @@ replacement of the quaternion (plant.kinematics.attitude_error); its exact kinem
 
     dtheta/dt = q0 omega + 1/2 theta x omega,      q0 = sqrt(1 - |theta|^2 / 4).
 
+Measurements y = C z + D u_held: D the PZT sensors' quasi-static feedthrough of the truncated modes
+(plant.rom.CoupledROM.sensor_feedthrough) of the command held over the sample ending at the measurement.
+
 Dropped from the ROM state: the hub position r (it feeds no other equation: unobservable and irrelevant), the
 hub velocity v (it enters the other equations only through omega x v terms, second order at small rates; the
 hub's translational reaction to the beams is kept, since M(W)^-1 couples v-dot with the modes) and the wheel
@@ -89,6 +92,11 @@ class ControlModel:
         C[self.n_pzt:self.n_pzt + 3, self.theta] = np.eye(3)
         C[self.n_pzt + 3:, self.rate] = np.eye(3)
         self.measurement_matrix = C * S
+        # y = C z + D u_held: the PZT sensors' quasi-static feedthrough of the truncated modes (plant/rom.py), in
+        # scaled inputs; u_held is the command held over the sample that ends at the measurement.
+        D = np.zeros((self.n_pzt + 6, self.n_u))
+        D[: self.n_pzt, : self.n_pzt] = self.rom.sensor_feedthrough
+        self.measurement_feedthrough = D * self.input_scale
         T = np.zeros((len(params.beams), self.n_z))
         T[:, self.modal] = self.rom.tip_matrix
         self.tip_matrix = T * S

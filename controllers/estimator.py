@@ -5,12 +5,14 @@ z = S^-1 [theta (3), W (n_q), omega (3), dW/dt (n_q)] (minimal attitude error in
 position and velocity dropped, wheel momentum known from the commands: h_w(k+1) = h_w(k) - tau_w(k) dt).
 
 Measurements (never the modal coordinates): y = [PZT sensor voltages (n_pzt), theta_m (3), omega_m (3)] with
-theta_m = 2 sign(q0) q_vec of the measured quaternion, so y = C z + noise, C exact and constant, and
-R = diag(sigma_pzt^2, sigma_att^2, sigma_rate^2) from params.sensors.
+theta_m = 2 sign(q0) q_vec of the measured quaternion, so y = C z + D u_held + noise, C exact and constant, D the
+PZT sensors' quasi-static feedthrough of the truncated modes (the ROM's residual flexibility; without it the
+collocated patches' own voltage reads as modal motion and the loop chatters on the truth plant, docs/nmpc.md),
+u_held the command of the previous sample, R = diag(sigma_pzt^2, sigma_att^2, sigma_rate^2) from params.sensors.
 
 Time-varying (extended) Kalman filter, discrete time, one sample dt:
 
-    update    K = P C^T (C P C^T + R)^-1,  z+ = z- + K (y - C z-),  P+ = (I - K C) P- (I - K C)^T + K R K^T
+    update    K = P C^T (C P C^T + R)^-1,  z+ = z- + K (y - C z- - D u_held),  P+ = (I - K C) P- (I - K C)^T + K R K^T
     predict   z- = Ad z+ + Bd u + cd,      P- = Ad P+ Ad^T + Q
 
 with (Ad, Bd, cd) the ZOH discretisation of the ROM linearised at the posterior estimate z+ (the same model the
@@ -46,7 +48,7 @@ class EstimatorTuning:
 class KalmanEstimator:
     """Time-varying Kalman filter on the scaled control state (see module docstring)."""
 
-    _state_attributes = ("z", "P", "h_w")
+    _state_attributes = ("z", "P", "h_w", "u_held")
 
     def __init__(self, model: ControlModel, tuning: EstimatorTuning | None = None):
         self.model = model
@@ -69,6 +71,7 @@ class KalmanEstimator:
         accel[m.modal_rate] = t.accel_std * m.dt / m.state_scale[m.modal_rate]
         self.process_noise = (G * sig**2) @ G.T + np.diag(accel**2)
         self.C = m.measurement_matrix
+        self.D = m.measurement_feedthrough
         self.R = np.diag(m.measurement_noise_std**2)
         self.reset()
 
@@ -77,11 +80,12 @@ class KalmanEstimator:
         self.z = np.zeros(m.n_z) if z0 is None else np.asarray(z0, float).copy()
         self.P = np.eye(m.n_z) * self.tuning.initial_std**2
         self.h_w = np.zeros(3)
+        self.u_held = np.zeros(m.n_u)      # scaled command held since the last prediction
 
     def update(self, y) -> np.ndarray:
         """Measurement update with a measurement-port vector y = [s, q, omega]; returns the posterior z."""
         C, P = self.C, self.P
-        innovation = self.model.measurement(y) - C @ self.z
+        innovation = self.model.measurement(y) - C @ self.z - self.D @ self.u_held
         S = C @ P @ C.T + self.R
         K = np.linalg.solve(S, C @ P).T
         self.z = self.z + K @ innovation
@@ -97,7 +101,8 @@ class KalmanEstimator:
         """Time update over one sample with the command u (physical units) held."""
         dm = model or self.linearize()
         u = np.asarray(u, float)
-        self.z = dm.Ad @ self.z + dm.Bd @ self.model.scale_input(u) + dm.cd
+        self.u_held = self.model.scale_input(u)
+        self.z = dm.Ad @ self.z + dm.Bd @ self.u_held + dm.cd
         self.P = dm.Ad @ self.P @ dm.Ad.T + self.process_noise
         self.h_w = self.h_w - u[self.model.n_pzt:] * self.model.dt
 

@@ -12,9 +12,10 @@ At each sample k (dt = 0.01 s):
 3. Condensed QP over the prediction horizon Np = 10 with control horizon Nc = 5 (u(j) = u(Nc-1) for j >= Nc):
 
        z_j = Phi_j z_k + Gamma_j U + kappa_j,    U = [u_0 .. u_{Nc-1}] (scaled inputs, u / u_max)
-       C = 1/2 sum_{j=1}^{Np} z_j^T K_y z_j + 1/2 sum_{j=0}^{Np-1} u_j^T K_s u_j   (K_y -> P_f at j = Np)
-         = 1/2 U^T H U + f^T U + const,  H = sum Gamma_j^T K_y Gamma_j + sum E_j^T K_s E_j,
-                                         f = sum Gamma_j^T K_y (Phi_j z_k + kappa_j)
+       C = 1/2 sum_{j=1}^{Np} z_j^T K_y z_j + 1/2 sum_{j=0}^{Np-1} (u_j^T K_s u_j + du_j^T K_d du_j)
+           (K_y -> P_f at j = Np; du_j = u_j - u_{j-1}, u_{-1} the command applied at the previous sample)
+         = 1/2 U^T H U + f^T U + const,  H = sum Gamma_j^T K_y Gamma_j + sum E_j^T K_s E_j + Dif^T K_d Dif,
+                                         f = sum Gamma_j^T K_y (Phi_j z_k + kappa_j) - Dif^T K_d e_0 u_{-1}
 
    subject to u_min <= u_j <= u_max (PZT voltages, wheel torques; Lambda = diag(1 / u_max) of Eq. 21).
    K_y = w_tip T^T T / tip_ref^2 + w_energy (modal energy, scaled) + w_att I_theta + w_rate I_omega in scaled
@@ -49,8 +50,10 @@ class NMPCWeights:
     modal_energy: float = 1.0      # on the scaled modal energy sum (z_W^2 + z_dW^2)
     attitude: float = 1e-3         # on (theta / 1e-3 rad)^2
     rate: float = 1e-3             # on (omega / 1e-2 rad/s)^2
-    pzt: float = 1e-2              # on (V / V_max)^2
+    pzt: float = 5.0               # on (V / V_max)^2 (docs/nmpc.md: 1e-2 saturated 98 % of the time)
     wheel: float = 1e-2            # on (tau / tau_max)^2
+    pzt_rate: float = 5.0          # on (Delta V / V_max)^2, Delta V = V(j) - V(j-1) (V(-1): the applied command)
+    wheel_rate: float = 0.0        # on (Delta tau / tau_max)^2
 
 
 @dataclass
@@ -84,7 +87,7 @@ class NMPCController(Controller):
         self.n_x = s.control_horizon * m.n_u
         self.lb = np.tile(m.input_min / m.input_scale, s.control_horizon)
         self.ub = np.tile(m.input_max / m.input_scale, s.control_horizon)
-        self.Ky, self.Ks = self._weights(s.weights)
+        self.Ky, self.Ks, self.Kd = self._weights(s.weights)
         rest = m.discrete(np.zeros(m.n_z), np.zeros(3))
         self.terminal = solve_discrete_are(rest.Ad, rest.Bd, self.Ky, self.Ks)
         BtP = rest.Bd.T @ self.terminal
@@ -103,7 +106,11 @@ class NMPCController(Controller):
         d[m.rate] = w.rate
         Ky = Ky + np.diag(d)
         Ks = np.diag(np.r_[np.full(m.n_pzt, w.pzt), np.full(3, w.wheel)])
-        return Ky, Ks
+        Kd = np.diag(np.r_[np.full(m.n_pzt, w.pzt_rate), np.full(3, w.wheel_rate)])
+        for name in ("tip", "modal_energy", "attitude", "rate", "pzt", "wheel", "pzt_rate", "wheel_rate"):
+            if not getattr(w, name) >= 0:
+                raise ValueError(f"NMPCWeights.{name}: must be >= 0, got {getattr(w, name)}")
+        return Ky, Ks, Kd
 
     def reset(self, seed: int | None = None) -> None:
         self._command = np.zeros(self.n_u)
@@ -136,7 +143,13 @@ class NMPCController(Controller):
             weights[-1] = self.terminal
         self._stage_weights = weights
         counts = np.r_[np.ones(nc - 1), npred - nc + 1]
-        self._input_weight = np.kron(np.diag(counts), self.Ks)
+        # Input-rate penalty: Delta U = Dif U - e_0 u_prev (Dif: block first differences, e_0 the first block), so
+        # 1/2 |Delta U|^2_Kd adds Dif^T Kd Dif to H and -Dif^T Kd e_0 u_prev to f (moves after Nc are zero).
+        nu = m.n_u
+        dif = np.eye(nc) - np.eye(nc, k=-1)
+        rate_hessian = np.kron(dif.T @ dif, self.Kd)
+        self._input_weight = np.kron(np.diag(counts), self.Ks) + rate_hessian
+        self._rate_gradient = -np.kron(dif.T[:, :1], self.Kd)        # (n_x, n_u): f += this @ u_prev
 
     def _lti_prediction(self, dm: DiscreteModel):
         """Phi (Np, n, n), Gamma (Np, n, nx) and K (Np, n, n) of z_j = Phi_j z_0 + Gamma_j U + K_j cd, j = 1..Np,
@@ -221,13 +234,15 @@ class NMPCController(Controller):
             self._qp = self.condense([self._model] * s.prediction_horizon)
             self.stats["linearizations"] += 1
         H, F, g0 = self._qp
-        res, ok = self._solve(H, F @ z + g0)
+        u_prev = m.scale_input(self._command)
+        rate_term = self._rate_gradient @ u_prev
+        res, ok = self._solve(H, F @ z + g0 + rate_term)
         for _ in range(s.sqp_iterations if ok else 0):
             points = self.predict([self._model] * s.prediction_horizon, z, res.x)
             stages = [m.discrete(p, est.h_w) for p in points]
             self.stats["linearizations"] += len(stages)
             H2, F2, g2 = self.condense(stages)
-            res2, ok2 = self._solve(H2, F2 @ z + g2)
+            res2, ok2 = self._solve(H2, F2 @ z + g2 + rate_term)
             if not ok2:
                 break
             res = res2

@@ -67,6 +67,17 @@ def modal_force_per_volt(beam: BeamParams, patch: PatchParams, modes: Cantilever
     return moment_per_volt(beam, patch) * slope_difference_shapes(modes, patch)
 
 
+def static_sensor_response(beam: BeamParams, sensor: PatchParams, actuator: PatchParams) -> float:
+    """Exact quasi-static sensor voltage per actuator volt [V/V] of two patches on one clamped beam.
+
+    The actuator's edge moment pair M = P_y V bends only the span under it: w'' = M / EI on [y1, y2], 0 elsewhere
+    (statically determinate cantilever, self-equilibrated load). The sensor reads G (w'(y2s) - w'(y1s)) =
+    G M / EI * |overlap of the two spans|: P_y G l / EI for a collocated patch of length l, 0 for disjoint ones.
+    """
+    overlap = max(0.0, min(sensor.end, actuator.end) - max(sensor.start, actuator.start))
+    return sensor_gain(beam, sensor) * moment_per_volt(beam, actuator) / beam.bending_stiffness * overlap
+
+
 def sensor_gain(beam: BeamParams, patch: PatchParams) -> float:
     """G [V/rad]: sensor voltage per unit slope difference w'(y2) - w'(y1)."""
     e31 = patch.d31 * patch.youngs_modulus

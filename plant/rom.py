@@ -188,6 +188,17 @@ class CoupledROM:
             b, md, sl = params.beams[i], self.modes[i], self.modal_slices[i]
             self.pzt_modal_force[sl, k] = pzt.modal_force_per_volt(b, patch, md)
             self.sensor_matrix[k, sl] = pzt.sensor_gain(b, patch) * pzt.slope_difference_shapes(md, patch)
+        # Residual flexibility of the truncated modes (static correction, "mode-acceleration" readout): the exact
+        # static sensor response to the PZT voltages minus the part the kept modes carry, S K^-1 B per beam.
+        # The truncated modes (> 56 Hz, stiffness-proportional damping zeta_s >= 0.17) follow a held voltage
+        # quasi-statically within a sample; without this term a collocated patch reads 0.011 instead of 0.037 V/V
+        # (tip patch: 1e-4 instead of 0.037) and an estimator on the ROM misreads the truth plant (docs/nmpc.md).
+        exact = np.zeros((self.n_pzt, self.n_pzt))
+        for k, (i, _, sensor) in enumerate(params.patches()):
+            for j, (i2, _, actuator) in enumerate(params.patches()):
+                if i == i2:
+                    exact[k, j] = pzt.static_sensor_response(params.beams[i], sensor, actuator)
+        self.sensor_feedthrough = exact - self.sensor_matrix @ (self.pzt_modal_force / omega[:, None] ** 2)
         self.tip_matrix = np.zeros((len(params.beams), self.n_q))
         for i, (b, md, sl) in enumerate(zip(params.beams, self.modes, self.modal_slices)):
             self.tip_matrix[i, sl] = md.psi([b.length])[0]
@@ -342,9 +353,11 @@ class CoupledROM:
         return C @ H_body + np.cross(x[L.position], self.linear_momentum(x))
 
     # --- outputs ---------------------------------------------------------------------------------------------
-    def sensor_voltages(self, x) -> np.ndarray:
-        """Noise-free PZT sensor voltages [V]."""
-        return self.sensor_matrix @ x[self.layout.modal]
+    def sensor_voltages(self, x, voltages=None) -> np.ndarray:
+        """Noise-free PZT sensor voltages [V]: S W + D_r V, D_r = `sensor_feedthrough` the quasi-static response of
+        the truncated modes to the PZT voltages V held at the moment (omitted when V is None)."""
+        v = self.sensor_matrix @ x[self.layout.modal]
+        return v if voltages is None else v + self.sensor_feedthrough @ voltages
 
     def tip_deflections(self, x) -> np.ndarray:
         """Tip deflection of each beam in the hub frame [m]."""

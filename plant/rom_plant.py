@@ -37,6 +37,9 @@ class MeasurementModel:
 class ROMPlant(Block):
     """Coupled ROM plant with the ports of plant/ports.py.
 
+    PZT sensors read S W + D_r V (CoupledROM.sensor_voltages) with V the voltages held over the last step: the
+    truncated modes' quasi-static response, as the truth plant's sensors show it.
+
     Args:
         params: the satellite.
         initial_state: ROM state at t = 0 (default: at rest).
@@ -44,7 +47,7 @@ class ROMPlant(Block):
         noise: False gives exact measurements (for tests and validation).
     """
 
-    _state_attributes = ("x", "t", "_y", "_noise")
+    _state_attributes = ("x", "t", "_y", "_noise", "_voltages")
 
     def __init__(self, params: SatelliteParams, initial_state=None, max_step: float = DEFAULT_MAX_STEP, noise: bool = True,
                  seed: int | None = 0):
@@ -62,12 +65,13 @@ class ROMPlant(Block):
     def reset(self, seed: int | None = None) -> None:
         self.x = self._initial.copy()
         self.t = 0.0
+        self._voltages = np.zeros(self.model.n_pzt)    # held PZT voltages (sensor feedthrough, plant/rom.py)
         self._noise = MeasurementModel(self.params, seed)
         self._y = self._measure()
 
     def _measure(self) -> np.ndarray:
         m, L = self.model, self.model.layout
-        v, q, w = m.sensor_voltages(self.x), self.x[L.quaternion], self.x[L.rate]
+        v, q, w = m.sensor_voltages(self.x, self._voltages), self.x[L.quaternion], self.x[L.rate]
         if self.noise:
             v, q, w = self._noise.measure(v, q, w)
         return np.concatenate([v, q, w, m.tip_deflections(self.x), self.x[L.modal]])
@@ -75,6 +79,7 @@ class ROMPlant(Block):
     def step(self, t: float, dt: float, u) -> np.ndarray:
         u = np.asarray(u, dtype=float)
         self.x = self.model.integrate(self.x, u[: self._n_u], u[self._n_u:], dt, self.max_step)
+        self._voltages = u[: self.model.n_pzt].copy()
         if not np.all(np.isfinite(self.x)):
             raise FloatingPointError(f"ROM state became non-finite at t = {t + dt:.6g} s")
         self.t = t + dt
