@@ -14,7 +14,7 @@ from cosim import metrics
 from plant.rom_plant import ROMPlant
 
 # Best point of the documented PD sweep (controllers/tuning.py grid, 20 N impulse, 3 s; docs/nmpc.md).
-BEST_PD = PDGains(pzt_kd=1.0, pzt_kp=0.0, attitude_kp=2.0, attitude_kd=3.0)
+BEST_PD = PDGains(pzt_kd=2.0, pzt_kp=0.0, attitude_kp=2.0, attitude_kd=3.0)
 
 
 # --- estimator -------------------------------------------------------------------------------------------
@@ -251,8 +251,8 @@ def _chatter(tr, n_pzt):
 
 
 def test_nmpc_beats_the_best_swept_pd_on_the_impulse(params):
-    """Measured (3 s, ROM with sensor noise and feedthrough): NMPC 13.20 mm, PD 14.58 mm (-9.5 %); settling into
-    +-15 mm 2.05 s against 2.62 s. Stated margin: 5 %."""
+    """Measured (3 s, ROM with sensor noise and feedthrough): NMPC 13.20 mm, PD 14.45 mm (-8.7 %); settling into
+    +-15 mm 2.05 s against 2.61 s. Stated margin: 5 %."""
     pd = PDController(params, BEST_PD)
     nmpc = NMPCController(params)
     rms_pd, settle_pd, ok_pd = _score(run_impulse(params, pd, DURATION), pd, params)
@@ -268,7 +268,7 @@ def test_nmpc_beats_the_best_swept_pd_on_the_impulse(params):
 def test_nmpc_commands_do_not_chatter(params):
     """The 20 N impulse, 3 s on the ROM: the PZT commands change sign in fewer than 10 % of the samples (measured
     5.7 %, ~5.7 changes per second and channel; the old tuning on the truth plant 99 %: +-100 V every sample) and
-    some PZT sits at its bound less often than under the swept PD (measured 55 % against 81 %)."""
+    some PZT sits at its bound less often than under the swept PD (measured 55 % against 97 %)."""
     pd, nmpc = PDController(params, BEST_PD), NMPCController(params)
     sat_pd, _ = _chatter(run_impulse(params, pd, DURATION), pd.n_pzt)
     sat, sign_changes = _chatter(run_impulse(params, nmpc, DURATION), nmpc.n_pzt)
@@ -293,13 +293,13 @@ def test_sqp_iterations_run_and_respect_bounds(params):
 @pytest.mark.validation
 def test_pd_sweep_best_is_the_documented_baseline(params):
     """Re-run the documented sweep (reduced grid under FLEXSAT_REDUCED=1) and check NMPC beats its best."""
-    grid = dict(pzt_kd=(BEST_PD.pzt_kd, 1.0), pzt_kp=(BEST_PD.pzt_kp,),
+    grid = dict(pzt_kd=(BEST_PD.pzt_kd, 1.0, 5.0), pzt_kp=(BEST_PD.pzt_kp,),
                 attitude=((BEST_PD.attitude_kp, BEST_PD.attitude_kd), (0.5, 1.5))) if REDUCED else {}
     results = pd_gain_sweep(params, DURATION, **grid)
     best_gains, best_rms = results[0]
     assert best_gains == BEST_PD
     nmpc = NMPCController(params)
-    assert tip_rms(run_impulse(params, nmpc, DURATION), params) < 0.9 * best_rms
+    assert tip_rms(run_impulse(params, nmpc, DURATION), params) < 0.95 * best_rms
 
 
 def test_rom_sensor_feedthrough_matches_the_truth_plant_statically(params):
@@ -327,7 +327,7 @@ def test_same_controller_beats_pd_on_the_truth_plant(params):
     """The NMPC designed on the 3-mode ROM, unchanged, on the Exudyn truth plant (plant/truth.py) under the 20 N
     tip impulse (2 s reduced, 3 s full; ~3 s wall): bounds respected, no solver failure, tip RMS below the swept PD's on the
     truth, no chatter, and within 15 % of the same closed loop on the ROM. Measured (3 s): NMPC 13.23 mm on the
-    truth, 13.20 mm on the ROM (+0.3 %), PD 14.57 mm on the truth, open loop ~19.5 mm; sign changes 5.6 % of the
+    truth, 13.20 mm on the ROM (+0.3 %), PD 14.59 mm on the truth (-9.3 %), open loop ~19.5 mm; sign changes 5.6 % of the
     samples. Before the sensor feedthrough: 16.8 mm and +-100 V every sample (docs/nmpc.md)."""
     from controllers.closed_loop import simulate
     from controllers.tuning import impulse_disturbance
