@@ -39,7 +39,7 @@ class Tolerances:
     truth_clamped_frequency_error_percent: float = 0.1   # truth vs Euler-Bernoulli, first three modes
     free_frequency_gap_percent: float = 1.0             # ROM vs truth, free-floating hub, first four modes
     open_loop_tip_nrmse_small: float = 0.1              # ROM vs truth tip deflection at small amplitude
-    closed_loop_rms_gap_percent: float = 30.0           # |RMS tip (truth) / RMS tip (ROM) - 1| per controller
+    closed_loop_rms_gap_percent: float = 10.0           # |RMS tip (truth) / RMS tip (ROM) - 1| per controller
     closed_loop_min_reduction_percent: float = 10.0     # RMS tip reduction vs open loop, on the truth plant
 
 
