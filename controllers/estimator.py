@@ -64,8 +64,8 @@ class KalmanEstimator:
         E_s = np.vstack([np.zeros((3, rom.n_d)), E_z])
         _, G = discretize(A, E_s, m.dt)
         sig = np.full(rom.n_d, t.torque_std)              # disturbance-port order (plant/ports.py)
-        sig[rom._force_ports] = t.force_std
-        sig[rom._load_ports] = t.load_std
+        sig[rom.force_ports] = t.force_std
+        sig[rom.load_ports] = t.load_std
         accel = np.zeros(m.n_z)
         accel[m.rate] = t.accel_std * m.dt / m.state_scale[m.rate]
         accel[m.modal_rate] = t.accel_std * m.dt / m.state_scale[m.modal_rate]

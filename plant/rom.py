@@ -221,18 +221,19 @@ class CoupledROM:
         self._Fu = np.zeros((nn, self.n_u))
         self._Fu[6:, :self.n_pzt] = self.pzt_modal_force
         self._Fu[3:6, self.n_pzt:] = np.eye(3)
-        # Disturbance vector positions (plant/ports.py order: per beam its point forces, then its uniform load).
-        self._force_ports, self._load_ports = [], []
+        # Disturbance vector positions (plant/ports.py order: per beam its point forces, then its uniform load):
+        # force_ports[k] is the index in d of the k-th point force, load_ports[i] that of beam i's uniform load.
+        self.force_ports, self.load_ports = [], []
         for b in params.beams:
-            start = len(self._force_ports) + len(self._load_ports)
-            self._force_ports += list(range(start, start + len(b.force_stations)))
-            self._load_ports.append(start + len(b.force_stations))
+            start = len(self.force_ports) + len(self.load_ports)
+            self.force_ports += list(range(start, start + len(b.force_stations)))
+            self.load_ports.append(start + len(b.force_stations))
         self._Fd = np.zeros((nn, self.n_d))
-        fp = self._force_ports
+        fp = self.force_ports
         self._Fd[:3, fp] = self._station_n.T
         self._Fd[3:6, fp] = np.cross(self._station_p0, self._station_n).T
         self._Fd[6:, fp] = self._station_psi.T
-        for i, col in enumerate(self._load_ports):
+        for i, col in enumerate(self.load_ports):
             on = self._owner == i
             F = self._n[on] * self._w[on][:, None]
             self._Fd[:3, col] = F.sum(axis=0)
