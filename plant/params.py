@@ -78,7 +78,14 @@ class BeamParams:
     damping_model: str = "stiffness"  # "stiffness": zeta_s = zeta omega_s / omega_1 (Kelvin-Voigt bending damping,
                                       # what the truth plant's ANCF element has); "modal": zeta_s = zeta
     force_stations: list[float] = field(default_factory=lambda: [1.0])  # where point forces act [m]
+    load_profile: list[float] = field(default_factory=lambda: [1.0])   # distributed load p(y, t) = p(t) s(y),
+                                      # s(y) = sum_k c_k (y/L)^k (dimensionless; [1.0]: uniform); p(t) is the
+                                      # port beam{i}.distributed_load [N/m]
     patches: list[PatchParams] = field(default_factory=list)
+
+    def load_shape(self, y) -> np.ndarray:
+        """s(y) of the distributed load p(y, t) = p(t) s(y): the polynomial `load_profile` in y / L."""
+        return np.polynomial.polynomial.polyval(np.asarray(y, dtype=float) / self.length, self.load_profile)
 
     @property
     def second_moment(self) -> float:
@@ -247,6 +254,8 @@ def validate(p: SatelliteParams) -> None:
         defl = _unit_vector(b.deflection, f"{where}.deflection")
         if abs(axis @ defl) > 1e-9:
             raise ParameterError(f"{where}.deflection: must be perpendicular to axis")
+        if not b.load_profile or not np.all(np.isfinite(b.load_profile)):
+            raise ParameterError(f"{where}.load_profile: needs at least one finite coefficient")
         for k, s in enumerate(b.force_stations):
             if not 0 <= s <= b.length:
                 raise ParameterError(f"{where}.force_stations[{k}]: {s} m is off the beam [0, {b.length}]")

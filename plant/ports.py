@@ -5,7 +5,8 @@ One convention for the ROM, the truth plant, the controllers, their FMUs and the
     beam{i}.pzt{j}.voltage      V     input   PZT actuator voltage (command)
     hub.wheel_torque_{x,y,z}    N m   input   reaction-wheel torque on the hub, body frame (command)
     beam{i}.force{k}            N     input   external transverse point force at beam i's k-th force station
-    beam{i}.distributed_load    N/m   input   external transverse load, uniform over beam i
+    beam{i}.distributed_load    N/m   input   amplitude p of the external transverse load p s(y) on beam i
+                                              (s from the beam's `load_profile`; default uniform)
     hub.disturbance_torque_{x,y,z} N m input  external torque on the hub, body frame
     beam{i}.pzt{j}.sensor       V     output  PZT sensor voltage (with noise)
     beam{i}.tip_deflection      m     output  tip deflection in the hub frame along the beam's deflection axis
@@ -52,12 +53,12 @@ def command_ports(params: SatelliteParams) -> list[Port]:
 
 
 def disturbance_ports(params: SatelliteParams) -> list[Port]:
-    """External loads: point forces at each beam's force stations, uniform loads, hub torques."""
+    """External loads: point forces at each beam's force stations, distributed loads, hub torques."""
     ports = []
     for i, b in enumerate(params.beams):
         ports += [Port(f"beam{i + 1}.force{k + 1}", "N", f"transverse force at y = {s} m on {b.name}")
                   for k, s in enumerate(b.force_stations)]
-        ports.append(Port(f"beam{i + 1}.distributed_load", "N/m", f"uniform transverse load on {b.name}"))
+        ports.append(Port(f"beam{i + 1}.distributed_load", "N/m", f"transverse load amplitude on {b.name}"))
     ports += [Port(f"hub.disturbance_torque_{a}", "N.m", f"external torque about body {a}") for a in AXES]
     return ports
 

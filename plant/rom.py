@@ -17,7 +17,7 @@ Lagrange's Eq. 4 in quasi-velocities) give
     Q = Q_ext + [0; tau_w; B_pzt V - K W - D dW/dt],
 
 with modal damping D = diag(2 zeta omega_s), the PZT modal forces B_pzt (Eq. 16-17, corrected, see
-plant/pzt.py), external point forces f n_i at stations y_f (Q_ext = L_p(y_f)^T f n_i, Eq. 5), uniform
+plant/pzt.py), external point forces f n_i at stations y_f (Q_ext = L_p(y_f)^T f n_i, Eq. 5),
 distributed loads and hub torques. PZT moment pairs are internal: they enter only the modal rows, so they
 exert no net force or torque on the satellite. Reaction wheels store momentum h_w (body components):
 dh_w/dt = -tau_w, and the hub feels +tau_w, so total angular momentum including the wheels is conserved.
@@ -28,7 +28,8 @@ fixed direction n_i, no axial shortening): the truth plant (plant/truth.py) drop
 State x = [r (3), q (4), W (n_q), v (3), omega (3), dW/dt (n_q), h_w (3)], with r the hub's inertial position [m],
 q the attitude quaternion (scalar first, body -> inertial), v the hub velocity [m/s] and omega the body rate
 [rad/s] in body components. Inputs u = [V (n_pzt) [V], tau_w (3) [N m]]; disturbances d = [point forces [N] per
-beam and station, uniform loads [N/m] per beam, hub torque (3) [N m]], in the order of plant/ports.py.
+beam and station, distributed-load amplitudes p_i [N/m] per beam (load p_i s_i(y), s_i from BeamParams.load_shape),
+hub torque (3) [N m]], in the order of plant/ports.py.
 
 Integrals over the beams are Gauss-Legendre sums (exact to round-off for the products of mode shapes).
 Time integration (`integrate`) is an exponential integrator (ETDRK4) that is stable for any modal frequency.
@@ -150,7 +151,7 @@ class CoupledROM:
             full[:, sl] = md.psi(y)
             shapes.append(full)
             normals.append(np.tile(n, (nk, 1)))
-            weights.append(w)
+            weights.append(w * b.load_shape(y))            # distributed-load weights: int s(y) (.) dy
             owner.append(np.full(nk, i))
         self._p0 = np.vstack(p0)
         self._m = np.concatenate(mass)
@@ -216,13 +217,13 @@ class CoupledROM:
         self._station_psi = np.array([s[2] for s in self._stations]).reshape(-1, self.n_q)
         self._etd_cache: dict[float, dict[str, np.ndarray]] = {}
         # f is affine in u and d with W-independent generalized-force columns: PZT modal forces, wheel torques,
-        # point forces f n at stations p0 + n w (moment (p0 + n w) x n f = p0 x n f), uniform loads.
+        # point forces f n at stations p0 + n w (moment (p0 + n w) x n f = p0 x n f), distributed loads p s(y) n.
         nn = 6 + self.n_q
         self._Fu = np.zeros((nn, self.n_u))
         self._Fu[6:, :self.n_pzt] = self.pzt_modal_force
         self._Fu[3:6, self.n_pzt:] = np.eye(3)
-        # Disturbance vector positions (plant/ports.py order: per beam its point forces, then its uniform load):
-        # force_ports[k] is the index in d of the k-th point force, load_ports[i] that of beam i's uniform load.
+        # Disturbance vector positions (plant/ports.py order: per beam its point forces, then its distributed load):
+        # force_ports[k] is the index in d of the k-th point force, load_ports[i] that of beam i's distributed load.
         self.force_ports, self.load_ports = [], []
         for b in params.beams:
             start = len(self.force_ports) + len(self.load_ports)

@@ -6,7 +6,7 @@ Exudyn's implicit generalized-alpha (spectral radius `spectral_radius`, default 
 and the adaptive step collapses, physics.md), `automaticStepSize = False`.
 
 Stepping: one `exu.MainSolverImplicitSecondOrder` is initialised once; each `step(t, dt, u)` writes the nodal
-loads for the held inputs u (zero-order hold; point-force and uniform-load directions follow the hub attitude
+loads for the held inputs u (zero-order hold; point-force and distributed-load directions follow the hub attitude
 at the start of the step), sets the solver's start and end time and calls `SolveSteps`.
 
 Reaction wheels: the hub receives +tau_w (about the plane normal a) and the wheel momentum, kept here in body

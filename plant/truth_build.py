@@ -21,8 +21,8 @@ Loads (all at nodes, so nodal slopes and curvatures stay exact).
 - PZT patch on [y1, y2]: moment M = plant.pzt.moment_per_volt * V about e x n at y2 and -M at y1
   (positive M gives positive curvature w''); in plane components the torque is s M with s = (e x n).a.
 - Point force f at a force station: f along the beam's deflection direction in the hub frame, R(theta) n.
-- Uniform load p [N/m]: the consistent nodal loads of each element of length h: p h/2 at both nodes along
-  R(theta) n, and s p h^2/12, -s p h^2/12 moments (exact work equivalence for the Hermite cubic).
+- Distributed load p s(y) [N/m]: the consistent nodal loads of each element (`consistent_load_vectors`,
+  exact work equivalence for the Hermite cubic; uniform s: p h/2 at both nodes, s p h^2/12 and -s p h^2/12).
 - Hub torque: (tau_w + tau_d).a about the plane normal.
 The nodal loads are linear in the inputs: `PlanarBeam.torque_map` / `force_map` give them per node.
 """
@@ -72,6 +72,25 @@ def planar_basis(params: SatelliteParams, tol: float = 1e-9) -> PlanarBasis:
                     f"beams[{i}].{name}: {getattr(b, name)} leaves the bending plane of beams[0] (normal {a}) "
                     f"by {off:.3g}; the planar truth model needs all beams in one plane")
     return PlanarBasis(X, Y, a)
+
+
+def consistent_load_vectors(beam: BeamParams, stations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nodal forces [N] and moments [N m] equivalent in work to the load s(y) [per N/m of amplitude].
+
+    Per element of length h, with the Hermite cubics N1 = 1 - 3x^2 + 2x^3, N2 = h (x - 2x^2 + x^3),
+    N3 = 3x^2 - 2x^3, N4 = h (x^3 - x^2), x = (y - y_k)/h: forces int N1 s, int N3 s; moments int N2 s, int N4 s
+    (exact for the element's deflection field; uniform s = 1 gives h/2, h^2/12, h/2, -h^2/12).
+    """
+    xi, wi = np.polynomial.legendre.leggauss(6)
+    x, w = 0.5 * (xi + 1.0), 0.5 * wi
+    forces, moments = np.zeros(len(stations)), np.zeros(len(stations))
+    for k, (y0, h) in enumerate(zip(stations[:-1], np.diff(stations))):
+        s = beam.load_shape(y0 + h * x) * w * h
+        forces[k] += s @ (1 - 3 * x**2 + 2 * x**3)
+        forces[k + 1] += s @ (3 * x**2 - 2 * x**3)
+        moments[k] += s @ (h * (x - 2 * x**2 + x**3))
+        moments[k + 1] += s @ (h * (x**3 - x**2))
+    return forces, moments
 
 
 def bending_damping(beam: BeamParams) -> float:
@@ -175,11 +194,9 @@ class PlanarModel:
             torque_map[node_index(stations, patch.start), j] -= sign * m
         for k, y in enumerate(b.force_stations):
             force_map[node_index(stations, y), k] = 1.0
-        for k, h in enumerate(np.diff(stations)):        # consistent loads of a uniform load, per N/m
-            force_map[k, -1] += h / 2
-            force_map[k + 1, -1] += h / 2
-            torque_map[k, -1] += sign * h**2 / 12
-            torque_map[k + 1, -1] -= sign * h**2 / 12
+        forces, moments = consistent_load_vectors(b, stations)   # per N/m of the load amplitude
+        force_map[:, -1] += forces
+        torque_map[:, -1] += sign * moments
         beam = PlanarBeam(b, stations, root, e, n, sign, nodes,
                           CantileverModes(b.n_modes, b.length, b.mass_per_length, b.bending_stiffness),
                           BeamInterpolation(stations), torque_map, force_map)

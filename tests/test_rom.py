@@ -229,3 +229,24 @@ def test_stiffness_proportional_damping_matches_the_truth_plants_bending_damping
     p.beams[1].damping_model = "modal"
     rom = CoupledROM(p)
     assert np.allclose(np.diag(rom.damping) / (2 * rom.modal_omega), b.damping_ratio)
+
+
+def test_a_triangular_distributed_load_gives_its_closed_form_static_deflection():
+    """p(y) = p0 (1 - y/L) (load_profile [1, -1], largest at the root): w(L) = p0 L^4 / (30 EI) on the clamped
+    modes (and 11 p0 L^4 / (120 EI) for the mirrored load p0 y/L: the two add up to the uniform p0 L^4 / (8 EI))."""
+    from plant import ports
+    p = default_params(n_modes=12)
+    p.beams[0].load_profile = [1.0, -1.0]
+    rom = CoupledROM(p)
+    d = np.zeros(rom.n_d)
+    d[ports.names(ports.disturbance_ports(p)).index("beam1.distributed_load")] = 2.0
+    Q = rom.generalized_forces(rom.initial_state(), np.zeros(rom.n_u), d)
+    tip = rom.tip_matrix[0] @ np.linalg.solve(rom.stiffness, Q[6:])
+    b = p.beams[0]
+    assert tip == pytest.approx(2.0 * b.length**4 / (30 * b.bending_stiffness), rel=1e-3)
+    p.beams[0].load_profile = [0.0, 1.0]
+    Q = CoupledROM(p).generalized_forces(rom.initial_state(), np.zeros(rom.n_u), d)
+    tip = rom.tip_matrix[0] @ np.linalg.solve(rom.stiffness, Q[6:])
+    assert tip == pytest.approx(11 * 2.0 * b.length**4 / (120 * b.bending_stiffness), rel=1e-3)
+    # Total force of the load (linear momentum rows): p0 L / 2.
+    assert Q[2] == pytest.approx(2.0 * b.length / 2, rel=1e-12)

@@ -242,3 +242,15 @@ def test_truth_fmu_matches_the_block_and_rolls_back(tmp_path, params):
     np.testing.assert_array_equal(more(), first)
     slave.terminate()
     slave.freeInstance()
+
+
+def test_consistent_load_vectors_of_a_triangular_load_carry_its_force_and_moment():
+    """The nodal loads of p(y) = 1 - y/L sum to the load's resultant L/2 and its root moment L^2/6."""
+    from plant.params import default_params
+    from plant.truth_build import consistent_load_vectors
+    b = default_params().beams[0]
+    b.load_profile = [1.0, -1.0]
+    stations = np.array([0.0, 0.1, 0.2, 0.5, 0.6, 0.9, 1.0])
+    forces, moments = consistent_load_vectors(b, stations)
+    assert forces.sum() == pytest.approx(b.length / 2, rel=1e-12)
+    assert forces @ stations + moments.sum() == pytest.approx(b.length**2 / 6, rel=1e-12)
