@@ -349,3 +349,32 @@ def test_same_controller_beats_pd_on_the_truth_plant(params):
     assert rms["nmpc"] < 0.95 * rms["pd"], rms
     assert sign_changes < 0.10
     assert abs(rms["nmpc"] / rms_rom - 1) < 0.15
+
+
+def test_estimator_converges_on_truth_plant_data(params):
+    """The Kalman filter (ROM model) on the Exudyn truth plant's noisy measurements, PZT excitation plus a
+    10 N impulse it is not told about: its tip-deflection estimate follows the truth's exact tip."""
+    from plant.disturbances import DisturbanceSet, Impulse
+    from plant.truth import TruthPlant
+    model = ControlModel(params)
+    rom = model.rom
+    plant = TruthPlant(params, seed=5)
+    est = KalmanEstimator(model)
+    nm = len(plant.output_names) - len(params.beams) - rom.n_q          # the measurement ports come first
+    tip_index = [plant.output_names.index(f"beam{i + 1}.tip_deflection") for i in range(len(params.beams))]
+    kick = DisturbanceSet([Impulse("beam1.force1", 10.0, start=0.05, duration=0.01)])
+    dist_names = plant.input_names[rom.n_u:]
+    y, errors, tips = plant.outputs(), [], []
+    for k in range(150):
+        t = 0.01 * k
+        est.update(y[:nm])
+        estimate = rom.tip_matrix @ (est.z * model.state_scale)[model.modal]
+        errors.append(np.abs(estimate - y[tip_index]).max())
+        tips.append(np.abs(y[tip_index]).max())
+        u = np.r_[30 * np.sin(2 * np.pi * np.array([2, 10, 28, 2.5, 11, 29]) * t), np.zeros(3)]
+        est.predict(u)
+        y = plant.step(t, 0.01, np.r_[u, kick.vector(t, dist_names)])
+    errors, tips = np.array(errors[40:]), np.array(tips[40:])
+    # Stated bound: from 0.4 s on, the RMS tip-estimate error is below 2 % of the RMS tip deflection (0.4 % measured).
+    ratio = np.sqrt(np.mean(errors**2)) / np.sqrt(np.mean(tips**2))
+    assert ratio < 0.02, ratio
