@@ -10,7 +10,9 @@ filter with time constant `derivative_filter` (the sensor noise, std 0.05 V, wou
 Default gains: from a sweep on the ROM (initial 1st-mode deflection, 8 s): with the 10 ms sample, the hold and
 the backward difference lag the 29 Hz modes by more than 90 deg, so k_d >= 0.6 with a 20-30 ms filter drives
 them unstable (a limit cycle at the 100 V bound); k_d = 0.5 with a 40 ms filter is the largest stable pair
-with margin. The NMPC comparison re-tunes these gains by its own sweep (docs/nmpc.md).
+with margin, and gives calm commands. Controller comparisons use instead the best of a documented sweep on their
+impulse scenario, `controllers.tuning.SWEPT_BEST_PD` (k_d = 2: lower RMS, but the commands ride the noise at the
+bound), so that PD is never detuned to lose.
 """
 from __future__ import annotations
 

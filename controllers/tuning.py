@@ -24,6 +24,10 @@ PZT_KD = (0.1, 0.3, 0.6, 1.0, 2.0, 5.0)
 PZT_KP = (0.0, 0.5)
 ATTITUDE = ((0.5, 1.5), (2.0, 3.0), (0.2, 0.5), (5.0, 8.0))
 
+# The best point of that sweep (20 N impulse, 3 s, ROM with sensor noise; docs/nmpc.md), the PD that every
+# controller comparison uses. tests/test_nmpc.py re-runs the sweep and checks it is still the best.
+SWEPT_BEST_PD = PDGains(pzt_kd=2.0, pzt_kp=0.0, attitude_kp=2.0, attitude_kd=3.0)
+
 
 def impulse_disturbance(params: SatelliteParams, amplitude: float = 20.0, start: float = 0.1) -> DisturbanceSet:
     return DisturbanceSet([Impulse("beam1.force1", amplitude, start, params.disturbances.impulse_duration)])

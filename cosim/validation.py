@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
+from controllers.tuning import SWEPT_BEST_PD
 from fmus.build import build_fmu
 from plant import params as parameters
 from plant import pzt
@@ -39,7 +40,9 @@ from .commands.common import ProgressBar
 from .runner import json_safe, load_results, run_system
 from .validation_config import ValidationConfig
 
-PLANT_FMUS = {"rom": "rom_plant", "truth": "truth_plant"}
+# PD runs with the best gains of its documented sweep (never detuned to lose, docs/nmpc.md).
+CONTROLLER_PARAMETERS = {"pd": {name: getattr(SWEPT_BEST_PD, name) for name in
+                                ("pzt_kp", "pzt_kd", "attitude_kp", "attitude_kd", "derivative_filter")}}
 IMPULSE_CLOSED_LOOP = 10.0  # [N], the paper's mid-range impulse for the controller comparison
 
 
@@ -84,7 +87,7 @@ class Validation:
     # --- FMUs and runs ----------------------------------------------------------------------------------------
     def build(self) -> None:
         fmu_dir = self.out / "fmus"
-        self.fmus = {"rom": build_fmu("rom_plant", fmu_dir / "rom", self.rom_params)}
+        self.fmus = {"rom": build_fmu("rom_plant", fmu_dir / "rom", self.rom_params)}   # keys: plant kinds
         self._advance("ROM FMU")
         self.fmus["truth"] = build_fmu("truth_plant", fmu_dir / "truth", self.nominal)
         self._advance("truth FMU")
@@ -106,7 +109,8 @@ class Validation:
             "scenario": {"seed": self.config.seed, "sources": [source]},
         }
         if controller:
-            system["fmus"]["ctrl"] = {"fmu": str(self.fmus[controller])}
+            system["fmus"]["ctrl"] = {"fmu": str(self.fmus[controller]),
+                                      "parameters": CONTROLLER_PARAMETERS.get(controller, {})}
             system["connections"] = [{"from": "plant", "to": "ctrl"}, {"from": "ctrl", "to": "plant"}]
         path = folder / "system.toml"
         path.write_text(tomli_w.dumps(system))

@@ -7,14 +7,13 @@ from conftest import REDUCED
 from controllers.control_model import ControlModel, DiscreteModel
 from controllers.estimator import KalmanEstimator
 from controllers.nmpc import NMPCController, NMPCSettings, NMPCWeights
-from controllers.pd import PDController, PDGains
+from controllers.pd import PDController
 from controllers.qp import QPResult, kkt_residual, make_solver
+from controllers.tuning import SWEPT_BEST_PD as BEST_PD
 from controllers.tuning import pd_gain_sweep, run_impulse, tip_rms
 from cosim import metrics
 from plant.rom_plant import ROMPlant
 
-# Best point of the documented PD sweep (controllers/tuning.py grid, 20 N impulse, 3 s; docs/nmpc.md).
-BEST_PD = PDGains(pzt_kd=2.0, pzt_kp=0.0, attitude_kp=2.0, attitude_kd=3.0)
 
 
 # --- estimator -------------------------------------------------------------------------------------------
