@@ -24,11 +24,12 @@ Loads (all at nodes, so nodal slopes and curvatures stay exact).
 - Uniform load p [N/m]: the consistent nodal loads of each element of length h: p h/2 at both nodes along
   R(theta) n, and s p h^2/12, -s p h^2/12 moments (exact work equivalence for the Hermite cubic).
 - Hub torque: (tau_w + tau_d).a about the plane normal.
-The nodal loads are linear in the inputs: `PlanarBeam.torque_map` / `force_map` give them per node.
+The nodal loads are linear in the inputs: `TruthBeam.torque_map` / `force_map` (plant/truth_readout.load_maps)
+give them per node; the hub-frame readout of the beams is plant/truth_readout.HubFrameReadout.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import exudyn as exu
 import numpy as np
@@ -36,11 +37,11 @@ from exudyn.itemInterface import (GenericJoint, LoadForceVector, LoadTorqueVecto
                                   MarkerNodePosition, MarkerNodeRigid, NodePoint2DSlope1, NodeRigidBody2D,
                                   ObjectANCFCable2D, ObjectGround, ObjectRigidBody2D)
 
-from . import pzt
 from .modes import CantileverModes
 from .params import BeamParams, ParameterError, SatelliteParams
-from .truth_kinematics import BeamInterpolation, cross_2d, rotation_2d
-from .truth_mesh import DEFAULT_ELEMENTS, node_index, node_stations
+from .truth_kinematics import cross_2d, rotation_2d
+from .truth_mesh import DEFAULT_ELEMENTS, node_stations
+from .truth_readout import HubFrameReadout, TruthBeam, make_beam
 
 
 class PlanarConfigurationError(ValueError):
@@ -84,33 +85,7 @@ def bending_damping(beam: BeamParams) -> float:
     return 2.0 * beam.damping_ratio * beam.bending_stiffness / omega1
 
 
-@dataclass
-class PlanarBeam:
-    """One beam of the planar model: mesh, Exudyn items, load maps, readout operators."""
-    params: BeamParams
-    stations: np.ndarray
-    root: np.ndarray            # plane components [m]
-    axis: np.ndarray            # plane unit vector e
-    normal: np.ndarray          # plane unit vector n
-    sign: float                 # s = (e x n).a = +-1: plane torque per moment about e x n
-    nodes: list[int]
-    modes: CantileverModes
-    interpolation: BeamInterpolation
-    torque_map: np.ndarray      # (n_nodes, n_patches + 1): Z torque per volt of each patch, per N/m of load
-    force_map: np.ndarray       # (n_nodes, n_stations + 1): force along n per N at each station, per N/m
-    torque_loads: list[int] = field(default_factory=list)
-    force_loads: list[int] = field(default_factory=list)
-    ode2: np.ndarray | None = None          # (n_nodes, 4) ODE2 indices, set after Assemble
-    reference: np.ndarray | None = None     # (n_nodes, 4) reference coordinates [x, y, x', y']
-
-    @property
-    def modal_projection(self) -> np.ndarray:
-        """(n_modes, n_points): W_s = sum_g rhoA w_g psi_s(y_g) w(y_g) [kg^0.5 m per m]."""
-        it = self.interpolation
-        return (self.params.mass_per_length * it.weights[:, None] * self.modes.psi(it.y)).T
-
-
-class PlanarModel:
+class PlanarModel(HubFrameReadout):
     """The Exudyn multibody system of the planar configuration, plus the readout of its coordinates.
 
     Args:
@@ -145,7 +120,7 @@ class PlanarModel:
             beam.reference = np.array([mbs.GetNodeParameter(n, "referenceCoordinates") for n in beam.nodes])
 
     # --- construction ----------------------------------------------------------------------------------------
-    def _add_beam(self, b: BeamParams) -> PlanarBeam:
+    def _add_beam(self, b: BeamParams) -> TruthBeam:
         mbs, basis = self.mbs, self.basis
         stations = node_stations(b, self.elements_per_beam)
         root, e, n = basis.to_plane(b.root), basis.to_plane(b.axis), basis.to_plane(b.deflection)
@@ -166,23 +141,7 @@ class PlanarModel:
         root_marker = mbs.AddMarker(MarkerNodeRigid(nodeNumber=nodes[0]))
         mbs.AddObject(GenericJoint(markerNumbers=[hub_clamp, root_marker], constrainedAxes=[1, 1, 0, 0, 0, 1]))
 
-        n_nodes = len(stations)
-        torque_map = np.zeros((n_nodes, len(b.patches) + 1))
-        force_map = np.zeros((n_nodes, len(b.force_stations) + 1))
-        for j, patch in enumerate(b.patches):
-            m = pzt.moment_per_volt(b, patch)
-            torque_map[node_index(stations, patch.end), j] += sign * m
-            torque_map[node_index(stations, patch.start), j] -= sign * m
-        for k, y in enumerate(b.force_stations):
-            force_map[node_index(stations, y), k] = 1.0
-        for k, h in enumerate(np.diff(stations)):        # consistent loads of a uniform load, per N/m
-            force_map[k, -1] += h / 2
-            force_map[k + 1, -1] += h / 2
-            torque_map[k, -1] += sign * h**2 / 12
-            torque_map[k + 1, -1] -= sign * h**2 / 12
-        beam = PlanarBeam(b, stations, root, e, n, sign, nodes,
-                          CantileverModes(b.n_modes, b.length, b.mass_per_length, b.bending_stiffness),
-                          BeamInterpolation(stations), torque_map, force_map)
+        beam = make_beam(b, stations, root, e, n, sign, nodes)
         for node in nodes:
             beam.torque_loads.append(mbs.AddLoad(LoadTorqueVector(
                 markerNumber=mbs.AddMarker(MarkerNodeRigid(nodeNumber=node)), loadVector=[0.0, 0.0, 0.0])))
@@ -196,34 +155,20 @@ class PlanarModel:
         X, Y, theta = q[self.hub_ode2]
         return np.array([X, Y]), float(theta)
 
-    def nodal(self, beam: PlanarBeam, q: np.ndarray) -> np.ndarray:
+    def hub_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        centre, theta = self.hub(q)
+        return centre, rotation_2d(theta)
+
+    def nodal(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
         """(n_nodes, 4) current nodal coordinates [x, y, x', y'] of a beam (plane, inertial)."""
         return beam.reference + q[beam.ode2]
 
-    @staticmethod
-    def _stacked(nodal: np.ndarray) -> np.ndarray:
-        """Nodal coordinates as rows r_0, r'_0, r_1, r'_1, ... for BeamInterpolation.matrix."""
-        return nodal.reshape(-1, 2)
+    def node_positions(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
+        return self.nodal(beam, q)[:, :2]
 
-    def hub_frame_deflection(self, beam: PlanarBeam, points: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """w = (R(theta)^T (r - r_hub) - root) . n [m] of plane points r (N, 2): deflection in the hub frame."""
-        centre, theta = self.hub(q)
-        local = (points - centre) @ rotation_2d(theta)
-        return (local - beam.root) @ beam.normal
-
-    def slope_angles(self, beam: PlanarBeam, q: np.ndarray) -> np.ndarray:
-        """phi_k = atan2(t.n, t.e) [rad] of the node tangents t in the hub frame (phi = w' for small slopes)."""
-        _, theta = self.hub(q)
-        tangent = self.nodal(beam, q)[:, 2:] @ rotation_2d(theta)
-        return np.arctan2(tangent @ beam.normal, tangent @ beam.axis)
-
-    def tip_deflection(self, beam: PlanarBeam, q: np.ndarray) -> float:
-        return float(self.hub_frame_deflection(beam, self.nodal(beam, q)[-1:, :2], q)[0])
-
-    def modal_coordinates(self, beam: PlanarBeam, q: np.ndarray) -> np.ndarray:
-        """W_s = int rhoA psi_s(y) w(y) dy [kg^0.5 m]: projection of the hub-frame deflection on the ROM's modes."""
-        points = beam.interpolation.matrix @ self._stacked(self.nodal(beam, q))
-        return beam.modal_projection @ self.hub_frame_deflection(beam, points, q)
+    def node_tangents(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
+        """ANCF slope vectors r' (the cable's own Hermite data, stretch included)."""
+        return self.nodal(beam, q)[:, 2:]
 
     def angular_momentum(self, q: np.ndarray, v: np.ndarray) -> float:
         """Angular momentum of hub and beams about the inertial origin, along a [N m s] (wheels excluded)."""
@@ -232,7 +177,7 @@ class PlanarModel:
         H = self.hub_inertia * vh[2] + self.hub_mass * float(cross_2d(centre, vh[:2]))
         for beam in self.beams:
             M = beam.interpolation.matrix
-            r = M @ self._stacked(self.nodal(beam, q))
-            rdot = M @ self._stacked(v[beam.ode2])
+            r = M @ self.nodal(beam, q).reshape(-1, 2)
+            rdot = M @ v[beam.ode2].reshape(-1, 2)
             H += beam.params.mass_per_length * float(beam.interpolation.weights @ cross_2d(r, rdot))
         return H

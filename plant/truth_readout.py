@@ -1,0 +1,118 @@
+"""Readout shared by the planar and the 3D truth models: beam signals in the hub frame, loads per node.
+
+A model supplies, from its ODE2 coordinates q, the hub pose (centre c and rotation R, hub frame -> inertial,
+2x2 or 3x3) and per beam the node positions r_k and unit-free tangents t_k (inertial, plane or 3D components).
+Everything below is the same in both configurations:
+
+    hub frame      p_h = R^T (p - c)            (row form (p - c) @ R), tangents t_h = R^T t
+    slope angle    phi_k = atan2(t_h.n, t_h.e)  (= w' for small slopes; a patch's strain integral is phi(y2) - phi(y1))
+    deflection     w(p) = (p_h - root).n
+    modal          W_s = int rhoA psi_s(y) w(y) dy at Gauss points of the cubic Hermite interpolation of (r_k, t_k)
+
+Load maps (`load_maps`): the nodal loads are linear in the inputs. PZT patch on [y1, y2]: +M at y2 and -M at y1
+about e x n, M = plant.pzt.moment_per_volt * V. Point force at a force station: 1 N per N along the hub-frame
+deflection direction. Uniform load p [N/m]: p h/2 at both nodes of an element of length h and +-p h^2/12 moments
+(work-equivalent for the Hermite cubic; on a uniform mesh the moments cancel at interior nodes).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import pzt
+from .modes import CantileverModes
+from .params import BeamParams
+from .truth_kinematics import BeamInterpolation
+from .truth_mesh import node_index
+
+
+def load_maps(b: BeamParams, stations: np.ndarray, sign: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(torque_map (n_nodes, n_patches + 1), force_map (n_nodes, n_stations + 1)): moment about e x n times
+    `sign` per volt of each patch and per N/m of uniform load; force along n per N at each station, per N/m."""
+    n_nodes = len(stations)
+    torque_map = np.zeros((n_nodes, len(b.patches) + 1))
+    force_map = np.zeros((n_nodes, len(b.force_stations) + 1))
+    for j, patch in enumerate(b.patches):
+        m = pzt.moment_per_volt(b, patch)
+        torque_map[node_index(stations, patch.end), j] += sign * m
+        torque_map[node_index(stations, patch.start), j] -= sign * m
+    for k, y in enumerate(b.force_stations):
+        force_map[node_index(stations, y), k] = 1.0
+    for k, h in enumerate(np.diff(stations)):
+        force_map[k, -1] += h / 2
+        force_map[k + 1, -1] += h / 2
+        torque_map[k, -1] += sign * h**2 / 12
+        torque_map[k + 1, -1] -= sign * h**2 / 12
+    return torque_map, force_map
+
+
+@dataclass
+class TruthBeam:
+    """One beam of a truth model: mesh, Exudyn items, load maps, readout operators (model components)."""
+    params: BeamParams
+    stations: np.ndarray
+    root: np.ndarray            # [m], model components (plane or 3D)
+    axis: np.ndarray            # unit vector e
+    normal: np.ndarray          # unit vector n
+    sign: float                 # planar: s = (e x n).a = +-1; 3D: 1
+    nodes: list[int]
+    modes: CantileverModes
+    interpolation: BeamInterpolation
+    torque_map: np.ndarray
+    force_map: np.ndarray
+    torque_loads: list[int] = field(default_factory=list)
+    force_loads: list[int] = field(default_factory=list)
+    ode2: np.ndarray | None = None          # (n_nodes, coordinates per node) ODE2 indices, set after Assemble
+    reference: np.ndarray | None = None     # (n_nodes, coordinates per node) reference coordinates
+
+    @property
+    def modal_projection(self) -> np.ndarray:
+        """(n_modes, n_points): W_s = sum_g rhoA w_g psi_s(y_g) w(y_g) [kg^0.5 m per m]."""
+        it = self.interpolation
+        return (self.params.mass_per_length * it.weights[:, None] * self.modes.psi(it.y)).T
+
+
+def make_beam(b: BeamParams, stations: np.ndarray, root, axis, normal, sign: float, nodes: list[int]) -> TruthBeam:
+    """A TruthBeam with the ROM's cantilever modes, the Hermite interpolation and the load maps."""
+    torque_map, force_map = load_maps(b, stations, sign)
+    return TruthBeam(b, stations, np.asarray(root, float), np.asarray(axis, float), np.asarray(normal, float),
+                     sign, nodes, CantileverModes(b.n_modes, b.length, b.mass_per_length, b.bending_stiffness),
+                     BeamInterpolation(stations), torque_map, force_map)
+
+
+class HubFrameReadout:
+    """Mixin: beam signals in the hub frame from `hub_pose`, `node_positions` and `node_tangents`."""
+
+    def hub_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def node_positions(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def node_tangents(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    @staticmethod
+    def hermite_rows(positions: np.ndarray, tangents: np.ndarray) -> np.ndarray:
+        """Nodal data as rows r_0, t_0, r_1, t_1, ... for BeamInterpolation.matrix."""
+        return np.stack([positions, tangents], axis=1).reshape(-1, positions.shape[1])
+
+    def hub_frame_deflection(self, beam: TruthBeam, points: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """w = (R^T (r - c) - root).n [m] of inertial points r (N, dim): deflection in the hub frame."""
+        centre, R = self.hub_pose(q)
+        return ((points - centre) @ R - beam.root) @ beam.normal
+
+    def slope_angles(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
+        """phi_k = atan2(t_h.n, t_h.e) [rad] of the node tangents in the hub frame."""
+        _, R = self.hub_pose(q)
+        tangent = self.node_tangents(beam, q) @ R
+        return np.arctan2(tangent @ beam.normal, tangent @ beam.axis)
+
+    def tip_deflection(self, beam: TruthBeam, q: np.ndarray) -> float:
+        return float(self.hub_frame_deflection(beam, self.node_positions(beam, q)[-1:], q)[0])
+
+    def modal_coordinates(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
+        """W_s = int rhoA psi_s(y) w(y) dy [kg^0.5 m]: projection of the hub-frame deflection on the ROM's modes."""
+        rows = self.hermite_rows(self.node_positions(beam, q), self.node_tangents(beam, q))
+        return beam.modal_projection @ self.hub_frame_deflection(beam, beam.interpolation.matrix @ rows, q)
