@@ -1,6 +1,8 @@
 """The Exudyn truth plant: a steppable Block (plant/block.py) with the ports of the ROM plant.
 
-Model: plant/truth_build.py (planar configuration: ANCF cable beams on a 2D rigid hub). Time integration:
+Models (`configuration`): "planar" (default), plant/truth_build.py: ANCF cable beams on a 2D rigid hub;
+"3d", plant/truth_build3d.py: geometrically exact beams on a 3D rigid hub with the full inertia tensor and
+3-axis attitude. Both share the readout (plant/truth_readout.py) and everything below. Time integration:
 Exudyn's implicit generalized-alpha (spectral radius `spectral_radius`, default 0.9) at a fixed step
 `time_step` (default 1 ms), Newton relative and absolute tolerances 1e-6 (the default 1e-8 does not converge
 and the adaptive step collapses, physics.md), `automaticStepSize = False`.
@@ -9,13 +11,13 @@ Stepping: one `exu.MainSolverImplicitSecondOrder` is initialised once; each `ste
 loads for the held inputs u (zero-order hold; point-force and uniform-load directions follow the hub attitude
 at the start of the step), sets the solver's start and end time and calls `SolveSteps`.
 
-Reaction wheels: the hub receives +tau_w (about the plane normal a) and the wheel momentum, kept here in body
-components for all three axes, follows dh_w/dt = -tau_w, as in the ROM. Torque components off a act on
-nothing in the planar model (the hub is held in the plane).
+Reaction wheels: the hub receives +tau_w and the wheel momentum, kept in body components for all three axes,
+follows dh_w/dt = -tau_w, as in the ROM. Planar: only the component along the plane normal a acts (the hub is
+held in the plane). 3D: the hub also feels the gyroscopic torque -omega x h_w (held over the step).
 
 Outputs (same signals as plant/rom_plant.py, noise from its MeasurementModel):
     sensor   v = plant.pzt.sensor_gain * (phi(y2) - phi(y1)), phi the hub-frame tangent angle at the nodes
-    q, rate  rotation by theta about a, rate a dtheta/dt
+    q, rate  planar: rotation by theta about a, rate a dtheta/dt; 3D: the hub node's Euler parameters, body rate
     tip      hub-frame deflection of the tip node along the beam's deflection direction [m]
     modes    W_s = int rhoA psi_s w dy over the hub-frame deflection (ROM's mass-normalised shapes)
 
@@ -34,11 +36,22 @@ from .block import Block
 from .params import SatelliteParams
 from .rom_plant import MeasurementModel
 from .truth_build import PlanarModel
-from .truth_kinematics import rotation_2d
+from .truth_build3d import DEFAULT_ELEMENTS_3D, SpatialModel
 from .truth_mesh import DEFAULT_ELEMENTS
 
 DEFAULT_TIME_STEP = 1e-3
 NEWTON_TOLERANCE = 1e-6
+CONFIGURATIONS = ("planar", "3d")
+
+
+def build_model(params: SatelliteParams, configuration: str = "planar", elements_per_beam: int | None = None,
+                clamped: bool = False):
+    """The Exudyn model of a configuration; elements_per_beam None takes the configuration's default mesh."""
+    if configuration == "planar":
+        return PlanarModel(params, DEFAULT_ELEMENTS if elements_per_beam is None else elements_per_beam, clamped)
+    if configuration == "3d":
+        return SpatialModel(params, DEFAULT_ELEMENTS_3D if elements_per_beam is None else elements_per_beam, clamped)
+    raise ValueError(f"configuration must be one of {CONFIGURATIONS}, got {configuration!r}")
 
 
 def solver_settings(time_step: float, spectral_radius: float = 0.9) -> exu.SimulationSettings:
@@ -63,38 +76,51 @@ def solver_settings(time_step: float, spectral_radius: float = 0.9) -> exu.Simul
     return s
 
 
-def truth_frequencies(params: SatelliteParams, clamped: bool = False, elements_per_beam: int = DEFAULT_ELEMENTS,
-                      count: int | None = None) -> np.ndarray:
-    """Undamped natural frequencies [Hz] of the planar truth model at rest, ascending.
+def truth_frequencies(params: SatelliteParams, clamped: bool = False, elements_per_beam: int | None = None,
+                      count: int | None = None, configuration: str = "planar") -> np.ndarray:
+    """Undamped natural frequencies [Hz] of the truth model at rest, ascending.
 
-    Free hub: the 3 rigid-body modes (plane translation, rotation) are dropped. `count` defaults to the ROM's
-    number of modes (sum of n_modes over the beams).
+    Free hub: the rigid-body modes (3 planar, 6 in 3D) are dropped. `count` defaults to the ROM's number of
+    modes (sum of n_modes over the beams). In 3D every mode of the model counts (torsion and the stiff-plane
+    bending too): see `truth_mode_shapes` to tell them apart.
     """
-    model = PlanarModel(params, elements_per_beam, clamped=clamped)
+    return truth_mode_shapes(params, clamped, elements_per_beam, count, configuration)[0]
+
+
+def truth_mode_shapes(params: SatelliteParams, clamped: bool = False, elements_per_beam: int | None = None,
+                      count: int | None = None, configuration: str = "planar"):
+    """(frequencies [Hz], model, ODE2 eigenvectors (n_coordinates, count)) of the truth model at rest."""
+    model = build_model(params, configuration, elements_per_beam, clamped)
     count = params.n_modes if count is None else count
-    rigid = 0 if clamped else 3
-    freqs, _ = model.mbs.ComputeODE2Eigenvalues(numberOfEigenvalues=count + rigid, convert2Frequencies=True)
-    return np.sort(np.asarray(freqs))[rigid:rigid + count]
+    rigid = 0 if clamped else model.rigid_modes
+    freqs, vectors = model.mbs.ComputeODE2Eigenvalues(numberOfEigenvalues=count + rigid, convert2Frequencies=True)
+    order = np.argsort(freqs)[rigid:rigid + count]
+    return np.asarray(freqs)[order], model, np.asarray(vectors)[:, order]
 
 
 class TruthPlant(Block):
-    """The planar Exudyn satellite as a plant Block (inputs plant_input_ports, outputs plant_output_ports).
+    """The Exudyn satellite as a plant Block (inputs plant_input_ports, outputs plant_output_ports).
 
     Args:
         params: the satellite (the ROM's parameter set).
-        elements_per_beam: mesh target (plant/truth_mesh.py).
+        elements_per_beam: mesh target (plant/truth_mesh.py); None: the configuration's default
+            (planar 10, 3D 40).
         time_step: integrator step [s]; a communication step dt is split into ceil(dt / time_step) steps.
         noise: False gives exact measurements.
         seed: noise seed.
-        initial_rate: initial hub rate about the plane normal [rad/s] (beams move rigidly with the hub).
+        initial_rate: initial hub rate [rad/s] (beams move rigidly with the hub): planar, a float about the
+            plane normal; 3D, body components (3,).
         clamped: hub locked to ground (cantilever beams), for checks against beam theory.
+        configuration: "planar" or "3d".
     """
 
-    def __init__(self, params: SatelliteParams, elements_per_beam: int = DEFAULT_ELEMENTS,
+    def __init__(self, params: SatelliteParams, elements_per_beam: int | None = None,
                  time_step: float = DEFAULT_TIME_STEP, noise: bool = True, seed: int | None = 0,
-                 spectral_radius: float = 0.9, initial_rate: float = 0.0, clamped: bool = False):
+                 spectral_radius: float = 0.9, initial_rate=0.0, clamped: bool = False,
+                 configuration: str = "planar"):
         self.params = params
-        self.model = PlanarModel(params, elements_per_beam, clamped=clamped)
+        self.configuration = configuration
+        self.model = build_model(params, configuration, elements_per_beam, clamped)
         self.time_step = time_step
         self.noise = noise
         inputs, outputs = ports.plant_input_ports(params), ports.plant_output_ports(params)
@@ -108,8 +134,9 @@ class TruthPlant(Block):
                              for b in self.model.beams]
         self.settings = solver_settings(time_step, spectral_radius)
         self.solver = exu.MainSolverImplicitSecondOrder()
-        if initial_rate:
-            self._set_initial_rate(initial_rate)
+        if np.any(initial_rate):
+            self.model.mbs.systemData.SetODE2Coordinates_t(self.model.initial_velocities(initial_rate),
+                                                          configuration=exu.ConfigurationType.Initial)
         self.solver.InitializeSolver(self.model.mbs, self.settings)
         self._last_loads: dict[int, tuple] = {}
         self._initial = self._solver_state()
@@ -126,32 +153,18 @@ class TruthPlant(Block):
         self._wheel_index = [idx[f"hub.wheel_torque_{a}"] for a in ports.AXES]
         self._disturbance_torque_index = [idx[f"hub.disturbance_torque_{a}"] for a in ports.AXES]
 
-    def _set_initial_rate(self, rate: float) -> None:
-        """Rigid rotation at `rate` about the hub centre: v = omega x r for every node, slopes rotate too."""
-        mbs, m = self.model.mbs, self.model
-        v = np.zeros(mbs.systemData.ODE2Size())
-        v[m.hub_ode2[2]] = rate
-        for beam in m.beams:
-            ref = beam.reference
-            v[beam.ode2[:, 0]] = -rate * ref[:, 1]
-            v[beam.ode2[:, 1]] = rate * ref[:, 0]
-            v[beam.ode2[:, 2]] = -rate * ref[:, 3]
-            v[beam.ode2[:, 3]] = rate * ref[:, 2]
-        mbs.systemData.SetODE2Coordinates_t(v, configuration=exu.ConfigurationType.Initial)
-
-    def _set_loads(self, u: np.ndarray, theta: float) -> None:
-        mbs = self.model.mbs
-        R = rotation_2d(theta)
-        for beam, vi, fi, li in zip(self.model.beams, self._voltage_index, self._force_index, self._load_index):
+    def _set_loads(self, u: np.ndarray, R: np.ndarray, v: np.ndarray) -> None:
+        """Nodal loads for inputs u, force directions from the hub rotation R, gyroscopic wheel term from v."""
+        m = self.model
+        for beam, vi, fi, li in zip(m.beams, self._voltage_index, self._force_index, self._load_index):
             torques = beam.torque_map @ np.append(u[vi], u[li])
             forces = beam.force_map @ np.append(u[fi], u[li])
-            direction = R @ beam.normal
             for load, T in zip(beam.torque_loads, torques):
-                self._write_load(load, (0.0, 0.0, float(T)))
+                self._write_load(load, m.beam_torque(beam, float(T)))
             for load, F in zip(beam.force_loads, forces):
-                self._write_load(load, (float(F * direction[0]), float(F * direction[1]), 0.0))
-        tau = (u[self._wheel_index] + u[self._disturbance_torque_index]) @ self.model.basis.axis
-        self._write_load(self.model.hub_torque_load, (0.0, 0.0, float(tau)))
+                self._write_load(load, tuple(float(c) for c in m.beam_force(beam, float(F), R)))
+        tau = u[self._wheel_index] + u[self._disturbance_torque_index]
+        self._write_load(m.hub_torque_load, m.hub_torque(tau, v, self.wheel_momentum))
 
     def _write_load(self, load: int, vector: tuple) -> None:
         if self._last_loads.get(load) != vector:
@@ -171,8 +184,8 @@ class TruthPlant(Block):
         if u.shape != (len(self.input_names),):
             raise ValueError(f"TruthPlant.step: expected {len(self.input_names)} inputs, got shape {u.shape}")
         mbs = self.model.mbs
-        _, theta = self.model.hub(mbs.systemData.GetODE2Coordinates())
-        self._set_loads(u, theta)
+        _, R = self.model.hub_pose(mbs.systemData.GetODE2Coordinates())
+        self._set_loads(u, R, mbs.systemData.GetODE2Coordinates_t())
         it = self.solver.it
         it.startTime, it.currentTime, it.endTime = t, t, t + dt
         if not self.solver.SolveSteps(mbs, self.settings):
@@ -190,7 +203,8 @@ class TruthPlant(Block):
         geometrically nonlinear). Needs an equilibrium: use a clamped plant or self-equilibrated loads.
         The dynamic state is restored afterwards."""
         saved = self.get_state()
-        self._set_loads(np.asarray(u, dtype=float), 0.0)
+        self._set_loads(np.asarray(u, dtype=float), np.eye(len(self.model.beams[0].axis)),
+                        np.zeros(self.model.mbs.systemData.ODE2Size()))
         settings = solver_settings(self.time_step)
         if not self.model.mbs.SolveStatic(settings):
             raise RuntimeError("TruthPlant: Exudyn static solver did not converge")
@@ -205,16 +219,14 @@ class TruthPlant(Block):
         m = self.model
         q = m.mbs.systemData.GetODE2Coordinates()
         v = m.mbs.systemData.GetODE2Coordinates_t()
-        _, theta = m.hub(q)
         sensors, tips, modal = [], [], []
         for beam, gains, (k1, k2) in zip(m.beams, self._sensor_gains, self._patch_nodes):
             phi = m.slope_angles(beam, q)
             sensors.append(gains * (phi[k2] - phi[k1]))
             tips.append(m.tip_deflection(beam, q))
             modal.append(m.modal_coordinates(beam, q))
-        a = m.basis.axis
-        quaternion = np.array([np.cos(theta / 2), *(np.sin(theta / 2) * a)])
-        return {"sensor": np.concatenate(sensors), "quaternion": quaternion, "rate": a * v[m.hub_ode2[2]],
+        quaternion, rate = m.attitude(q, v)
+        return {"sensor": np.concatenate(sensors), "quaternion": quaternion, "rate": rate,
                 "tip": np.array(tips), "modal": np.concatenate(modal)}
 
     def _measure(self) -> np.ndarray:
@@ -224,11 +236,12 @@ class TruthPlant(Block):
             v, q, w = self._noise.measure(v, q, w)
         return np.concatenate([v, q, w, s["tip"], s["modal"]])
 
-    def angular_momentum(self) -> float:
-        """Total angular momentum about the plane normal, wheels included [N m s]."""
+    def angular_momentum(self):
+        """Total angular momentum about the inertial origin, wheels included [N m s]: planar, the component
+        along the plane normal (float); 3D, inertial components (3,)."""
         sd = self.model.mbs.systemData
-        H = self.model.angular_momentum(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t())
-        return H + float(self.wheel_momentum @ self.model.basis.axis)
+        return self.model.total_angular_momentum(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(),
+                                                 self.wheel_momentum)
 
     # --- state -----------------------------------------------------------------------------------------------
     def _solver_state(self) -> dict:

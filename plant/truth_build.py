@@ -88,10 +88,15 @@ def bending_damping(beam: BeamParams) -> float:
 class PlanarModel(HubFrameReadout):
     """The Exudyn multibody system of the planar configuration, plus the readout of its coordinates.
 
+    Shares with plant.truth_build3d.SpatialModel the interface plant/truth.py drives: rigid_modes, hub_pose,
+    attitude, initial_velocities, beam_torque, beam_force, hub_torque, total_angular_momentum.
+
     Args:
         params: the satellite; elements_per_beam: target element count (truth_mesh.node_stations);
         clamped: lock the hub to ground (cantilever beams).
     """
+
+    rigid_modes = 3
 
     def __init__(self, params: SatelliteParams, elements_per_beam: int = DEFAULT_ELEMENTS, clamped: bool = False):
         self.params = params
@@ -148,6 +153,44 @@ class PlanarModel(HubFrameReadout):
             beam.force_loads.append(mbs.AddLoad(LoadForceVector(
                 markerNumber=mbs.AddMarker(MarkerNodePosition(nodeNumber=node)), loadVector=[0.0, 0.0, 0.0])))
         return beam
+
+    # --- loads (plane components) -----------------------------------------------------------------------------
+    @staticmethod
+    def beam_torque(beam: TruthBeam, T: float) -> tuple:
+        """Torque about the plane normal; T already carries the sign s (load_maps)."""
+        return (0.0, 0.0, T)
+
+    @staticmethod
+    def beam_force(beam: TruthBeam, F: float, R: np.ndarray) -> tuple:
+        d = R @ beam.normal
+        return (F * d[0], F * d[1], 0.0)
+
+    def hub_torque(self, tau_body: np.ndarray, v: np.ndarray, wheel_momentum: np.ndarray) -> tuple:
+        """(tau_w + tau_d).a; components off a act on nothing (the hub is held in the plane)."""
+        return (0.0, 0.0, float(tau_body @ self.basis.axis))
+
+    # --- rigid motion ---------------------------------------------------------------------------------------
+    def attitude(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Quaternion of the rotation by theta about a, and body rate a dtheta/dt."""
+        _, theta = self.hub(q)
+        a = self.basis.axis
+        return np.array([np.cos(theta / 2), *(np.sin(theta / 2) * a)]), a * v[self.hub_ode2[2]]
+
+    def initial_velocities(self, rate: float) -> np.ndarray:
+        """Rigid rotation at `rate` [rad/s] about the hub centre: v = omega x r for every node, slopes rotate too."""
+        v = np.zeros(self.mbs.systemData.ODE2Size())
+        v[self.hub_ode2[2]] = rate
+        for beam in self.beams:
+            ref = beam.reference
+            v[beam.ode2[:, 0]] = -rate * ref[:, 1]
+            v[beam.ode2[:, 1]] = rate * ref[:, 0]
+            v[beam.ode2[:, 2]] = -rate * ref[:, 3]
+            v[beam.ode2[:, 3]] = rate * ref[:, 2]
+        return v
+
+    def total_angular_momentum(self, q: np.ndarray, v: np.ndarray, wheel_momentum: np.ndarray) -> float:
+        """Along a, wheels included [N m s]."""
+        return self.angular_momentum(q, v) + float(wheel_momentum @ self.basis.axis)
 
     # --- readout ---------------------------------------------------------------------------------------------
     def hub(self, q: np.ndarray) -> tuple[np.ndarray, float]:

@@ -57,3 +57,23 @@ def rotation_2d(theta: float) -> np.ndarray:
 def cross_2d(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Scalar (z) cross product of rows of (N, 2) arrays."""
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def first_columns(p: np.ndarray) -> np.ndarray:
+    """(N, 3) first columns A e_x of the rotation matrices of Euler parameters p (N, 4), scalar first
+    (normalised first)."""
+    p = p / np.linalg.norm(p, axis=1, keepdims=True)
+    p0, p1, p2, p3 = p.T
+    return np.stack([p0**2 + p1**2 - p2**2 - p3**2, 2 * (p1 * p2 + p0 * p3), 2 * (p1 * p3 - p0 * p2)], axis=1)
+
+
+def global_angular_velocities(p: np.ndarray, p_t: np.ndarray) -> np.ndarray:
+    """(N, 3) angular velocities omega = 2 G(p) dp/dt [rad/s], inertial components, G = [-p_v, p0 I + [p_v]x]."""
+    p0, pv = p[:, 0], p[:, 1:]
+    return 2 * (-p_t[:, :1] * pv + p0[:, None] * p_t[:, 1:] + np.cross(pv, p_t[:, 1:]))
+
+
+def euler_parameter_rates(omega: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """dp/dt = (1/2) [-p_v.omega; p0 omega - p_v x omega] [1/s] of Euler parameters p at inertial omega [rad/s]."""
+    p = np.asarray(p, float)
+    return 0.5 * np.concatenate([[-p[1:] @ omega], p[0] * omega - np.cross(p[1:], omega)])
