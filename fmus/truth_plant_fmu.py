@@ -6,13 +6,18 @@ importing machine. The module name is unique among the FMU scripts (pythonfmu#22
 """
 from fmus import adapter
 from plant.truth import DEFAULT_TIME_STEP, TruthPlant
+from plant.truth_build3d import DEFAULT_ELEMENTS_3D
 from plant.truth_mesh import DEFAULT_ELEMENTS
 
 
 class FlexsatTruthPlant(adapter.BlockSlave):
-    description = "flexsat Exudyn truth plant: planar ANCF cable beams clamped to a rigid hub, PZT moment pairs"
+    description = ("flexsat Exudyn truth plant: planar ANCF cable beams (or, with three_d, geometrically exact "
+                   "beams and a 3D hub) clamped to a rigid hub, PZT moment pairs")
     options = {
-        "elements_per_beam": adapter.Option(DEFAULT_ELEMENTS, description="ANCF elements per beam (mesh target)"),
+        "three_d": adapter.Option(False, description="3D configuration (full inertia tensor, 3-axis attitude)"),
+        "elements_per_beam": adapter.Option(0, description="elements per beam (mesh target); 0: the "
+                                            f"configuration's default ({DEFAULT_ELEMENTS} planar, "
+                                            f"{DEFAULT_ELEMENTS_3D} 3D)"),
         "time_step": adapter.Option(DEFAULT_TIME_STEP, "s", "generalized-alpha step"),
         "noise": adapter.Option(True, description="add sensor noise of the parameter set to the measurements"),
         "seed": adapter.Option(0, description="seed of the sensor-noise generator"),
@@ -20,5 +25,6 @@ class FlexsatTruthPlant(adapter.BlockSlave):
 
     @staticmethod
     def make_block(params, options):
-        return TruthPlant(params, elements_per_beam=options["elements_per_beam"], time_step=options["time_step"],
-                          noise=options["noise"], seed=options["seed"])
+        return TruthPlant(params, elements_per_beam=options["elements_per_beam"] or None,
+                          time_step=options["time_step"], noise=options["noise"], seed=options["seed"],
+                          configuration="3d" if options["three_d"] else "planar")

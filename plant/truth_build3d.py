@@ -81,6 +81,16 @@ def euler_parameters(C: np.ndarray) -> np.ndarray:
     return np.asarray(RotationMatrix2EulerParameters(C), float)
 
 
+def linear_interpolation(stations: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(len(y), n_nodes): nodal values -> values at stations y, linear between nodes."""
+    k = np.clip(np.searchsorted(stations, y) - 1, 0, len(stations) - 2)
+    xi = (y - stations[k]) / (stations[k + 1] - stations[k])
+    M = np.zeros((len(y), len(stations)))
+    M[np.arange(len(y)), k] = 1.0 - xi
+    M[np.arange(len(y)), k + 1] = xi
+    return M
+
+
 class SpatialModel(HubFrameReadout):
     """The Exudyn multibody system of the 3D configuration, plus the readout of its coordinates.
 
@@ -115,6 +125,7 @@ class SpatialModel(HubFrameReadout):
             beam.ode2 = np.array([mbs.GetNodeODE2Index(n) + np.arange(7) for n in beam.nodes])
             beam.reference = np.array([mbs.GetNodeParameter(n, "referenceCoordinates") for n in beam.nodes])
         self._hub_reference = np.array(mbs.GetNodeParameter(self.hub_node, "referenceCoordinates"))
+        self._linear = {id(beam): linear_interpolation(beam.stations, beam.interpolation.y) for beam in self.beams}
 
     def _add_beam(self, b: BeamParams) -> TruthBeam:
         mbs = self.mbs
@@ -203,8 +214,8 @@ class SpatialModel(HubFrameReadout):
 
     def angular_momentum(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Angular momentum of hub and beams about the inertial origin, inertial components [N m s] (wheels
-        excluded): hub A J A^T omega + m c x dc/dt; beams int rhoA r x dr/dt dy (Hermite interpolation of nodal
-        positions and tangents, dt/dt = omega_k x t_k) + sum_k l_k A_k J_c A_k^T omega_k (section inertia J_c,
+        excluded): hub A J A^T omega + m c x dc/dt; beams int rhoA r x dr/dt dy (positions and velocities linear
+        between nodes, as the element interpolates them; Gauss points exact) + sum_k l_k A_k J_c A_k^T omega_k (section inertia J_c,
         trapezoidal node lengths l_k)."""
         centre, A = self.hub_pose(q)
         p = self._hub_reference[3:] + q[self.hub_ode2[3:]]
@@ -213,10 +224,8 @@ class SpatialModel(HubFrameReadout):
         for beam in self.beams:
             eps = self.node_euler_parameters(beam, q)
             w = global_angular_velocities(eps, v[beam.ode2[:, 3:]])
-            t = first_columns(eps)
-            M = beam.interpolation.matrix
-            r = M @ self.hermite_rows(self.node_positions(beam, q), t)
-            rdot = M @ self.hermite_rows(v[beam.ode2[:, :3]], np.cross(w, t))
+            M = self._linear[id(beam)]
+            r, rdot = M @ self.node_positions(beam, q), M @ v[beam.ode2[:, :3]]
             H += beam.params.mass_per_length * (beam.interpolation.weights @ np.cross(r, rdot))
             c = strip_section_constants(beam.params)
             Jc = np.diag([c["rhoIp"], c["rhoIy"], c["rhoIz"]])
