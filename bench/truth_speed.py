@@ -1,7 +1,6 @@
 """Benchmark: wall time of the truth plant per simulated second, against real time and the ROM plant.
 
-For 4, 8, 16, 32 elements per beam (planar configuration; the 3D configuration is not implemented yet, see
-docs/truth.md), one simulated second in 100 communication steps of 10 ms, inputs: a 50 V PZT voltage and a
+For 4, 8, 16, 32 elements per beam, planar and 3D configurations, one simulated second in 100 communication steps of 10 ms, inputs: a 50 V PZT voltage and a
 1 N tip force held. Prints wall seconds per simulated second (the real-time factor; < 1 is faster than real
 time) and the ratio to the ROM plant (plant/rom_plant.py) measured in the same run, the named baseline.
 
@@ -41,11 +40,13 @@ def main(argv=None) -> int:
     rom = wall_per_simulated_second(ROMPlant(params, noise=False), args.duration)
     print(f"baseline ROM plant: {rom:.4f} s wall per simulated second")
     print(f"{'configuration':>13} {'elements':>8} {'coords':>6} {'wall/sim [s/s]':>14} {'x ROM':>7}")
-    for n in (4, 8, 16, 32):
-        plant = TruthPlant(params, elements_per_beam=n, time_step=args.time_step, noise=False)
-        wall = wall_per_simulated_second(plant, args.duration)
-        coords = plant.model.mbs.systemData.ODE2Size()
-        print(f"{'planar':>13} {n:>8} {coords:>6} {wall:>14.4f} {wall / rom:>7.1f}")
+    for configuration in ("planar", "3d"):
+        for n in (4, 8, 16, 32):
+            plant = TruthPlant(params, elements_per_beam=n, time_step=args.time_step, noise=False,
+                               configuration=configuration)
+            wall = wall_per_simulated_second(plant, args.duration)
+            coords = plant.model.mbs.systemData.ODE2Size()
+            print(f"{configuration:>13} {n:>8} {coords:>6} {wall:>14.4f} {wall / rom:>7.1f}")
     return 0
 
 
