@@ -25,7 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from fmpy import extract, read_model_description  # noqa: E402
+from fmpy import extract  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
 from cosim.master import Master  # noqa: E402

@@ -128,7 +128,7 @@ class NMPCController(Controller):
     def _condensing_structure(self):
         """Constant parts of the condensed QP: the gather indices of the prediction matrix of an LTI horizon,
         the stage weights stacked (K_y, ..., K_y, P_f) and the summed input weights sum_j E_j^T K_s E_j."""
-        s, m = self.settings, self.model
+        s = self.settings
         npred, nc = s.prediction_horizon, s.control_horizon
         # Gamma block (j, k), z_j = ... + Gamma_jk u_k, j = 1..Np, from the stack [0, Ad^i Bd (i < Np),
         # sum_{l <= i} Ad^l Bd (i < Np)]: Ad^(j-1-k) Bd for k < Nc - 1, sum_{l <= j-Nc} Ad^l Bd for k = Nc - 1.
@@ -145,7 +145,6 @@ class NMPCController(Controller):
         counts = np.r_[np.ones(nc - 1), npred - nc + 1]
         # Input-rate penalty: Delta U = Dif U - e_0 u_prev (Dif: block first differences, e_0 the first block), so
         # 1/2 |Delta U|^2_Kd adds Dif^T Kd Dif to H and -Dif^T Kd e_0 u_prev to f (moves after Nc are zero).
-        nu = m.n_u
         dif = np.eye(nc) - np.eye(nc, k=-1)
         rate_hessian = np.kron(dif.T @ dif, self.Kd)
         self._input_weight = np.kron(np.diag(counts), self.Ks) + rate_hessian

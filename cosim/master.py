@@ -180,7 +180,7 @@ class Master:
         d = self.desc
         n = d.n_steps
         t0 = wallclock.perf_counter()
-        t, k, status, failure, rejections = d.start_time, 0, "completed", None, 0
+        t, k, status, failure = d.start_time, 0, "completed", None
         self._rejections = 0
         try:
             self._initialize()

@@ -24,11 +24,12 @@ Loads (all at nodes, so nodal slopes and curvatures stay exact).
 - Distributed load p s(y) [N/m]: the consistent nodal loads of each element (`consistent_load_vectors`,
   exact work equivalence for the Hermite cubic; uniform s: p h/2 at both nodes, s p h^2/12 and -s p h^2/12).
 - Hub torque: (tau_w + tau_d).a about the plane normal.
-The nodal loads are linear in the inputs: `PlanarBeam.torque_map` / `force_map` give them per node.
+The nodal loads are linear in the inputs: `TruthBeam.torque_map` / `force_map` (plant/truth_readout.load_maps)
+give them per node; the hub-frame readout of the beams is plant/truth_readout.HubFrameReadout.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import exudyn as exu
 import numpy as np
@@ -36,11 +37,11 @@ from exudyn.itemInterface import (GenericJoint, LoadForceVector, LoadTorqueVecto
                                   MarkerNodePosition, MarkerNodeRigid, NodePoint2DSlope1, NodeRigidBody2D,
                                   ObjectANCFCable2D, ObjectGround, ObjectRigidBody2D)
 
-from . import pzt
 from .modes import CantileverModes
 from .params import BeamParams, ParameterError, SatelliteParams
-from .truth_kinematics import BeamInterpolation, cross_2d, rotation_2d
-from .truth_mesh import DEFAULT_ELEMENTS, node_index, node_stations
+from .truth_kinematics import cross_2d, rotation_2d
+from .truth_mesh import DEFAULT_ELEMENTS, node_stations
+from .truth_readout import HubFrameReadout, TruthBeam, make_beam
 
 
 class PlanarConfigurationError(ValueError):
@@ -74,25 +75,6 @@ def planar_basis(params: SatelliteParams, tol: float = 1e-9) -> PlanarBasis:
     return PlanarBasis(X, Y, a)
 
 
-def consistent_load_vectors(beam: BeamParams, stations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Nodal forces [N] and moments [N m] equivalent in work to the load s(y) [per N/m of amplitude].
-
-    Per element of length h, with the Hermite cubics N1 = 1 - 3x^2 + 2x^3, N2 = h (x - 2x^2 + x^3),
-    N3 = 3x^2 - 2x^3, N4 = h (x^3 - x^2), x = (y - y_k)/h: forces int N1 s, int N3 s; moments int N2 s, int N4 s
-    (exact for the element's deflection field; uniform s = 1 gives h/2, h^2/12, h/2, -h^2/12).
-    """
-    xi, wi = np.polynomial.legendre.leggauss(6)
-    x, w = 0.5 * (xi + 1.0), 0.5 * wi
-    forces, moments = np.zeros(len(stations)), np.zeros(len(stations))
-    for k, (y0, h) in enumerate(zip(stations[:-1], np.diff(stations))):
-        s = beam.load_shape(y0 + h * x) * w * h
-        forces[k] += s @ (1 - 3 * x**2 + 2 * x**3)
-        forces[k + 1] += s @ (3 * x**2 - 2 * x**3)
-        moments[k] += s @ (h * (x - 2 * x**2 + x**3))
-        moments[k + 1] += s @ (h * (x**3 - x**2))
-    return forces, moments
-
-
 def bending_damping(beam: BeamParams) -> float:
     """c_b = 2 zeta EI / omega_1 [N m^2 s]: damping ratio zeta at the first cantilever mode, proportional to
     stiffness above it (plant.modes.modal_damping_ratios, model "stiffness": the only one the element has)."""
@@ -103,39 +85,18 @@ def bending_damping(beam: BeamParams) -> float:
     return 2.0 * beam.damping_ratio * beam.bending_stiffness / omega1
 
 
-@dataclass
-class PlanarBeam:
-    """One beam of the planar model: mesh, Exudyn items, load maps, readout operators."""
-    params: BeamParams
-    stations: np.ndarray
-    root: np.ndarray            # plane components [m]
-    axis: np.ndarray            # plane unit vector e
-    normal: np.ndarray          # plane unit vector n
-    sign: float                 # s = (e x n).a = +-1: plane torque per moment about e x n
-    nodes: list[int]
-    modes: CantileverModes
-    interpolation: BeamInterpolation
-    torque_map: np.ndarray      # (n_nodes, n_patches + 1): Z torque per volt of each patch, per N/m of load
-    force_map: np.ndarray       # (n_nodes, n_stations + 1): force along n per N at each station, per N/m
-    torque_loads: list[int] = field(default_factory=list)
-    force_loads: list[int] = field(default_factory=list)
-    ode2: np.ndarray | None = None          # (n_nodes, 4) ODE2 indices, set after Assemble
-    reference: np.ndarray | None = None     # (n_nodes, 4) reference coordinates [x, y, x', y']
-
-    @property
-    def modal_projection(self) -> np.ndarray:
-        """(n_modes, n_points): W_s = sum_g rhoA w_g psi_s(y_g) w(y_g) [kg^0.5 m per m]."""
-        it = self.interpolation
-        return (self.params.mass_per_length * it.weights[:, None] * self.modes.psi(it.y)).T
-
-
-class PlanarModel:
+class PlanarModel(HubFrameReadout):
     """The Exudyn multibody system of the planar configuration, plus the readout of its coordinates.
+
+    Shares with plant.truth_build3d.SpatialModel the interface plant/truth.py drives: rigid_modes, hub_pose,
+    attitude, initial_velocities, beam_torque, beam_force, hub_torque, total_angular_momentum.
 
     Args:
         params: the satellite; elements_per_beam: target element count (truth_mesh.node_stations);
         clamped: lock the hub to ground (cantilever beams).
     """
+
+    rigid_modes = 3
 
     def __init__(self, params: SatelliteParams, elements_per_beam: int = DEFAULT_ELEMENTS, clamped: bool = False):
         self.params = params
@@ -164,7 +125,7 @@ class PlanarModel:
             beam.reference = np.array([mbs.GetNodeParameter(n, "referenceCoordinates") for n in beam.nodes])
 
     # --- construction ----------------------------------------------------------------------------------------
-    def _add_beam(self, b: BeamParams) -> PlanarBeam:
+    def _add_beam(self, b: BeamParams) -> TruthBeam:
         mbs, basis = self.mbs, self.basis
         stations = node_stations(b, self.elements_per_beam)
         root, e, n = basis.to_plane(b.root), basis.to_plane(b.axis), basis.to_plane(b.deflection)
@@ -185,21 +146,7 @@ class PlanarModel:
         root_marker = mbs.AddMarker(MarkerNodeRigid(nodeNumber=nodes[0]))
         mbs.AddObject(GenericJoint(markerNumbers=[hub_clamp, root_marker], constrainedAxes=[1, 1, 0, 0, 0, 1]))
 
-        n_nodes = len(stations)
-        torque_map = np.zeros((n_nodes, len(b.patches) + 1))
-        force_map = np.zeros((n_nodes, len(b.force_stations) + 1))
-        for j, patch in enumerate(b.patches):
-            m = pzt.moment_per_volt(b, patch)
-            torque_map[node_index(stations, patch.end), j] += sign * m
-            torque_map[node_index(stations, patch.start), j] -= sign * m
-        for k, y in enumerate(b.force_stations):
-            force_map[node_index(stations, y), k] = 1.0
-        forces, moments = consistent_load_vectors(b, stations)   # per N/m of the load amplitude
-        force_map[:, -1] += forces
-        torque_map[:, -1] += sign * moments
-        beam = PlanarBeam(b, stations, root, e, n, sign, nodes,
-                          CantileverModes(b.n_modes, b.length, b.mass_per_length, b.bending_stiffness),
-                          BeamInterpolation(stations), torque_map, force_map)
+        beam = make_beam(b, stations, root, e, n, sign, nodes)
         for node in nodes:
             beam.torque_loads.append(mbs.AddLoad(LoadTorqueVector(
                 markerNumber=mbs.AddMarker(MarkerNodeRigid(nodeNumber=node)), loadVector=[0.0, 0.0, 0.0])))
@@ -207,40 +154,64 @@ class PlanarModel:
                 markerNumber=mbs.AddMarker(MarkerNodePosition(nodeNumber=node)), loadVector=[0.0, 0.0, 0.0])))
         return beam
 
+    # --- loads (plane components) -----------------------------------------------------------------------------
+    @staticmethod
+    def beam_torque(beam: TruthBeam, T: float) -> tuple:
+        """Torque about the plane normal; T already carries the sign s (load_maps)."""
+        return (0.0, 0.0, T)
+
+    @staticmethod
+    def beam_force(beam: TruthBeam, F: float, R: np.ndarray) -> tuple:
+        d = R @ beam.normal
+        return (F * d[0], F * d[1], 0.0)
+
+    def hub_torque(self, tau_body: np.ndarray, v: np.ndarray, wheel_momentum: np.ndarray) -> tuple:
+        """(tau_w + tau_d).a; components off a act on nothing (the hub is held in the plane)."""
+        return (0.0, 0.0, float(tau_body @ self.basis.axis))
+
+    # --- rigid motion ---------------------------------------------------------------------------------------
+    def attitude(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Quaternion of the rotation by theta about a, and body rate a dtheta/dt."""
+        _, theta = self.hub(q)
+        a = self.basis.axis
+        return np.array([np.cos(theta / 2), *(np.sin(theta / 2) * a)]), a * v[self.hub_ode2[2]]
+
+    def initial_velocities(self, rate: float) -> np.ndarray:
+        """Rigid rotation at `rate` [rad/s] about the hub centre: v = omega x r for every node, slopes rotate too."""
+        v = np.zeros(self.mbs.systemData.ODE2Size())
+        v[self.hub_ode2[2]] = rate
+        for beam in self.beams:
+            ref = beam.reference
+            v[beam.ode2[:, 0]] = -rate * ref[:, 1]
+            v[beam.ode2[:, 1]] = rate * ref[:, 0]
+            v[beam.ode2[:, 2]] = -rate * ref[:, 3]
+            v[beam.ode2[:, 3]] = rate * ref[:, 2]
+        return v
+
+    def total_angular_momentum(self, q: np.ndarray, v: np.ndarray, wheel_momentum: np.ndarray) -> float:
+        """Along a, wheels included [N m s]."""
+        return self.angular_momentum(q, v) + float(wheel_momentum @ self.basis.axis)
+
     # --- readout ---------------------------------------------------------------------------------------------
     def hub(self, q: np.ndarray) -> tuple[np.ndarray, float]:
         """Hub centre position (plane) [m] and angle theta [rad] from the ODE2 coordinates q."""
         X, Y, theta = q[self.hub_ode2]
         return np.array([X, Y]), float(theta)
 
-    def nodal(self, beam: PlanarBeam, q: np.ndarray) -> np.ndarray:
+    def hub_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        centre, theta = self.hub(q)
+        return centre, rotation_2d(theta)
+
+    def nodal(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
         """(n_nodes, 4) current nodal coordinates [x, y, x', y'] of a beam (plane, inertial)."""
         return beam.reference + q[beam.ode2]
 
-    @staticmethod
-    def _stacked(nodal: np.ndarray) -> np.ndarray:
-        """Nodal coordinates as rows r_0, r'_0, r_1, r'_1, ... for BeamInterpolation.matrix."""
-        return nodal.reshape(-1, 2)
+    def node_positions(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
+        return self.nodal(beam, q)[:, :2]
 
-    def hub_frame_deflection(self, beam: PlanarBeam, points: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """w = (R(theta)^T (r - r_hub) - root) . n [m] of plane points r (N, 2): deflection in the hub frame."""
-        centre, theta = self.hub(q)
-        local = (points - centre) @ rotation_2d(theta)
-        return (local - beam.root) @ beam.normal
-
-    def slope_angles(self, beam: PlanarBeam, q: np.ndarray) -> np.ndarray:
-        """phi_k = atan2(t.n, t.e) [rad] of the node tangents t in the hub frame (phi = w' for small slopes)."""
-        _, theta = self.hub(q)
-        tangent = self.nodal(beam, q)[:, 2:] @ rotation_2d(theta)
-        return np.arctan2(tangent @ beam.normal, tangent @ beam.axis)
-
-    def tip_deflection(self, beam: PlanarBeam, q: np.ndarray) -> float:
-        return float(self.hub_frame_deflection(beam, self.nodal(beam, q)[-1:, :2], q)[0])
-
-    def modal_coordinates(self, beam: PlanarBeam, q: np.ndarray) -> np.ndarray:
-        """W_s = int rhoA psi_s(y) w(y) dy [kg^0.5 m]: projection of the hub-frame deflection on the ROM's modes."""
-        points = beam.interpolation.matrix @ self._stacked(self.nodal(beam, q))
-        return beam.modal_projection @ self.hub_frame_deflection(beam, points, q)
+    def node_tangents(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
+        """ANCF slope vectors r' (the cable's own Hermite data, stretch included)."""
+        return self.nodal(beam, q)[:, 2:]
 
     def angular_momentum(self, q: np.ndarray, v: np.ndarray) -> float:
         """Angular momentum of hub and beams about the inertial origin, along a [N m s] (wheels excluded)."""
@@ -249,7 +220,7 @@ class PlanarModel:
         H = self.hub_inertia * vh[2] + self.hub_mass * float(cross_2d(centre, vh[:2]))
         for beam in self.beams:
             M = beam.interpolation.matrix
-            r = M @ self._stacked(self.nodal(beam, q))
-            rdot = M @ self._stacked(v[beam.ode2])
+            r = M @ self.nodal(beam, q).reshape(-1, 2)
+            rdot = M @ v[beam.ode2].reshape(-1, 2)
             H += beam.params.mass_per_length * float(beam.interpolation.weights @ cross_2d(r, rdot))
         return H

@@ -13,7 +13,7 @@ from cosim import metrics
 from cosim.cli import main
 from cosim.master import Master
 from cosim.recorder import Recorder
-from cosim.runner import load_results, run_system
+from cosim.runner import load_results
 from cosim.system import SystemDescriptionError, check_system, parse_system
 from master_fmus import build_test_fmus, description_fmu
 from plant.disturbances import DisturbanceSet, Impulse
