@@ -204,17 +204,18 @@ class CoupledROM:
         for i, (b, md, sl) in enumerate(zip(params.beams, self.modes, self.modal_slices)):
             self.tip_matrix[i, sl] = md.psi([b.length])[0]
 
-        # Point-force stations: beam index, body-frame position of the undeformed station, shapes there.
-        self._stations = []
-        for i, (b, md, sl) in enumerate(zip(params.beams, self.modes, self.modal_slices)):
+        # Point-force stations, in port order: undeformed body-frame position p0, direction n, shapes psi there.
+        p0_st, n_st, psi_st = [], [], []
+        for b, md, sl in zip(params.beams, self.modes, self.modal_slices):
             for s in b.force_stations:
                 full = np.zeros(self.n_q)
                 full[sl] = md.psi([s])[0]
-                pos = np.asarray(b.root, float) + s * np.asarray(b.axis, float)
-                self._stations.append((pos, np.asarray(b.deflection, float), full))
-        self._station_p0 = np.array([s[0] for s in self._stations]).reshape(-1, 3)
-        self._station_n = np.array([s[1] for s in self._stations]).reshape(-1, 3)
-        self._station_psi = np.array([s[2] for s in self._stations]).reshape(-1, self.n_q)
+                p0_st.append(np.asarray(b.root, float) + s * np.asarray(b.axis, float))
+                n_st.append(np.asarray(b.deflection, float))
+                psi_st.append(full)
+        self._station_p0 = np.array(p0_st).reshape(-1, 3)
+        self._station_n = np.array(n_st).reshape(-1, 3)
+        self._station_psi = np.array(psi_st).reshape(-1, self.n_q)
         self._etd_cache: dict[float, dict[str, np.ndarray]] = {}
         # f is affine in u and d with W-independent generalized-force columns: PZT modal forces, wheel torques,
         # point forces f n at stations p0 + n w (moment (p0 + n w) x n f = p0 x n f), distributed loads p s(y) n.
@@ -511,7 +512,7 @@ class CoupledROM:
     def _etd_operators(self, h: float):
         """exp(A0 h), exp(A0 h/2), h/2 phi1(A0 h/2) and the ETDRK4 weights h f1, h f2, h f3 for step h."""
         if h not in self._etd_cache:
-            A0, _, _ = self.jacobians(self.initial_state(), np.zeros(self.n_u))
+            A0 = self.linearize(self.initial_state(), np.zeros(self.n_u))[1]
             E, phi1, phi2, phi3 = _phi_functions(A0 * h)
             E_half, phi1_half, _, _ = _phi_functions(A0 * h / 2)
             self._etd_cache[h] = dict(

@@ -144,7 +144,6 @@ def test_static_deflection_converges_with_mode_count():
         rom = CoupledROM(default_params(n_modes=n))
         u = np.zeros(rom.n_u)
         u[1] = 50.0
-        B, _ = rom.input_matrices(rom.initial_state())
         static = np.linalg.solve(rom.stiffness, rom.pzt_modal_force @ u[:rom.n_pzt])
         errors.append(abs(rom.tip_matrix[0] @ static - expected) / abs(expected))
     assert errors[0] > errors[1] > errors[2] and errors[2] < 2e-3
