@@ -116,8 +116,9 @@ class StateLayout:
 class CoupledROM:
     """Nonlinear coupled hub-beam model built from a `SatelliteParams`.
 
-    Main methods: `dynamics(x, u, d)` (dx/dt), `jacobians`, `output`, `energy`, `angular_momentum`,
-    `natural_frequencies`, and `initial_state`.
+    Main methods: `dynamics(x, u, d)` (dx/dt), `linearize` (f and its exact Jacobians), `jacobians` (the same
+    by central differences, an independent check), `integrate`, `sensor_voltages`, `tip_deflections`, `energy`,
+    `linear_momentum`, `angular_momentum`, `natural_frequencies` and `initial_state`.
     """
 
     def __init__(self, params: SatelliteParams, quadrature_points: int | None = None):
