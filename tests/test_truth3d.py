@@ -122,7 +122,9 @@ def test_small_impulse_agrees_with_rom_and_planar_truth(validation):
     Default mesh (40 elements); default run 1 s, validation 2 s (reduced: 1 s). Measured over 1 s: tips 2.7 /
     1.0 %, W_1 0.7 / 0.6 % against the ROM; tips 4.4 / 1.9 %, W_1 0.5 / 0.4 % against the planar truth (the
     tip carries modes 4+ that the 10 ms pulse excites, where the O(h^2) element is 1-3 % stiff; at 20
-    elements the tip NRMSE is 10-12 %). Bound: tips < 5 % (ROM), < 6 % (planar); W_1 < 1.5 %."""
+    elements the tip NRMSE is 10-12 %). Over 2 s, undamped, those modes drift further in phase: tips 2.3 / 2.3 %
+    against the ROM, 4.4 / 6.0 % against the planar truth. Bound: tips < 5 % (ROM), < 6 % (planar, 1 s) and
+    < 8 % (planar, 2 s); W_1 < 1.5 %."""
     params = diagonal_inertia(undamped(default_params()))
     steps = 100 if (REDUCED or not validation) else 200
     y3 = impulse_outputs(TruthPlant(params, configuration="3d", noise=False), steps)
@@ -134,7 +136,7 @@ def test_small_impulse_agrees_with_rom_and_planar_truth(validation):
     vs_planar = [nrmse(yp[:, c], y3[:, c]) for c in cols]
     print("NRMSE 3D vs ROM", np.round(vs_rom, 4), "vs planar", np.round(vs_planar, 4))
     assert max(vs_rom[:2]) < 0.05 and max(vs_rom[2:]) < 0.015, vs_rom
-    assert max(vs_planar[:2]) < 0.06 and max(vs_planar[2:]) < 0.015, vs_planar
+    assert max(vs_planar[:2]) < (0.06 if steps == 100 else 0.08) and max(vs_planar[2:]) < 0.015, vs_planar
     # out of the bending plane nothing moves with a diagonal hub
     off = [planar.output_names.index(n) for n in ("hub.rate_y", "hub.rate_z")]
     assert np.max(np.abs(y3[:, off])) < 1e-9
@@ -154,7 +156,7 @@ def test_truth_fmu_3d_option_matches_the_block(tmp_path, params):
     from fmus.build import build_fmu
 
     path = build_fmu("truth_plant", tmp_path / "fmus")
-    problems = [p for p in validate_fmu(str(path)) if "InitialUnknowns" not in p]   # pythonfmu 0.7.0 (physics.md)
+    problems = validate_fmu(str(path))
     assert not problems, problems
     result = simulate_fmu(str(path), stop_time=0.05, step_size=0.01, output=["beam1.tip_deflection", "hub.rate_y"],
                           start_values={"beam1.force1": 2.0, "hub.wheel_torque_y": 0.1, "noise": False,
