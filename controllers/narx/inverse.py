@@ -1,0 +1,90 @@
+"""Inverse-dynamics control with the NARX model: the PZT voltages that drive the predicted output to zero.
+
+At sample t, with the output lags y(t), ..., y(t-dy+1) and the past inputs S(t-1), ..., S(t-ds+1), the command
+S(t) is held for `horizon` H samples and chosen as
+
+    S(t) = argmin_{v_min <= S <= v_max}  sum_{h=1..H} || y_hat(t+h | S) - y_d ||^2  +  lambda || S / S_max ||^2
+
+with y_hat the NARX network run in parallel (free-run) mode from the current lags (plant/model.py Rollout),
+y_d = 0 (zero vibration, all PZT sensors) [V], S_max = max |voltage limit| and lambda [V^2] the effort weight.
+H = 1 is the literal one-step inverse of Eq. 33 (y(t+1) = y_d solved for S(t)); it is useless here because
+the one-step effect of 100 V is below 0.3 V on any sensor, not much above the 0.05 V noise (docs/narx.md),
+so the default holds S over a fraction of the first mode's period.
+
+y_hat is piecewise linear in S (ReLU network): the problem is solved by Gauss-Newton, each iteration a
+bounded linear least-squares problem in the n_s voltages (scipy lsq_linear, exact box constraint), with
+dy_hat/dS from torch.func.jacfwd through the rollout. The saturation limits are therefore respected exactly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.optimize import lsq_linear
+from torch.func import jacfwd
+
+from .model import DTYPE, NARXModel
+
+
+@dataclass
+class InverseSettings:
+    horizon: int = 15              # H [samples]
+    effort_weight: float = 1.0     # lambda [V^2]
+    iterations: int = 2            # Gauss-Newton iterations
+
+    def validate(self) -> None:
+        if self.horizon < 1 or self.iterations < 1 or self.effort_weight < 0:
+            raise ValueError(f"inverse settings: horizon, iterations >= 1 and effort_weight >= 0, got {self}")
+
+
+class NARXInverse:
+    """S(t) from the lag buffers by inverting the (current, possibly adapted) NARX model."""
+
+    def __init__(self, model: NARXModel, v_min, v_max, settings: InverseSettings | None = None):
+        self.model = model
+        self.settings = settings or InverseSettings()
+        self.settings.validate()
+        self.v_min, self.v_max = np.asarray(v_min, float), np.asarray(v_max, float)
+        self.s_max = np.maximum(np.abs(self.v_min), np.abs(self.v_max))
+        self._rollout = model.rollout(self.settings.horizon)
+        n = model.norm
+        self._y_std = torch.as_tensor(np.tile(n.y_std, self.settings.horizon), dtype=DTYPE)
+        self._y_mean = torch.as_tensor(np.tile(n.y_mean, self.settings.horizon), dtype=DTYPE)
+        self._s_mean = torch.as_tensor(n.s_mean, dtype=DTYPE)
+        self._s_std = torch.as_tensor(n.s_std, dtype=DTYPE)
+
+    def predict(self, y_lags, s_past, command) -> np.ndarray:
+        """Predicted outputs (H, n_y) [V] for `command` held over the horizon."""
+        with torch.no_grad():
+            return self._predicted(self._fixed_part(y_lags, s_past), torch.as_tensor(command, dtype=DTYPE)) \
+                .reshape(self.settings.horizon, -1).numpy()
+
+    def _fixed_part(self, y_lags, s_past):
+        m = self.model
+        zy = m.norm.y(np.asarray(y_lags, float)).ravel()
+        past = np.asarray(s_past, float).reshape(-1, m.n_s)[::-1]          # chronological
+        zs = m.norm.s(past).ravel() if past.size else np.zeros(0)
+        return torch.as_tensor(zy, dtype=DTYPE), torch.as_tensor(zs, dtype=DTYPE)
+
+    def _predicted(self, fixed, command: torch.Tensor) -> torch.Tensor:
+        zy, zs_past = fixed
+        zs_now = ((command - self._s_mean) / self._s_std).repeat(self.settings.horizon)
+        x = torch.cat([zy, zs_past, zs_now]).unsqueeze(0)
+        return self._rollout(x)[0] * self._y_std + self._y_mean
+
+    def command(self, y_lags, s_past, start=None) -> np.ndarray:
+        """S(t) [V]. y_lags (dy, n_y) newest first; s_past (ds - 1, n_s) = [S(t-1), S(t-2), ...]."""
+        s = self.settings
+        fixed = self._fixed_part(y_lags, s_past)
+        S = np.clip(np.zeros(self.model.n_s) if start is None else np.asarray(start, float), self.v_min, self.v_max)
+        reg = np.sqrt(s.effort_weight) / self.s_max
+        for _ in range(s.iterations):
+            S_t = torch.as_tensor(S, dtype=DTYPE)
+            with torch.no_grad():
+                y0 = self._predicted(fixed, S_t).numpy()
+            G = jacfwd(lambda c: self._predicted(fixed, c))(S_t).detach().numpy()       # (H n_y, n_s)
+            A = np.vstack([G, np.diag(reg)])
+            b = np.concatenate([G @ S - y0, np.zeros(len(S))])
+            S = lsq_linear(A, b, bounds=(self.v_min, self.v_max), method="bvls").x
+        return S

@@ -1,0 +1,201 @@
+"""The neural-network discriminator (NND) and the online adaptation of the NARX weights it drives.
+
+The paper (section IV.B) names an NND that "continuously refines the NARX model's connection weights by
+discriminating between input-output pairs obtained in real time" and gives no mechanism. Ours:
+
+1. Consistency residual. Every `check_interval` samples, the NARX network is run in free-run mode over the
+   last `check_horizon` H_c samples, started from the measured outputs before them and driven by the applied
+   inputs; r = y_measured - y_free (H_c, n_y), normalised by the model's output scale.
+2. Features f = [log10 mean_k r_ik^2 (n_y), log10 mean_k z_ik^2 (n_y)]: residual energy per channel and the
+   energy of the normalised measured signal itself (so that a residual is judged against the excitation).
+3. Discriminator D: f -> p = sigmoid(MLP(f)) (one hidden layer, tanh), the probability that the recent
+   pairs disagree with the model. Trained offline (`train_discriminator`, Levenberg-Marquardt on the squared
+   error of p, lm.py) from the same record as the NARX: label 0 on windows of the nominal record, label 1
+   on windows of time-scaled copies of it, y'(t) = y(a t), S'(t) = S(a t), a in `mismatch_scales`.
+   For a linear plant a time-scaled record is exactly the record of the same plant with every natural
+   frequency and decay rate multiplied by a (stiffness x a^2); the resampling onto the sample grid is the only
+   approximation (cubic spline for y, zero-order hold for S).
+4. Update. When p > `threshold` and at least `update_interval` samples passed since the last update, one
+   Levenberg-Marquardt epoch of the NARX weights on the sliding window of the last `window` samples, with the
+   multi-step (rollout, `update_horizon`) loss used in training. The discriminator weights the step through
+   the damping: mu_eff = mu / p (a confident discriminator takes larger steps); mu follows the LM rule
+   between updates. The step is kept only if the window loss decreases (LM acceptance).
+
+Cost per sample: O(1) buffer work; every `check_interval` samples one free run of H_c steps and one
+discriminator evaluation; at most every `update_interval` samples one LM epoch on
+n_seg = (window - update_horizon) / update_stride segments: O(n_seg H n_y P^2 + P^3) (bench/narx_training.py
+measures mean and worst-case step time).
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.interpolate import CubicSpline
+
+from .data import Dataset
+from .lm import LMSettings, train_lm
+from .model import DTYPE, NARXModel
+
+
+@dataclass
+class NNDSettings:
+    window: int = 400               # samples kept for updates
+    check_horizon: int = 30         # H_c [samples]
+    check_interval: int = 10        # samples between discriminator evaluations
+    update_interval: int = 50       # minimum samples between weight updates
+    update_horizon: int = 20        # rollout horizon of the update loss [samples]
+    update_stride: int = 5          # segment spacing in the window [samples]
+    mu: float = 1e-2                # initial LM damping of the online updates
+    threshold: float = 0.5          # p above which an update is triggered
+    hidden: int = 8                 # discriminator neurons
+    mismatch_scales: tuple = (0.9, 0.94, 1.06, 1.1)   # time scales labelled "mismatch" for training D
+
+    def validate(self) -> None:
+        if self.window <= self.update_horizon + 1 or self.check_horizon < 2:
+            raise ValueError(f"NND settings: window must exceed update_horizon + 1 and check_horizon >= 2: {self}")
+
+
+def residual_features(model: NARXModel, y: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Features of the last len(y) - m samples (m = max lag): free-run residual and signal energy, log10."""
+    m = model.config.max_lag
+    free = model.free_run(y[:m], s)
+    zr = (y[m:] - free) / model.norm.y_std
+    zy = model.norm.y(y[m:])
+    return np.concatenate([np.log10(np.mean(zr**2, axis=0) + 1e-12), np.log10(np.mean(zy**2, axis=0) + 1e-12)])
+
+
+def time_scaled(data: Dataset, scale: float) -> Dataset:
+    """The record as seen by a plant with all frequencies x scale: y'(t) = y(scale t), S'(t) = S(scale t)."""
+    t = data.time - data.time[0]
+    n = int(np.floor(t[-1] / scale / data.dt)) + 1
+    tq = np.arange(n) * data.dt * scale
+    k = np.minimum(np.floor(tq / data.dt + 1e-9).astype(int), len(t) - 1)
+    y = CubicSpline(t, data.outputs)(tq)
+    return Dataset(data.time[0] + np.arange(n) * data.dt, data.inputs[k], y, CubicSpline(t, data.driven_outputs)(tq),
+                   data.tip[k], data.input_names, data.output_names, data.settings, data.params)
+
+
+class Discriminator(torch.nn.Module):
+    def __init__(self, n_features: int, hidden: int):
+        super().__init__()
+        self.hidden = torch.nn.Linear(n_features, hidden, dtype=DTYPE)
+        self.out = torch.nn.Linear(hidden, 1, dtype=DTYPE)
+
+    def forward(self, f: torch.Tensor) -> torch.Tensor:
+        return torch.sigmoid(self.out(torch.tanh(self.hidden(f))))
+
+
+def _windows(model: NARXModel, data: Dataset, horizon: int, stride: int) -> np.ndarray:
+    m = model.config.max_lag
+    rows = [residual_features(model, data.outputs[a:a + m + horizon], data.inputs[a:a + m + horizon])
+            for a in range(0, len(data) - m - horizon, stride)]
+    return np.array(rows)
+
+
+def train_discriminator(model: NARXModel, data: Dataset, settings: NNDSettings | None = None, seed: int = 0):
+    """(discriminator, feature mean, feature std, training accuracy) from a nominal record."""
+    s = settings or NNDSettings()
+    stride = max(1, s.check_horizon // 2)
+    good = _windows(model, data, s.check_horizon, stride)
+    bad = np.vstack([_windows(model, time_scaled(data, a), s.check_horizon, stride) for a in s.mismatch_scales])
+    f = np.vstack([good, bad])
+    labels = np.concatenate([np.zeros(len(good)), np.ones(len(bad))])
+    weights = np.concatenate([np.full(len(good), len(bad) / len(good)), np.ones(len(bad))])
+    mean, std = f.mean(0), f.std(0) + 1e-9
+    torch.manual_seed(seed)
+    net = Discriminator(f.shape[1], s.hidden)
+    x = torch.as_tensor((f - mean) / std, dtype=DTYPE)
+    t = torch.as_tensor(labels[:, None], dtype=DTYPE)
+    train_lm(net, x, t, settings=LMSettings(epochs=100), weights=weights)
+    with torch.no_grad():
+        p = net(x)[:, 0].numpy()
+    accuracy = float(np.mean((p > 0.5) == (labels > 0.5)))
+    return net, mean, std, accuracy
+
+
+class OnlineAdapter:
+    """Sliding window, discriminator and the LM updates of one NARX model (mutated in place)."""
+
+    _state_attributes = ("_y", "_s", "_count", "_since_update", "mu", "probability", "updates", "weights")
+
+    def __init__(self, model: NARXModel, discriminator: Discriminator, feature_mean, feature_std,
+                 settings: NNDSettings | None = None):
+        self.model, self.disc = model, discriminator
+        self.f_mean, self.f_std = np.asarray(feature_mean), np.asarray(feature_std)
+        self.settings = settings or NNDSettings()
+        self.settings.validate()
+        self._rollout = model.rollout(self.settings.update_horizon)
+        self.reset()
+
+    def reset(self) -> None:
+        w = self.settings.window
+        self._y = np.zeros((w, self.model.n_y))
+        self._s = np.zeros((w, self.model.n_s))
+        self._count = 0
+        self._since_update = 0
+        self.mu = self.settings.mu
+        self.probability = 0.0
+        self.updates = 0
+
+    @property
+    def weights(self) -> dict:
+        return {k: v.detach().clone() for k, v in self.model.net.state_dict().items()}
+
+    def get_state(self) -> dict:
+        return copy.deepcopy({k: getattr(self, k) for k in self._state_attributes})
+
+    def set_state(self, state: dict) -> None:
+        state = copy.deepcopy(state)
+        self.model.net.load_state_dict(state.pop("weights"))
+        for k, v in state.items():
+            setattr(self, k, v)
+
+    def _recent(self, n: int):
+        """The last n samples of the window, chronological."""
+        return self._y[-n:], self._s[-n:]
+
+    def observe_pair(self, y: np.ndarray, s_previous: np.ndarray) -> bool:
+        """Record y(t) and S(t-1), the input that acted over [t-1, t); True if the weights were updated.
+
+        Window row k holds (y(k), S(k)); the newest row's S is still unknown (zero) and never used.
+        """
+        st = self.settings
+        self._s[-1] = s_previous
+        self._y = np.roll(self._y, -1, axis=0)
+        self._s = np.roll(self._s, -1, axis=0)
+        self._y[-1], self._s[-1] = y, 0.0
+        self._count += 1
+        self._since_update += 1
+        m = self.model.config.max_lag
+        if self._count < m + st.check_horizon or self._count % st.check_interval:
+            return False
+        yr, sr = self._recent(m + st.check_horizon)
+        f = residual_features(self.model, yr, sr)
+        with torch.no_grad():
+            self.probability = float(self.disc(torch.as_tensor((f - self.f_mean) / self.f_std, dtype=DTYPE)))
+        if (self.probability <= st.threshold or self._since_update < st.update_interval
+                or self._count < st.window):
+            return False
+        return self.update()
+
+    def update(self) -> bool:
+        """One LM epoch on the window (multi-step loss), damping mu / p; True if the step was accepted."""
+        st = self.settings
+        window = Dataset(np.arange(st.window) * 1.0, self._s, self._y, self._y, np.zeros((st.window, 0)),
+                         [], [])
+        x, t = self.model.segment_pairs(window, st.update_horizon, st.update_stride)
+        before = self.weights
+        p = max(self.probability, 1e-3)
+        hist = train_lm(self._rollout, x, t, settings=LMSettings(mu=self.mu / p, epochs=1),
+                        jacobian=self._rollout.value_and_jacobian)
+        self.mu = min(max(hist.final_mu * p, 1e-8), 1e6)
+        self._since_update = 0
+        accepted = hist.stop_reason != "mu_max"
+        if not accepted:
+            self.model.net.load_state_dict(before)
+        else:
+            self.updates += 1
+        return accepted
