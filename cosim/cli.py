@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .commands import demo, modes
+from .commands import demo, modes, narx
 
-COMMANDS = [modes, demo]
+COMMANDS = [modes, demo, narx]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -61,9 +61,10 @@ class NARXController(Controller):
                    **kwargs)
 
     @classmethod
-    def adaptive_from_data(cls, params, model: NARXModel, data, nnd: NNDSettings | None = None, **kwargs):
-        """Train the discriminator on `data` (a nominal record) and build the adaptive controller."""
-        disc, mean, std, _ = train_discriminator(model, data, nnd)
+    def adaptive_from_data(cls, params, model: NARXModel, nominal, mismatch_records, nnd: NNDSettings | None = None,
+                           **kwargs):
+        """Train the discriminator (nnd.train_discriminator) and build the adaptive controller."""
+        disc, mean, std, _ = train_discriminator(model, nominal, mismatch_records, nnd)
         return cls.with_adaptation(params, model, disc, mean, std, nnd, **kwargs)
 
     def reset(self, seed: int | None = None) -> None:

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -53,6 +52,7 @@ class CollectSettings:
     sine_amplitude: float = 0.0        # [N] (paper 0.2-1); 0 = off
     sine_frequency: float = 1.0        # [Hz] (paper 0.5-2)
     sensor_noise: bool = True
+    driven: bool = True                # simulate the disturbance-free twin (driven outputs; else NaN)
 
     def validate(self) -> None:
         for name in ("duration", "dt", "max_step", "hold_min", "hold_max", "random_bandwidth"):
@@ -160,13 +160,15 @@ def collect(params: SatelliteParams, settings: CollectSettings | None = None, pl
     for k in range(n):
         t = k * s.dt
         outputs[k], tips[k], driven[k] = y[y_index], y[tip_index], y_twin[y_index]
-        for block, att, out, inp, dist in ((plant, attitude[0], y, u, True), (twin, attitude[1], y_twin, u_twin, False)):
+        blocks = [(plant, attitude[0], y, u, True)] + ([(twin, attitude[1], y_twin, u_twin, False)] if s.driven else [])
+        for block, att, out, inp, dist in blocks:
             command = att.step(t, s.dt, out[meas])
             command[:n_pzt] = S[k]
             inp[cmd_index] = command
             if dist:
                 inp[dist_index] = disturbances.vector(t, dist_names)
-        y, y_twin = plant.step(t, s.dt, u).copy(), twin.step(t, s.dt, u_twin).copy()
+        y = plant.step(t, s.dt, u).copy()
+        y_twin = twin.step(t, s.dt, u_twin).copy() if s.driven else np.full_like(y, np.nan)
         if progress is not None and (k % 100 == 99 or k == n - 1):
             progress(k + 1, n)
     return Dataset(np.arange(n) * s.dt, S, outputs, driven, tips, command_names[:n_pzt], y_names,
@@ -220,20 +222,3 @@ def lagged(y: np.ndarray, s: np.ndarray, output_lags: int, input_lags: int):
     cols = [y[m - 1 - j: n - 1 - j] for j in range(output_lags)]
     cols += [s[m - 1 - j: n - 1 - j] for j in range(input_lags)]
     return np.hstack(cols), y[m:]
-
-
-def progress_bar(label: str, stream=None):
-    """A `progress(k, n)` callback drawing a bar on stderr when it is a terminal; None otherwise."""
-    stream = stream or sys.stderr
-    if not stream.isatty():
-        return None
-
-    def show(k: int, n: int) -> None:
-        width = 30
-        filled = int(width * k / max(n, 1))
-        stream.write(f"\r{label} [{'#' * filled}{'.' * (width - filled)}] {k}/{n}")
-        if k >= n:
-            stream.write("\n")
-        stream.flush()
-
-    return show

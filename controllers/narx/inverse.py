@@ -5,7 +5,7 @@ S(t) is held for `horizon` H samples and chosen as
 
     S(t) = argmin_{v_min <= S <= v_max}  sum_{h=1..H} || y_hat(t+h | S) - y_d ||^2  +  lambda || S / S_max ||^2
 
-with y_hat the NARX network run in parallel (free-run) mode from the current lags (plant/model.py Rollout),
+with y_hat the NARX network run in parallel (free-run) mode from the current lags (model.py, Rollout),
 y_d = 0 (zero vibration, all PZT sensors) [V], S_max = max |voltage limit| and lambda [V^2] the effort weight.
 H = 1 is the literal one-step inverse of Eq. 33 (y(t+1) = y_d solved for S(t)); it is useless here because
 the one-step effect of 100 V is below 0.3 V on any sensor, not much above the 0.05 V noise (docs/narx.md),
@@ -13,7 +13,9 @@ so the default holds S over a fraction of the first mode's period.
 
 y_hat is piecewise linear in S (ReLU network): the problem is solved by Gauss-Newton, each iteration a
 bounded linear least-squares problem in the n_s voltages (scipy lsq_linear, exact box constraint), with
-dy_hat/dS from torch.func.jacfwd through the rollout. The saturation limits are therefore respected exactly.
+dy_hat/dS from one batched rollout of S and S + delta e_i (delta = 1e-3 V: exact for a piecewise-linear
+network unless an activation kink lies within delta; torch.func.jacfwd gives the same to 1e-9 and costs 30x
+more here). The saturation limits are therefore respected exactly.
 """
 from __future__ import annotations
 
@@ -22,7 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from scipy.optimize import lsq_linear
-from torch.func import jacfwd
 
 from .model import DTYPE, NARXModel
 
@@ -57,8 +58,8 @@ class NARXInverse:
     def predict(self, y_lags, s_past, command) -> np.ndarray:
         """Predicted outputs (H, n_y) [V] for `command` held over the horizon."""
         with torch.no_grad():
-            return self._predicted(self._fixed_part(y_lags, s_past), torch.as_tensor(command, dtype=DTYPE)) \
-                .reshape(self.settings.horizon, -1).numpy()
+            command = torch.as_tensor(command, dtype=DTYPE).reshape(1, -1)
+            return self._predicted(self._fixed_part(y_lags, s_past), command).reshape(self.settings.horizon, -1).numpy()
 
     def _fixed_part(self, y_lags, s_past):
         m = self.model
@@ -68,22 +69,31 @@ class NARXInverse:
         return torch.as_tensor(zy, dtype=DTYPE), torch.as_tensor(zs, dtype=DTYPE)
 
     def _predicted(self, fixed, command: torch.Tensor) -> torch.Tensor:
+        """Predicted outputs (B, H n_y) [V] for commands (B, n_s) [V] held over the horizon."""
         zy, zs_past = fixed
-        zs_now = ((command - self._s_mean) / self._s_std).repeat(self.settings.horizon)
-        x = torch.cat([zy, zs_past, zs_now]).unsqueeze(0)
-        return self._rollout(x)[0] * self._y_std + self._y_mean
+        b = command.shape[0]
+        zs_now = ((command - self._s_mean) / self._s_std).repeat(1, self.settings.horizon)
+        x = torch.cat([zy.expand(b, -1), zs_past.expand(b, -1), zs_now], dim=1)
+        return self._rollout(x) * self._y_std + self._y_mean
+
+    def linearisation(self, y_lags, s_past, command) -> tuple[np.ndarray, np.ndarray]:
+        """(y_hat(S) (H n_y), dy_hat/dS (H n_y, n_s)) at S = command, by one batched rollout."""
+        fixed = self._fixed_part(y_lags, s_past)
+        n = self.model.n_s
+        batch = torch.as_tensor(np.vstack([command, command + self.delta * np.eye(n)]), dtype=DTYPE)
+        with torch.no_grad():
+            out = self._predicted(fixed, batch).numpy()
+        return out[0], (out[1:] - out[0]).T / self.delta
+
+    delta = 1e-3                   # [V]
 
     def command(self, y_lags, s_past, start=None) -> np.ndarray:
         """S(t) [V]. y_lags (dy, n_y) newest first; s_past (ds - 1, n_s) = [S(t-1), S(t-2), ...]."""
         s = self.settings
-        fixed = self._fixed_part(y_lags, s_past)
         S = np.clip(np.zeros(self.model.n_s) if start is None else np.asarray(start, float), self.v_min, self.v_max)
         reg = np.sqrt(s.effort_weight) / self.s_max
         for _ in range(s.iterations):
-            S_t = torch.as_tensor(S, dtype=DTYPE)
-            with torch.no_grad():
-                y0 = self._predicted(fixed, S_t).numpy()
-            G = jacfwd(lambda c: self._predicted(fixed, c))(S_t).detach().numpy()       # (H n_y, n_s)
+            y0, G = self.linearisation(y_lags, s_past, S)
             A = np.vstack([G, np.diag(reg)])
             b = np.concatenate([G @ S - y0, np.zeros(len(S))])
             S = lsq_linear(A, b, bounds=(self.v_min, self.v_max), method="bvls").x

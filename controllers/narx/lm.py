@@ -123,12 +123,13 @@ def normal_equations(flat: FlatParameters, theta, x, t, w=None, chunk: int = 204
 
 
 def train_lm(module: torch.nn.Module, x, t, x_val=None, t_val=None, settings: LMSettings | None = None,
-             weights=None, progress=None, jacobian=None) -> LMHistory:
+             weights=None, progress=None, jacobian=None, anchor=None, ridge: float = 0.0) -> LMHistory:
     """Train `module` in place by Levenberg-Marquardt; returns the history (MSE per epoch, mu, wall time).
 
     x (N, n_in), t (N, n_y) tensors of the module's dtype; x_val, t_val enable early stopping; weights (N,)
     optional per-sample weights; progress(epoch, epochs, train_mse) is called once per epoch; jacobian(theta,
-    x) -> (f, J) replaces the generic torch.func Jacobian (e.g. `Rollout.value_and_jacobian`).
+    x) -> (f, J) replaces the generic torch.func Jacobian (e.g. `Rollout.value_and_jacobian`); anchor (P,)
+    and ridge add ridge ||theta - anchor||^2 to E (a Gaussian prior around `anchor`, used by online updates).
     """
     s = settings or LMSettings()
     flat = FlatParameters(module)
@@ -143,11 +144,18 @@ def train_lm(module: torch.nn.Module, x, t, x_val=None, t_val=None, settings: LM
 
     best_theta, best_val = theta.clone(), (val_mse(theta) if x_val is not None else math.inf)
     fails, mu, start = 0, s.mu, time.perf_counter()
-    sse = _weighted_sse(flat, theta, x, t, w)
     eye = torch.eye(theta.numel(), dtype=theta.dtype)
+    if anchor is None:
+        anchor, ridge = theta.clone(), 0.0
+
+    def objective(th):
+        return _weighted_sse(flat, th, x, t, w) + ridge * float(((th - anchor) ** 2).sum())
     hist.stop_reason = "epochs"
     for epoch in range(s.epochs):
         JtJ, Jte, sse = normal_equations(flat, theta, x, t, w, s.chunk, jacobian)
+        if ridge:
+            JtJ, Jte = JtJ + ridge * eye, Jte + ridge * (theta - anchor)
+            sse += ridge * float(((theta - anchor) ** 2).sum())
         if float(Jte.norm()) * 2 / norm < s.min_grad:
             hist.stop_reason = "min_grad"
             break
@@ -162,7 +170,7 @@ def train_lm(module: torch.nn.Module, x, t, x_val=None, t_val=None, settings: LM
                 mu *= s.mu_inc
                 continue
             trial = theta + step
-            new_sse = _weighted_sse(flat, trial, x, t, w)
+            new_sse = objective(trial)
             if math.isfinite(new_sse) and new_sse < sse:
                 theta, sse, accepted = trial, new_sse, True
                 mu *= s.mu_dec

@@ -10,16 +10,16 @@ discriminating between input-output pairs obtained in real time" and gives no me
    energy of the normalised measured signal itself (so that a residual is judged against the excitation).
 3. Discriminator D: f -> p = sigmoid(MLP(f)) (one hidden layer, tanh), the probability that the recent
    pairs disagree with the model. Trained offline (`train_discriminator`, Levenberg-Marquardt on the squared
-   error of p, lm.py) from the same record as the NARX: label 0 on windows of the nominal record, label 1
-   on windows of time-scaled copies of it, y'(t) = y(a t), S'(t) = S(a t), a in `mismatch_scales`.
-   For a linear plant a time-scaled record is exactly the record of the same plant with every natural
-   frequency and decay rate multiplied by a (stiffness x a^2); the resampling onto the sample grid is the only
-   approximation (cubic spline for y, zero-order hold for S).
+   error of p, lm.py): label 0 on windows of a nominal record (not the NARX training split), label 1 on
+   windows of records of perturbed plants (`mismatch_records`: the design-time uncertainty set, e.g. beam
+   stiffness x0.85 / x1.15; tests check other perturbations than those it was trained on).
 4. Update. When p > `threshold` and at least `update_interval` samples passed since the last update, one
    Levenberg-Marquardt epoch of the NARX weights on the sliding window of the last `window` samples, with the
-   multi-step (rollout, `update_horizon`) loss used in training. The discriminator weights the step through
-   the damping: mu_eff = mu / p (a confident discriminator takes larger steps); mu follows the LM rule
-   between updates. The step is kept only if the window loss decreases (LM acceptance).
+   multi-step (rollout, `update_horizon`) loss used in training plus a ridge ||theta - theta_0||^2 to the
+   offline weights (`ridge`: a Gaussian prior, so that a short window cannot drag the model far). The
+   discriminator weights the step through the damping: mu_eff = mu / p (a confident discriminator takes
+   larger steps); mu follows the LM rule between updates. Of the window's segments the newest quarter is
+   held out: the step is kept only if it lowers the multi-step error there too.
 
 Cost per sample: O(1) buffer work; every `check_interval` samples one free run of H_c steps and one
 discriminator evaluation; at most every `update_interval` samples one LM epoch on
@@ -33,25 +33,24 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from scipy.interpolate import CubicSpline
 
 from .data import Dataset
-from .lm import LMSettings, train_lm
+from .lm import FlatParameters, LMSettings, train_lm
 from .model import DTYPE, NARXModel
 
 
 @dataclass
 class NNDSettings:
-    window: int = 400               # samples kept for updates
+    window: int = 1000              # samples kept for updates
     check_horizon: int = 30         # H_c [samples]
     check_interval: int = 10        # samples between discriminator evaluations
     update_interval: int = 50       # minimum samples between weight updates
     update_horizon: int = 20        # rollout horizon of the update loss [samples]
-    update_stride: int = 5          # segment spacing in the window [samples]
+    update_stride: int = 10         # segment spacing in the window [samples]
     mu: float = 1e-2                # initial LM damping of the online updates
     threshold: float = 0.5          # p above which an update is triggered
     hidden: int = 8                 # discriminator neurons
-    mismatch_scales: tuple = (0.9, 0.94, 1.06, 1.1)   # time scales labelled "mismatch" for training D
+    ridge: float = 300.0            # weight of ||theta - theta_0||^2 in the update loss
 
     def validate(self) -> None:
         if self.window <= self.update_horizon + 1 or self.check_horizon < 2:
@@ -65,17 +64,6 @@ def residual_features(model: NARXModel, y: np.ndarray, s: np.ndarray) -> np.ndar
     zr = (y[m:] - free) / model.norm.y_std
     zy = model.norm.y(y[m:])
     return np.concatenate([np.log10(np.mean(zr**2, axis=0) + 1e-12), np.log10(np.mean(zy**2, axis=0) + 1e-12)])
-
-
-def time_scaled(data: Dataset, scale: float) -> Dataset:
-    """The record as seen by a plant with all frequencies x scale: y'(t) = y(scale t), S'(t) = S(scale t)."""
-    t = data.time - data.time[0]
-    n = int(np.floor(t[-1] / scale / data.dt)) + 1
-    tq = np.arange(n) * data.dt * scale
-    k = np.minimum(np.floor(tq / data.dt + 1e-9).astype(int), len(t) - 1)
-    y = CubicSpline(t, data.outputs)(tq)
-    return Dataset(data.time[0] + np.arange(n) * data.dt, data.inputs[k], y, CubicSpline(t, data.driven_outputs)(tq),
-                   data.tip[k], data.input_names, data.output_names, data.settings, data.params)
 
 
 class Discriminator(torch.nn.Module):
@@ -95,12 +83,16 @@ def _windows(model: NARXModel, data: Dataset, horizon: int, stride: int) -> np.n
     return np.array(rows)
 
 
-def train_discriminator(model: NARXModel, data: Dataset, settings: NNDSettings | None = None, seed: int = 0):
-    """(discriminator, feature mean, feature std, training accuracy) from a nominal record."""
+def train_discriminator(model: NARXModel, nominal: Dataset, mismatch_records: list[Dataset],
+                        settings: NNDSettings | None = None, seed: int = 0):
+    """(discriminator, feature mean, feature std, training accuracy) from a nominal record (label 0) and
+    records of perturbed plants (label 1); the classes are weighted equally."""
     s = settings or NNDSettings()
+    if not mismatch_records:
+        raise ValueError("train_discriminator: at least one record of a perturbed plant is needed")
     stride = max(1, s.check_horizon // 2)
-    good = _windows(model, data, s.check_horizon, stride)
-    bad = np.vstack([_windows(model, time_scaled(data, a), s.check_horizon, stride) for a in s.mismatch_scales])
+    good = _windows(model, nominal, s.check_horizon, stride)
+    bad = np.vstack([_windows(model, r, s.check_horizon, stride) for r in mismatch_records])
     f = np.vstack([good, bad])
     labels = np.concatenate([np.zeros(len(good)), np.ones(len(bad))])
     weights = np.concatenate([np.full(len(good), len(bad) / len(good)), np.ones(len(bad))])
@@ -128,6 +120,7 @@ class OnlineAdapter:
         self.settings = settings or NNDSettings()
         self.settings.validate()
         self._rollout = model.rollout(self.settings.update_horizon)
+        self._anchor = FlatParameters(model.net).get().clone()
         self.reset()
 
     def reset(self) -> None:
@@ -182,20 +175,25 @@ class OnlineAdapter:
         return self.update()
 
     def update(self) -> bool:
-        """One LM epoch on the window (multi-step loss), damping mu / p; True if the step was accepted."""
+        """One LM epoch on the window (multi-step loss + ridge to theta_0, damping mu / p); True if kept."""
         st = self.settings
-        window = Dataset(np.arange(st.window) * 1.0, self._s, self._y, self._y, np.zeros((st.window, 0)),
-                         [], [])
+        window = Dataset(np.arange(st.window) * 1.0, self._s, self._y, self._y, np.zeros((st.window, 0)), [], [])
         x, t = self.model.segment_pairs(window, st.update_horizon, st.update_stride)
+        n_fit = max(1, int(0.75 * len(x)))
+        held_x, held_t = x[n_fit:], t[n_fit:]
         before = self.weights
+        with torch.no_grad():
+            held_before = float(((self._rollout(held_x) - held_t) ** 2).mean())
         p = max(self.probability, 1e-3)
-        hist = train_lm(self._rollout, x, t, settings=LMSettings(mu=self.mu / p, epochs=1),
-                        jacobian=self._rollout.value_and_jacobian)
+        hist = train_lm(self._rollout, x[:n_fit], t[:n_fit], settings=LMSettings(mu=self.mu / p, epochs=1),
+                        jacobian=self._rollout.value_and_jacobian, anchor=self._anchor, ridge=st.ridge)
         self.mu = min(max(hist.final_mu * p, 1e-8), 1e6)
         self._since_update = 0
-        accepted = hist.stop_reason != "mu_max"
-        if not accepted:
-            self.model.net.load_state_dict(before)
-        else:
+        with torch.no_grad():
+            held_after = float(((self._rollout(held_x) - held_t) ** 2).mean())
+        accepted = hist.stop_reason != "mu_max" and held_after < held_before
+        if accepted:
             self.updates += 1
+        else:
+            self.model.net.load_state_dict(before)
         return accepted
