@@ -108,7 +108,9 @@ class NARXController(Controller):
         if self.adapter is not None:
             # The pair (y(t), S(t-1)): S(t-1) acted over [t-1, t) and produced y(t).
             self.adapter.observe_pair(s_meas, self._command[: self.n_pzt])
-        voltages = self.inverse.command(self._y_lags, self._s_past, start=self._command[: self.n_pzt])
+        voltages = self.inverse.command(self._y_lags, self._s_past, previous=self._command[: self.n_pzt])
+        if self.adapter is not None:
+            voltages = voltages + self.adapter.probe()
         torque = self.attitude.step(t, dt, y)[self.n_pzt:]
         self._command = self.saturate(np.concatenate([voltages, torque]))
         if len(self._s_past):

@@ -4,9 +4,12 @@ At sample t, with the output lags y(t), ..., y(t-dy+1) and the past inputs S(t-1
 S(t) is held for `horizon` H samples and chosen as
 
     S(t) = argmin_{v_min <= S <= v_max}  sum_{h=1..H} || y_hat(t+h | S) - y_d ||^2  +  lambda || S / S_max ||^2
+                                         + lambda_d || (S - S(t-1)) / S_max ||^2
 
 with y_hat the NARX network run in parallel (free-run) mode from the current lags (model.py, Rollout),
-y_d = 0 (zero vibration, all PZT sensors) [V], S_max = max |voltage limit| and lambda [V^2] the effort weight.
+y_d = 0 (zero vibration, all PZT sensors) [V], S_max = max |voltage limit|, lambda [V^2] the effort weight and
+lambda_d [V^2] the move weight (it keeps S(t) from switching rail to rail each sample, which the model, trained
+on levels held >= `hold_min`, has never seen and mispredicts).
 H = 1 is the literal one-step inverse of Eq. 33 (y(t+1) = y_d solved for S(t)); it is useless here because
 the one-step effect of 100 V is below 0.3 V on any sensor, not much above the 0.05 V noise (docs/narx.md),
 so the default holds S over a fraction of the first mode's period.
@@ -32,10 +35,11 @@ from .model import DTYPE, NARXModel
 class InverseSettings:
     horizon: int = 15              # H [samples]
     effort_weight: float = 1.0     # lambda [V^2]
+    move_weight: float = 0.0       # lambda_d [V^2]
     iterations: int = 2            # Gauss-Newton iterations
 
     def validate(self) -> None:
-        if self.horizon < 1 or self.iterations < 1 or self.effort_weight < 0:
+        if self.horizon < 1 or self.iterations < 1 or self.effort_weight < 0 or self.move_weight < 0:
             raise ValueError(f"inverse settings: horizon, iterations >= 1 and effort_weight >= 0, got {self}")
 
 
@@ -87,14 +91,17 @@ class NARXInverse:
 
     delta = 1e-3                   # [V]
 
-    def command(self, y_lags, s_past, start=None) -> np.ndarray:
-        """S(t) [V]. y_lags (dy, n_y) newest first; s_past (ds - 1, n_s) = [S(t-1), S(t-2), ...]."""
+    def command(self, y_lags, s_past, previous=None) -> np.ndarray:
+        """S(t) [V]. y_lags (dy, n_y) newest first; s_past (ds - 1, n_s) = [S(t-1), S(t-2), ...]; previous =
+        S(t-1) (the move penalty's reference and the Gauss-Newton start; default zero)."""
         s = self.settings
-        S = np.clip(np.zeros(self.model.n_s) if start is None else np.asarray(start, float), self.v_min, self.v_max)
+        prev = np.zeros(self.model.n_s) if previous is None else np.asarray(previous, float)
+        S = np.clip(prev, self.v_min, self.v_max)
         reg = np.sqrt(s.effort_weight) / self.s_max
+        move = np.sqrt(s.move_weight) / self.s_max
         for _ in range(s.iterations):
             y0, G = self.linearisation(y_lags, s_past, S)
-            A = np.vstack([G, np.diag(reg)])
-            b = np.concatenate([G @ S - y0, np.zeros(len(S))])
+            A = np.vstack([G, np.diag(reg), np.diag(move)])
+            b = np.concatenate([G @ S - y0, np.zeros(len(S)), move * prev])
             S = lsq_linear(A, b, bounds=(self.v_min, self.v_max), method="bvls").x
         return S

@@ -51,6 +51,9 @@ class NNDSettings:
     threshold: float = 0.5          # p above which an update is triggered
     hidden: int = 8                 # discriminator neurons
     ridge: float = 300.0            # weight of ||theta - theta_0||^2 in the update loss
+    dither: float = 0.0             # probing amplitude [V] added to the commands while p > threshold
+    dither_hold: int = 10           # samples each random dither level is held
+    seed: int = 0                   # dither generator
 
     def validate(self) -> None:
         if self.window <= self.update_horizon + 1 or self.check_horizon < 2:
@@ -111,7 +114,8 @@ def train_discriminator(model: NARXModel, nominal: Dataset, mismatch_records: li
 class OnlineAdapter:
     """Sliding window, discriminator and the LM updates of one NARX model (mutated in place)."""
 
-    _state_attributes = ("_y", "_s", "_count", "_since_update", "mu", "probability", "updates", "weights")
+    _state_attributes = ("_y", "_s", "_count", "_since_update", "mu", "probability", "updates", "weights",
+                         "_rng", "_dither")
 
     def __init__(self, model: NARXModel, discriminator: Discriminator, feature_mean, feature_std,
                  settings: NNDSettings | None = None):
@@ -132,6 +136,18 @@ class OnlineAdapter:
         self.mu = self.settings.mu
         self.probability = 0.0
         self.updates = 0
+        self._rng = np.random.default_rng(self.settings.seed)
+        self._dither = np.zeros(self.model.n_s)
+
+    def probe(self) -> np.ndarray:
+        """Dither [V] to add to the next command: uniform levels in +-dither, held `dither_hold` samples,
+        only while the discriminator flags a mismatch (persistent excitation for closed-loop updates)."""
+        st = self.settings
+        if st.dither <= 0 or self.probability <= st.threshold:
+            return np.zeros(self.model.n_s)
+        if self._count % st.dither_hold == 0:
+            self._dither = self._rng.uniform(-st.dither, st.dither, self.model.n_s)
+        return self._dither
 
     @property
     def weights(self) -> dict:

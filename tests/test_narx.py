@@ -1,0 +1,291 @@
+"""NARX-NND controller (controllers/narx, docs/narx.md): data, Levenberg-Marquardt, model file, inverse
+control, discriminator-driven adaptation, closed loop against PD."""
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+import torch
+from torch.func import jacrev, vmap
+
+from controllers.closed_loop import simulate
+from controllers.narx.controller import NARXController
+from controllers.narx.data import CollectSettings, collect, lagged, load_dataset, save_dataset, split
+from controllers.narx.inverse import InverseSettings, NARXInverse
+from controllers.narx.lm import FlatParameters, LMSettings, train_lm
+from controllers.narx.model import DTYPE, NARXConfig, NARXModel, NARXNet, build
+from controllers.narx.nnd import NNDSettings, OnlineAdapter, train_discriminator
+from controllers.narx.training import TrainSettings, train
+from controllers.pd import PDController
+from cosim import metrics
+from cosim.cli import main
+from plant.disturbances import DisturbanceSet, Impulse, RandomVibration
+from plant.params import default_params
+from plant.rom_plant import ROMPlant
+from tests.conftest import REDUCED
+
+torch.set_num_threads(1)
+
+
+def stiffness(params, scale):
+    return dataclasses.replace(params, beams=[dataclasses.replace(b, youngs_modulus=b.youngs_modulus * scale)
+                                              for b in params.beams])
+
+
+def hub_inertia(params, scale):
+    return dataclasses.replace(params, hub=dataclasses.replace(
+        params.hub, inertia=[[v * scale for v in row] for row in params.hub.inertia]))
+
+
+def record(params, duration, seed, driven=True):
+    return collect(params, CollectSettings(duration=duration, seed=seed, impulse_rate=0.0, driven=driven))
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return record(default_params(), 80.0, seed=3)
+
+
+@pytest.fixture(scope="module")
+def trained(nominal):
+    tr, va, te = split(nominal)
+    model = train(tr, va, NARXConfig(output_lags=2, input_lags=2, hidden=10),
+                  TrainSettings(one_step_epochs=60, multistep_horizon=30, multistep_epochs=25))
+    return model, (tr, va, te)
+
+
+# --- Levenberg-Marquardt -------------------------------------------------------------------------------------
+def test_lm_reaches_teacher_network_far_faster_than_gradient_descent():
+    """A 1-6-1 tanh student fits a teacher of the same shape (zero loss reachable). LM gets to MSE < 1e-10 in
+    at most 30 epochs (measured: 14 epochs, 9.5e-11); plain gradient descent with the best of four step sizes
+    is still 1000 times worse after 3000 iterations (measured 1.2e-6): the curvature LM uses is the point."""
+    torch.manual_seed(1)
+    x = torch.linspace(-2, 2, 80, dtype=DTYPE).reshape(-1, 1)
+    teacher = NARXNet(1, 6, 1, "tanh")
+    with torch.no_grad():
+        t = teacher(x)
+    torch.manual_seed(2)
+    student = NARXNet(1, 6, 1, "tanh")
+    start = FlatParameters(student).get()
+    hist = train_lm(student, x, t, settings=LMSettings(epochs=150, goal=1e-10, min_grad=0.0))
+    assert hist.train_mse[-1] < 1e-10 or hist.stop_reason == "goal"
+    assert len(hist.train_mse) <= 150
+
+    best = np.inf
+    for lr in (0.3, 0.1, 0.03, 0.01):
+        gd = NARXNet(1, 6, 1, "tanh")
+        FlatParameters(gd).set(start)
+        opt = torch.optim.SGD(gd.parameters(), lr=lr)
+        for _ in range(3000):
+            opt.zero_grad()
+            loss = ((gd(x) - t) ** 2).mean()
+            loss.backward()
+            opt.step()
+        best = min(best, float(loss.detach()))
+    print("LM epochs", len(hist.train_mse), "MSE", hist.train_mse[-1], "GD best MSE", best)
+    assert len(hist.train_mse) <= 30
+    assert best > 1e3 * max(hist.train_mse[-1], 1e-14)
+
+
+def test_rollout_jacobian_equals_torch_func(nominal):
+    """Forward sensitivity propagation (model.Rollout) against torch.func's jacrev of the whole rollout."""
+    model = build(nominal.slice(0, 500), NARXConfig(output_lags=2, input_lags=3, hidden=5))
+    r = model.rollout(6)
+    x, _ = model.segment_pairs(nominal.slice(0, 500), 6, stride=40)
+    flat = FlatParameters(r)
+    theta = flat.get()
+    out, J = r.value_and_jacobian(theta, x)
+    ref = vmap(jacrev(lambda th, xi: flat.output(th, xi[None])[0]), in_dims=(None, 0))(theta, x)
+    assert torch.allclose(J, ref, atol=1e-10) and torch.allclose(out, r(x), atol=1e-12)
+
+
+# --- data ----------------------------------------------------------------------------------------------------
+def test_dataset_file_split_and_excitation(tmp_path, params):
+    s = CollectSettings(duration=2.0, seed=5, hold_min=0.05, hold_max=0.1, max_step=0.01)
+    data = collect(params, s)
+    path = save_dataset(data, tmp_path / "d.npz")
+    back = load_dataset(path)
+    assert np.array_equal(back.outputs, data.outputs) and back.settings["seed"] == 5
+    assert back.output_names[0] == "beam1.pzt1.sensor" and len(back.input_names) == params.n_patches
+    v_min, v_max = params.voltage_bounds()
+    assert np.all(data.inputs >= v_min) and np.all(data.inputs <= v_max)
+    # multi-level: piecewise constant with holds of 5-10 samples
+    changes = np.flatnonzero(np.any(np.diff(data.inputs, axis=0) != 0, axis=1))
+    assert len(changes) > 10
+    tr, va, te = split(data)
+    assert len(tr) + len(va) + len(te) == len(data) and tr.time[-1] < va.time[0] < te.time[0]
+    assert np.array_equal(collect(params, s).outputs, data.outputs)            # seeded
+    with pytest.raises(FileNotFoundError, match="no such dataset"):
+        load_dataset(tmp_path / "missing.npz")
+    with pytest.raises(ValueError, match="hold_max"):
+        collect(params, CollectSettings(duration=1, hold_min=0.2, hold_max=0.1))
+
+
+def test_data_integrator_step_is_accurate(params):
+    """max_step 0.01 (one Lawson-RK4 step per sample, used for data) against 2e-3 (the plant default):
+    noise-free outputs agree to 1e-3 of their range, far below the 0.05 V sensor noise."""
+    a = collect(params, CollectSettings(duration=3.0, seed=9, max_step=0.01, sensor_noise=False, driven=False))
+    b = collect(params, CollectSettings(duration=3.0, seed=9, max_step=2e-3, sensor_noise=False, driven=False))
+    assert np.max(np.abs(a.outputs - b.outputs)) < 1e-3 * np.ptp(b.outputs)
+
+
+def test_lagged_regressors_order():
+    y = np.arange(10.0).reshape(-1, 1)
+    s = 100 + np.arange(10.0).reshape(-1, 1)
+    phi, target = lagged(y, s, output_lags=2, input_lags=3)
+    assert phi[0].tolist() == [2, 1, 102, 101, 100] and target[0, 0] == 3
+
+
+# --- training ------------------------------------------------------------------------------------------------
+def test_training_reaches_stated_accuracy_and_free_runs(trained):
+    """Stated accuracy (80 s ROM record with the paper's random vibration and sensor noise, 70/15/15 split):
+    series-parallel validation MSE (normalised outputs) < 0.15; after multi-step refinement, free-run NRMSE on
+    the test split against the driven outputs < 0.6 on the root and mid sensors. The series-parallel model
+    alone does not free-run (NRMSE > 1 or divergence): physics.md's warning, measured."""
+    model, (tr, va, te) = trained
+    h = model.history
+    assert min(h["one_step"]["val_mse"]) < 0.15
+    assert h["multi_step"]["stop_reason"] in ("validation", "epochs")
+    result = model.evaluate(te)
+    main_channels = [0, 1, 3, 4]
+    free = np.array(result["free_run_nrmse"])[main_channels]
+    assert np.all(free < 0.6), result["free_run_nrmse"]
+    assert result["one_step_mse_normalised"] < 0.15
+
+    paper_only = train(tr, va, NARXConfig(output_lags=2, input_lags=2, hidden=10),
+                       TrainSettings(one_step_epochs=60, multistep_horizon=0))
+    with np.errstate(all="ignore"):
+        free_paper = np.array(paper_only.evaluate(te)["free_run_nrmse"])[main_channels]
+    assert not np.all(free_paper < 1.0)
+
+
+def test_model_file_round_trip(trained, tmp_path):
+    model, (_, _, te) = trained
+    path = model.save(tmp_path / "m.pt")
+    back = NARXModel.load(path)
+    assert np.allclose(back.one_step(te), model.one_step(te), atol=0, rtol=0)
+    assert back.config == model.config and back.history["one_step"]["val_mse"] == model.history["one_step"]["val_mse"]
+    (tmp_path / "bad.pt").write_bytes(b"not a model")
+    with pytest.raises(ValueError, match="not a flexsat NARX model"):
+        NARXModel.load(tmp_path / "bad.pt")
+
+
+# --- inverse control -----------------------------------------------------------------------------------------
+def test_inverse_respects_limits_and_lowers_predicted_vibration(trained, params):
+    model, (_, _, te) = trained
+    v_min, v_max = params.voltage_bounds()
+    inv = NARXInverse(model, v_min, v_max, InverseSettings(horizon=20, effort_weight=1.0))
+    k = 400
+    y_lags = te.outputs[k - 1::-1][:2]
+    s_past = te.inputs[k - 2::-1][:1]
+    S = inv.command(y_lags, s_past)
+    assert np.all(S >= v_min - 1e-9) and np.all(S <= v_max + 1e-9)
+    cost = lambda c: float(np.sum(inv.predict(y_lags, s_past, c) ** 2))
+    assert cost(S) < cost(np.zeros(6))
+    for trial in np.random.default_rng(0).uniform(v_min, v_max, (20, 6)):       # S is the bounded optimum
+        assert cost(S) + (np.sum((S / 100) ** 2)) <= cost(trial) + np.sum((trial / 100) ** 2) + 1e-6
+
+
+def test_controller_block_state_round_trip(trained, params):
+    model, _ = trained
+    ctrl = NARXController(params, model, InverseSettings(horizon=10))
+    assert ctrl.output_names[-1] == "hub.wheel_torque_z" and ctrl.input_names[0] == "beam1.pzt1.sensor"
+    plant = ROMPlant(params, max_step=0.01, seed=2)
+    dist = DisturbanceSet([Impulse("beam1.force1", 10.0, start=0.0)])
+    tr = simulate(plant, ctrl, 0.3, 0.01, dist)
+    assert np.all(np.abs(tr.commands[:, :6]) <= 100.0 + 1e-9) and np.any(np.abs(tr.commands[:, :6]) > 1.0)
+    state = ctrl.get_state()
+    y = plant.outputs()[: len(ctrl.input_names)]
+    first = [ctrl.step(0.3 + 0.01 * k, 0.01, y).copy() for k in range(3)]
+    ctrl.set_state(state)
+    again = [ctrl.step(0.3 + 0.01 * k, 0.01, y).copy() for k in range(3)]
+    assert np.allclose(first, again, atol=1e-12)
+    with pytest.raises(ValueError, match="do not match"):
+        NARXController(dataclasses.replace(params, beams=params.beams[:1]), model)
+
+
+# --- NND adaptation ------------------------------------------------------------------------------------------
+def multistep_error(model, data, horizon=30):
+    x, t = model.segment_pairs(data, horizon, horizon // 2)
+    with torch.no_grad():
+        return float(((model.rollout(horizon)(x) - t) ** 2).mean())
+
+
+@pytest.mark.parametrize("change", ["stiffness+20%"])
+def test_nnd_detects_plant_change_and_adaptation_lowers_prediction_error(trained, params, change):
+    """Discriminator trained on the nominal validation split (label 0) and on plants with beam stiffness x0.85
+    and x1.15 (label 1). The plant then changes to stiffness x1.2 (not a training case); driven by the same
+    kind of excitation, the adapter updates online. Checked: the discriminator flags the changed plant
+    (mean p > 0.5) and not the nominal one (mean p < 0.5, no update); after adaptation the multi-step
+    prediction error on a later, unseen stretch of the changed plant is lower than the unadapted model's."""
+    model, (_, va, _) = trained
+    mismatch = [record(stiffness(params, a), 30.0, seed=31 + k, driven=False) for k, a in enumerate((0.85, 1.15))]
+    disc, mean, std, accuracy = train_discriminator(model, va, mismatch)
+    assert accuracy > 0.9
+
+    changed = record(stiffness(params, 1.2), 50.0, seed=21, driven=False)
+    adapt_part, later = changed.slice(0, 4000), changed.slice(4000, 5000)
+    work = NARXModel(model.config, model.norm, history={})
+    work.net.load_state_dict(model.net.state_dict())
+    adapter = OnlineAdapter(work, disc, mean, std, NNDSettings())
+    ps = []
+    for k in range(len(adapt_part)):
+        adapter.observe_pair(adapt_part.outputs[k], adapt_part.inputs[k - 1] if k else np.zeros(6))
+        ps.append(adapter.probability)
+    before, after = multistep_error(model, later), multistep_error(work, later)
+    assert np.mean(ps[200:1000]) > 0.5 and adapter.updates >= 3
+    assert after < 0.95 * before, (before, after)
+
+    quiet = OnlineAdapter(NARXModel(model.config, model.norm, net=None), disc, mean, std)
+    quiet.model.net.load_state_dict(model.net.state_dict())
+    nominal_part = record(params, 12.0, seed=22, driven=False)
+    qs = []
+    for k in range(len(nominal_part)):
+        quiet.observe_pair(nominal_part.outputs[k], nominal_part.inputs[k - 1] if k else np.zeros(6))
+        qs.append(quiet.probability)
+    assert np.mean(qs[200:]) < 0.5
+
+
+# --- closed loop ---------------------------------------------------------------------------------------------
+@pytest.mark.validation
+def test_closed_loop_narx_against_pd_under_uncertainty(trained, params):
+    """Plant with beam stiffness x0.8 (model uncertainty), the paper's disturbances (10 N and -15 N tip
+    impulses, random vibration std 0.1 N at both tips), sensor noise. Compared on RMS tip deflection: PD
+    (controllers/pd.py defaults), NARX inverse without and with NND adaptation. See docs/narx.md for the
+    measured numbers; the assertions are the paper's claims."""
+    model, (_, va, _) = trained
+    duration = 10.0 if REDUCED else 30.0
+    plant_params = stiffness(params, 0.8)
+    dist = DisturbanceSet([Impulse("beam1.force1", 10.0, start=0.1), Impulse("beam2.force1", -15.0, start=duration / 2),
+                           RandomVibration("beam1.force1", 0.1, 5.0, duration=duration + 1, seed=11),
+                           RandomVibration("beam2.force1", 0.1, 5.0, duration=duration + 1, seed=12)])
+    mismatch = [record(stiffness(params, a), 30.0, seed=31 + k, driven=False) for k, a in enumerate((0.85, 1.15))]
+
+    def run(controller):
+        tr = simulate(ROMPlant(plant_params, max_step=0.01, seed=1), controller, duration, 0.01, dist)
+        return np.mean([metrics.rms(tr.output(f"beam{i}.tip_deflection")) for i in (1, 2)])
+
+    def narx_model():
+        m = NARXModel(model.config, model.norm)
+        m.net.load_state_dict(model.net.state_dict())
+        return m
+
+    pd = run(PDController(params))
+    fixed = run(NARXController(params, narx_model(), InverseSettings(horizon=20)))
+    adaptive = run(NARXController.adaptive_from_data(params, narx_model(), va, mismatch, inverse=InverseSettings(horizon=20)))
+    print(json.dumps({"pd_rms_tip_m": pd, "narx_fixed_rms_tip_m": fixed, "narx_adaptive_rms_tip_m": adaptive}))
+    assert adaptive < pd
+    assert adaptive < fixed
+
+
+# --- CLI -----------------------------------------------------------------------------------------------------
+def test_cli_collect_train_evaluate(tmp_path, capsys):
+    data, model = tmp_path / "d.npz", tmp_path / "m.pt"
+    assert main(["narx", "collect", "--out", str(data), "--duration", "6", "--seed", "4"]) == 0
+    assert main(["narx", "train", "--data", str(data), "--out", str(model), "--epochs", "3", "--horizon", "5"]) == 0
+    capsys.readouterr()
+    assert main(["narx", "evaluate", "--model", str(model), "--data", str(data), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["free_run_nrmse"]) == 6 and out["one_step_mse"] > 0
+    assert main(["narx", "train", "--data", str(tmp_path / "none.npz"), "--out", str(model)]) == 2
+    assert "no such dataset" in capsys.readouterr().err
