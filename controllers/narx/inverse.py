@@ -14,8 +14,9 @@ H = 1 is the literal one-step inverse of Eq. 33 (y(t+1) = y_d solved for S(t)); 
 the one-step effect of 100 V is below 0.3 V on any sensor, not much above the 0.05 V noise (docs/narx.md),
 so the default holds S over a fraction of the first mode's period.
 
-y_hat is piecewise linear in S (ReLU network): the problem is solved by Gauss-Newton, each iteration a
-bounded linear least-squares problem in the n_s voltages (scipy lsq_linear, exact box constraint), with
+y_hat is piecewise linear in S (ReLU network): the problem is solved by Gauss-Newton from S(t-1), each
+iteration a bounded linear least-squares problem in the n_s voltages (scipy lsq_linear, exact box
+constraint) followed by backtracking (a step is kept only if the true objective decreases), with
 dy_hat/dS from one batched rollout of S and S + delta e_i (delta = 1e-3 V: exact for a piecewise-linear
 network unless an activation kink lies within delta; torch.func.jacfwd gives the same to 1e-9 and costs 30x
 more here). The saturation limits are therefore respected exactly.
@@ -36,7 +37,7 @@ class InverseSettings:
     horizon: int = 15              # H [samples]
     effort_weight: float = 1.0     # lambda [V^2]
     move_weight: float = 0.0       # lambda_d [V^2]
-    iterations: int = 2            # Gauss-Newton iterations
+    iterations: int = 3            # Gauss-Newton iterations
 
     def validate(self) -> None:
         if self.horizon < 1 or self.iterations < 1 or self.effort_weight < 0 or self.move_weight < 0:
@@ -99,9 +100,22 @@ class NARXInverse:
         S = np.clip(prev, self.v_min, self.v_max)
         reg = np.sqrt(s.effort_weight) / self.s_max
         move = np.sqrt(s.move_weight) / self.s_max
+        def objective(c, y_hat):
+            return float(np.sum(y_hat**2) + np.sum((reg * c) ** 2) + np.sum((move * (c - prev)) ** 2))
+
+        y0, G = self.linearisation(y_lags, s_past, S)
+        cost = objective(S, y0)
         for _ in range(s.iterations):
-            y0, G = self.linearisation(y_lags, s_past, S)
             A = np.vstack([G, np.diag(reg), np.diag(move)])
             b = np.concatenate([G @ S - y0, np.zeros(len(S)), move * prev])
-            S = lsq_linear(A, b, bounds=(self.v_min, self.v_max), method="bvls").x
+            candidate = lsq_linear(A, b, bounds=(self.v_min, self.v_max), method="bvls").x
+            for _ in range(4):                              # backtracking: keep only descent steps
+                y_c, G_c = self.linearisation(y_lags, s_past, candidate)
+                c_cost = objective(candidate, y_c)
+                if c_cost < cost:
+                    break
+                candidate = 0.5 * (candidate + S)
+            else:
+                break
+            S, y0, G, cost = candidate, y_c, G_c, c_cost
         return S

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -265,7 +266,7 @@ class NARXModel:
             norm = Normalizer(**{k: v.numpy() for k, v in blob["normalizer"].items()})
             model = cls(config, norm, history=json.loads(blob["history"]))
             model.net.load_state_dict(blob["state_dict"])
-        except (KeyError, ValueError, RuntimeError, TypeError, AttributeError) as exc:
+        except (KeyError, ValueError, RuntimeError, TypeError, AttributeError, pickle.UnpicklingError) as exc:
             raise ValueError(f"{path}: not a flexsat NARX model file ({exc})") from None
         return model
 

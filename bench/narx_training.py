@@ -1,0 +1,126 @@
+"""Benchmark: NARX training by Levenberg-Marquardt against torch Adam, and the NARX controller's step time.
+
+    /tmp/venv/bin/python bench/narx_training.py [--duration 60] [--adam-lr 1e-2] [--max-adam-seconds 300]
+
+1. Same record, split, network (paper configuration: lags 2/2, 10 ReLU) and initial weights. LM (lm.py,
+   series-parallel loss) runs to its early stop; its best validation MSE is the target. Adam (full batch, the
+   same loss) runs until its validation MSE reaches that target or a time limit. Printed: wall times, epochs,
+   and the ratio Adam / LM.
+2. Controller step time on a closed loop with the ROM (max_step 0.01): the NARX inverse without adaptation,
+   with adaptation (mean and worst step: a worst step contains an LM update), against the PD baseline's
+   step measured in the same run.
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from controllers.narx.controller import NARXController  # noqa: E402
+from controllers.narx.data import CollectSettings, collect, split  # noqa: E402
+from controllers.narx.inverse import InverseSettings  # noqa: E402
+from controllers.narx.lm import LMSettings, train_lm  # noqa: E402
+from controllers.narx.model import NARXConfig, build  # noqa: E402
+from controllers.narx.nnd import train_discriminator  # noqa: E402
+from controllers.narx.training import TrainSettings, train  # noqa: E402
+from controllers.pd import PDController  # noqa: E402
+from plant.disturbances import DisturbanceSet, Impulse, RandomVibration  # noqa: E402
+from plant.params import default_params  # noqa: E402
+from plant.rom_plant import ROMPlant  # noqa: E402
+
+
+def adam_to_target(net, x, t, xv, tv, target, lr, max_seconds):
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    start, epochs = time.perf_counter(), 0
+    while True:
+        opt.zero_grad()
+        loss = ((net(x) - t) ** 2).mean()
+        loss.backward()
+        opt.step()
+        epochs += 1
+        with torch.no_grad():
+            val = float(((net(xv) - tv) ** 2).mean())
+        elapsed = time.perf_counter() - start
+        if val <= target or elapsed > max_seconds:
+            return elapsed, epochs, val
+
+
+def step_times(controller, params, duration=5.0):
+    plant = ROMPlant(params, max_step=0.01, seed=1)
+    dist = DisturbanceSet([Impulse("beam1.force1", 10.0, start=0.1),
+                           RandomVibration("beam1.force1", 0.1, 5.0, duration=duration + 1, seed=3)])
+    n_meas = len(controller.input_names)
+    names = plant.input_names
+    cmd_index = [names.index(n) for n in controller.output_names]
+    dist_names = [n for n in names if n not in controller.output_names]
+    dist_index = [names.index(n) for n in dist_names]
+    u, y, times = np.zeros(len(names)), plant.outputs().copy(), []
+    for k in range(int(duration / 0.01)):
+        t = k * 0.01
+        s = time.perf_counter()
+        cmd = controller.step(t, 0.01, y[:n_meas])
+        times.append(time.perf_counter() - s)
+        u[cmd_index] = cmd
+        u[dist_index] = dist.vector(t, dist_names)
+        y = plant.step(t, 0.01, u)
+    return np.array(times)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=60.0, help="record length [s]")
+    ap.add_argument("--adam-lr", type=float, default=1e-2)
+    ap.add_argument("--max-adam-seconds", type=float, default=300.0)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    params = default_params()
+    data = collect(params, CollectSettings(duration=args.duration, seed=3, impulse_rate=0.0))
+    tr, va, _ = split(data)
+
+    model = build(tr, NARXConfig())
+    init = copy.deepcopy(model.net.state_dict())
+    x, t = model.training_pairs(tr)
+    xv, tv = model.training_pairs(va)
+    start = time.perf_counter()
+    hist = train_lm(model.net, x, t, xv, tv, LMSettings())
+    t_lm = time.perf_counter() - start
+    target = min(hist.val_mse)
+    model.net.load_state_dict(init)
+    t_adam, epochs_adam, val_adam = adam_to_target(model.net, x, t, xv, tv, target, args.adam_lr,
+                                                   args.max_adam_seconds)
+    reached = val_adam <= target
+    print(f"series-parallel training, {len(x)} samples, {sum(p.numel() for p in model.net.parameters())} weights")
+    print(f"  LM   : {t_lm:8.2f} s, {len(hist.train_mse)} epochs, best validation MSE {target:.5g} (target)")
+    print(f"  Adam : {t_adam:8.2f} s, {epochs_adam} epochs, validation MSE {val_adam:.5g}"
+          f"{'' if reached else ' (time limit: target not reached)'}")
+    print(f"  ratio Adam / LM time to the same validation MSE: {'>' if not reached else ''}{t_adam / t_lm:.2f}")
+
+    trained = train(tr, va, NARXConfig(), TrainSettings(one_step_epochs=60, multistep_epochs=30))
+    inverse = InverseSettings(horizon=20, move_weight=100.0)
+    stiff = [dataclasses.replace(params, beams=[dataclasses.replace(b, youngs_modulus=b.youngs_modulus * a)
+                                                for b in params.beams]) for a in (0.85, 1.15)]
+    mismatch = [collect(p, CollectSettings(duration=20.0, seed=31 + k, impulse_rate=0.0, driven=False))
+                for k, p in enumerate(stiff)]
+    disc, mean, std, _ = train_discriminator(trained, va, mismatch)
+    pd = step_times(PDController(params), params)
+    fixed = step_times(NARXController(params, copy.deepcopy(trained), inverse), params)
+    adaptive_model = copy.deepcopy(trained)
+    adaptive = step_times(NARXController.with_adaptation(params, adaptive_model, disc, mean, std, inverse=inverse),
+                          stiff[0])
+    print("controller step time [ms] (closed loop with the ROM, 5 s; adaptive on a stiffness x0.85 plant)")
+    for name, ts in (("PD (baseline)", pd), ("NARX, adaptation off", fixed), ("NARX-NND, adaptation on", adaptive)):
+        print(f"  {name:26s} median {1e3 * np.median(ts):7.3f}  mean {1e3 * ts.mean():7.3f}  max {1e3 * ts.max():8.3f}"
+              f"  (x{np.median(ts) / np.median(pd):.0f} PD median)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
