@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .commands import demo, modes, narx
+from .commands import build_fmus, demo, modes, narx
 
-COMMANDS = [modes, demo, narx]
+COMMANDS = [modes, demo, build_fmus, narx]
 
 
 def build_parser() -> argparse.ArgumentParser:
