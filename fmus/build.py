@@ -26,6 +26,12 @@ REGISTRY: dict[str, str] = {
     "pd_controller": "fmus.pd_fmu",
 }
 
+# FMUs that wrap a trained model: built only with their model files (build_fmu(..., resources={name: path})),
+# so they are not in `fmu_names()` (the FMUs buildable from the parameter set alone).
+MODEL_FMUS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "narx_controller": ("fmus.narx_fmu", ("narx_model.pt",)),
+}
+
 PACKAGES = ("plant", "controllers", "fmus")
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -46,12 +52,25 @@ def fmu_names() -> list[str]:
     return list(REGISTRY)
 
 
-def build_fmu(name: str, out_dir: str | Path, params: parameters.SatelliteParams | None = None) -> Path:
-    """Build FMU `name` (see REGISTRY) with parameter set `params` (default Table I) into `out_dir/<name>.fmu`."""
-    if name not in REGISTRY:
-        raise FMUBuildError(f"unknown FMU {name!r}; known: {fmu_names()}")
+def build_fmu(name: str, out_dir: str | Path, params: parameters.SatelliteParams | None = None,
+              resources: dict[str, str | Path] | None = None) -> Path:
+    """Build FMU `name` (REGISTRY or MODEL_FMUS) with parameter set `params` (default Table I) into
+    `out_dir/<name>.fmu`; `resources` (file name in resources/ -> source path) adds files such as a trained model."""
+    resources = {k: Path(v) for k, v in (resources or {}).items()}
+    if name in MODEL_FMUS:
+        module, required = MODEL_FMUS[name]
+        missing = [r for r in required if r not in resources]
+        if missing:
+            raise FMUBuildError(f"FMU {name!r} needs resource file(s) {missing} (build_fmu(..., resources=...))")
+    elif name in REGISTRY:
+        module = REGISTRY[name]
+    else:
+        raise FMUBuildError(f"unknown FMU {name!r}; known: {fmu_names() + list(MODEL_FMUS)}")
+    for key, path in resources.items():
+        if not path.is_file():
+            raise FMUBuildError(f"FMU {name!r}: resource {key!r}: no such file {path}")
     params = params or parameters.default_params()
-    script = Path(importlib.import_module(REGISTRY[name]).__file__)
+    script = Path(importlib.import_module(module).__file__)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / f"{name}.fmu"
@@ -61,9 +80,12 @@ def build_fmu(name: str, out_dir: str | Path, params: parameters.SatelliteParams
         parameters.save(params, stage / PARAMS_RESOURCE)
         for package in PACKAGES:
             shutil.copytree(ROOT / package, stage / package, ignore=shutil.ignore_patterns("__pycache__"))
+        for key, path in resources.items():
+            shutil.copy2(path, stage / key)
         try:
             FmuBuilder.build_FMU(stage / script.name, dest=target,
-                                 project_files=[stage / PARAMS_RESOURCE] + [stage / p for p in PACKAGES],
+                                 project_files=[stage / PARAMS_RESOURCE] + [stage / p for p in PACKAGES]
+                                 + [stage / k for k in resources],
                                  **CAPABILITIES)
         finally:
             _forget(stage, script.stem)

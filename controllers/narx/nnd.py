@@ -29,7 +29,10 @@ measures mean and worst-case step time).
 from __future__ import annotations
 
 import copy
+import dataclasses
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -109,6 +112,31 @@ def train_discriminator(model: NARXModel, nominal: Dataset, mismatch_records: li
         p = net(x)[:, 0].numpy()
     accuracy = float(np.mean((p > 0.5) == (labels > 0.5)))
     return net, mean, std, accuracy
+
+
+def save_discriminator(path, discriminator: Discriminator, feature_mean, feature_std,
+                       settings: NNDSettings) -> Path:
+    """The discriminator, its feature normalisation and the NND settings in one file (torch.save)."""
+    path = Path(path)
+    torch.save({"format": "flexsat-nnd-1", "state_dict": discriminator.state_dict(),
+                "mean": torch.as_tensor(feature_mean), "std": torch.as_tensor(feature_std),
+                "settings": json.dumps(dataclasses.asdict(settings))}, path)
+    return path
+
+
+def load_discriminator(path):
+    """(discriminator, feature mean, feature std, NNDSettings) from `save_discriminator`'s file."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such discriminator file")
+    blob = torch.load(path, weights_only=True)
+    if blob.get("format") != "flexsat-nnd-1":
+        raise ValueError(f"{path}: not a flexsat NND file")
+    settings = NNDSettings(**json.loads(blob["settings"]))
+    mean, std = blob["mean"].numpy(), blob["std"].numpy()
+    net = Discriminator(len(mean), settings.hidden)
+    net.load_state_dict(blob["state_dict"])
+    return net, mean, std, settings
 
 
 class OnlineAdapter:
