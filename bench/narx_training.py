@@ -2,13 +2,14 @@
 
     /tmp/venv/bin/python bench/narx_training.py [--duration 60] [--adam-lr 1e-2] [--max-adam-seconds 300]
 
-1. Same record, split, network (paper configuration: lags 2/2, 10 ReLU) and initial weights. LM (lm.py,
-   series-parallel loss) runs to its early stop; its best validation MSE is the target. Adam (full batch, the
-   same loss) runs until its validation MSE reaches that target or a time limit. Printed: wall times, epochs,
-   and the ratio Adam / LM.
-2. Controller step time on a closed loop with the ROM (max_step 0.01): the NARX inverse without adaptation,
-   with adaptation (mean and worst step: a worst step contains an LM update), against the PD baseline's
-   step measured in the same run.
+1. Same record, split, network (paper configuration: lags 2/2, 10 ReLU) and initial weights. LM (lm.py)
+   runs to its early stop; its best validation MSE is the target. Adam (full batch, the same loss) runs until
+   its validation MSE reaches that target or a time limit. Printed: wall times, epochs, the ratio Adam / LM.
+   Done for both training stages: series-parallel (one-step) loss from the initial weights, and the
+   multi-step (30-step rollout) loss from the stage-1 weights.
+2. Controller step time on a closed loop with the ROM (max_step 0.01, 20 s): the NARX inverse without
+   adaptation, with adaptation on a changed plant (mean and worst step: a worst step contains an LM update),
+   against the PD baseline's step measured in the same run.
 """
 from __future__ import annotations
 
@@ -53,7 +54,7 @@ def adam_to_target(net, x, t, xv, tv, target, lr, max_seconds):
             return elapsed, epochs, val
 
 
-def step_times(controller, params, duration=5.0):
+def step_times(controller, params, duration=20.0):
     plant = ROMPlant(params, max_step=0.01, seed=1)
     dist = DisturbanceSet([Impulse("beam1.force1", 10.0, start=0.1),
                            RandomVibration("beam1.force1", 0.1, 5.0, duration=duration + 1, seed=3)])
@@ -86,22 +87,33 @@ def main() -> int:
     tr, va, _ = split(data)
 
     model = build(tr, NARXConfig())
-    init = copy.deepcopy(model.net.state_dict())
     x, t = model.training_pairs(tr)
     xv, tv = model.training_pairs(va)
-    start = time.perf_counter()
-    hist = train_lm(model.net, x, t, xv, tv, LMSettings())
-    t_lm = time.perf_counter() - start
-    target = min(hist.val_mse)
-    model.net.load_state_dict(init)
-    t_adam, epochs_adam, val_adam = adam_to_target(model.net, x, t, xv, tv, target, args.adam_lr,
-                                                   args.max_adam_seconds)
-    reached = val_adam <= target
-    print(f"series-parallel training, {len(x)} samples, {sum(p.numel() for p in model.net.parameters())} weights")
-    print(f"  LM   : {t_lm:8.2f} s, {len(hist.train_mse)} epochs, best validation MSE {target:.5g} (target)")
-    print(f"  Adam : {t_adam:8.2f} s, {epochs_adam} epochs, validation MSE {val_adam:.5g}"
-          f"{'' if reached else ' (time limit: target not reached)'}")
-    print(f"  ratio Adam / LM time to the same validation MSE: {'>' if not reached else ''}{t_adam / t_lm:.2f}")
+    def compare(stage, module, x, t, xv, tv, jacobian=None):
+        init = copy.deepcopy(model.net.state_dict())
+        start = time.perf_counter()
+        hist = train_lm(module, x, t, xv, tv, LMSettings(), jacobian=jacobian)
+        t_lm = time.perf_counter() - start
+        target = min(hist.val_mse)
+        trained_state = copy.deepcopy(model.net.state_dict())
+        model.net.load_state_dict(init)
+        t_adam, epochs_adam, val_adam = adam_to_target(module, x, t, xv, tv, target, args.adam_lr,
+                                                       args.max_adam_seconds)
+        reached = val_adam <= target
+        print(f"{stage}: {len(x)} samples, {sum(p.numel() for p in model.net.parameters())} weights")
+        print(f"  LM   : {t_lm:8.2f} s, {len(hist.train_mse)} epochs, best validation MSE {target:.5g} (target)")
+        print(f"  Adam : {t_adam:8.2f} s, {epochs_adam} epochs, validation MSE {val_adam:.5g}"
+              f"{'' if reached else ' (time limit: target not reached)'}")
+        print(f"  ratio Adam / LM time to the same validation MSE: {'>' if not reached else ''}{t_adam / t_lm:.2f}")
+        model.net.load_state_dict(trained_state)
+
+    compare("series-parallel (one-step) training", model.net, x, t, xv, tv)
+    rollout = model.rollout(30)
+    x_seg, t_seg = model.segment_pairs(tr, 30, 10)
+    x_seg_val, t_seg_val = model.segment_pairs(va, 30, 10)
+    compare("multi-step (30-step rollout) training from the LM stage-1 weights", rollout, x_seg, t_seg, x_seg_val,
+            t_seg_val,
+            rollout.value_and_jacobian)
 
     trained = train(tr, va, NARXConfig(), TrainSettings(one_step_epochs=60, multistep_epochs=30))
     inverse = InverseSettings(horizon=20, move_weight=100.0)
@@ -112,13 +124,14 @@ def main() -> int:
     disc, mean, std, _ = train_discriminator(trained, va, mismatch)
     pd = step_times(PDController(params), params)
     fixed = step_times(NARXController(params, copy.deepcopy(trained), inverse), params)
-    adaptive_model = copy.deepcopy(trained)
-    adaptive = step_times(NARXController.with_adaptation(params, adaptive_model, disc, mean, std, inverse=inverse),
-                          stiff[0])
-    print("controller step time [ms] (closed loop with the ROM, 5 s; adaptive on a stiffness x0.85 plant)")
+    adaptive_controller = NARXController.with_adaptation(params, copy.deepcopy(trained), disc, mean, std,
+                                                         inverse=inverse)
+    adaptive = step_times(adaptive_controller, stiff[0])
+    print("controller step time [ms] (closed loop with the ROM, 20 s; adaptive on a stiffness x0.85 plant)")
     for name, ts in (("PD (baseline)", pd), ("NARX, adaptation off", fixed), ("NARX-NND, adaptation on", adaptive)):
         print(f"  {name:26s} median {1e3 * np.median(ts):7.3f}  mean {1e3 * ts.mean():7.3f}  max {1e3 * ts.max():8.3f}"
               f"  (x{np.median(ts) / np.median(pd):.0f} PD median)")
+    print(f"  (adaptive run: {adaptive_controller.adapter.updates} weight updates)")
     return 0
 
 

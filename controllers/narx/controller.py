@@ -94,10 +94,6 @@ class NARXController(Controller):
             self.adapter.set_state(adapter_state)
         super().set_state(state)
 
-    @property
-    def adapting(self) -> bool:
-        return self.adapter is not None
-
     def step(self, t: float, dt: float, y) -> np.ndarray:
         s_meas, _, _ = self.split_measurements(y)
         if not self._started:

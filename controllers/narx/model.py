@@ -27,6 +27,7 @@ from torch.func import jacrev, vmap
 from cosim import metrics
 
 from .data import Dataset, lagged
+from .lm import FlatParameters
 
 DTYPE = torch.float64
 
@@ -123,7 +124,6 @@ class Rollout(torch.nn.Module):
         dz/dtheta = 0 for the measured initial lags. theta: the wrapped network's flat parameters.
         Exact (checked against torch.func on the whole rollout in tests) and ~10x faster than it here.
         """
-        from .lm import FlatParameters
         flat = FlatParameters(self.net)
 
         def single(th, phi):
