@@ -89,15 +89,17 @@ def _windows(model: NARXModel, data: Dataset, horizon: int, stride: int) -> np.n
     return np.array(rows)
 
 
-def train_discriminator(model: NARXModel, nominal: Dataset, mismatch_records: list[Dataset],
+def train_discriminator(model: NARXModel, nominal: Dataset | list[Dataset], mismatch_records: list[Dataset],
                         settings: NNDSettings | None = None, seed: int = 0):
-    """(discriminator, feature mean, feature std, training accuracy) from a nominal record (label 0) and
-    records of perturbed plants (label 1); the classes are weighted equally."""
+    """(discriminator, feature mean, feature std, training accuracy) from records of the nominal plant
+    (label 0; one or a list, e.g. open-loop excitation and closed-loop operation) and records of perturbed
+    plants (label 1); the classes are weighted equally."""
     s = settings or NNDSettings()
     if not mismatch_records:
         raise ValueError("train_discriminator: at least one record of a perturbed plant is needed")
     stride = max(1, s.check_horizon // 2)
-    good = _windows(model, nominal, s.check_horizon, stride)
+    nominal = [nominal] if isinstance(nominal, Dataset) else list(nominal)
+    good = np.vstack([_windows(model, r, s.check_horizon, stride) for r in nominal])
     bad = np.vstack([_windows(model, r, s.check_horizon, stride) for r in mismatch_records])
     f = np.vstack([good, bad])
     labels = np.concatenate([np.zeros(len(good)), np.ones(len(bad))])
