@@ -45,7 +45,8 @@ class ProgressBar:
         self._last = now
         filled = int(self.width * min(k, n) / max(n, 1))
         tail = "".join(f" {e:.4g}" if isinstance(e, float) else f" {e}" for e in extra)
-        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {k}/{n}{tail}   ")
+        tail += "   " if extra else ""           # clears what a longer previous tail left on the line
+        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {k}/{n}{tail}")
         self._open = k < n
         if not self._open:
             self.stream.write("\n")
