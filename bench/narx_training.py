@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -117,8 +116,7 @@ def main() -> int:
 
     trained = train(tr, va, NARXConfig(), TrainSettings(one_step_epochs=60, multistep_epochs=30))
     inverse = InverseSettings(horizon=20, move_weight=100.0)
-    stiff = [dataclasses.replace(params, beams=[dataclasses.replace(b, youngs_modulus=b.youngs_modulus * a)
-                                                for b in params.beams]) for a in (0.85, 1.15)]
+    stiff = [params.with_beam_stiffness(a) for a in (0.85, 1.15)]
     mismatch = [collect(p, CollectSettings(duration=20.0, seed=31 + k, impulse_rate=0.0, driven=False))
                 for k, p in enumerate(stiff)]
     disc, mean, std, _ = train_discriminator(trained, va, mismatch)

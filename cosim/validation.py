@@ -48,10 +48,7 @@ IMPULSE_CLOSED_LOOP = 10.0  # [N], the paper's mid-range impulse for the control
 
 def rom_params(nominal: parameters.SatelliteParams, stiffness_factor: float) -> parameters.SatelliteParams:
     """The parameter set the ROM (and every controller designed on it) is built from."""
-    if stiffness_factor == 1.0:
-        return nominal
-    beams = [dataclasses.replace(b, youngs_modulus=b.youngs_modulus * stiffness_factor) for b in nominal.beams]
-    return nominal.replace(beams=beams)
+    return nominal.with_beam_stiffness(stiffness_factor)
 
 
 def _source(kind: str, amplitude: float, params: parameters.SatelliteParams) -> dict:

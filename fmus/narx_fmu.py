@@ -12,13 +12,12 @@ from pathlib import Path
 from pythonfmu import Fmi2Variability
 
 from controllers.narx.controller import NARXController
+from controllers.narx.design import CLOSED_LOOP_INVERSE as _DEFAULT
+from controllers.narx.design import MODEL_FILE, NND_FILE
 from controllers.narx.inverse import InverseSettings
 from controllers.narx.model import NARXModel
 from controllers.narx.nnd import OnlineAdapter, load_discriminator
 from fmus import adapter
-
-MODEL_FILE, NND_FILE = "narx_model.pt", "narx_nnd.pt"
-_DEFAULT = InverseSettings()
 
 
 class FlexsatNarxController(adapter.BlockSlave):
@@ -27,7 +26,7 @@ class FlexsatNarxController(adapter.BlockSlave):
     options = {
         "horizon": adapter.Option(_DEFAULT.horizon, description="inverse horizon [samples]"),
         "effort_weight": adapter.Option(_DEFAULT.effort_weight, "V2", "weight of (S / S_max)^2"),
-        "move_weight": adapter.Option(100.0, "V2", "weight of ((S - S_prev) / S_max)^2"),
+        "move_weight": adapter.Option(_DEFAULT.move_weight, "V2", "weight of ((S - S_prev) / S_max)^2"),
         "adaptation": adapter.Option(True, description="online NND updates (needs resources/narx_nnd.pt)"),
     }
 

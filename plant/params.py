@@ -171,6 +171,14 @@ class SatelliteParams:
     def replace(self, **changes) -> "SatelliteParams":
         return dataclasses.replace(self, **changes)
 
+    def with_beam_stiffness(self, factor: float) -> "SatelliteParams":
+        """The same satellite with every beam's Young's modulus E x factor (EI x factor, frequencies x sqrt):
+        a deliberately wrong ROM or a stiffness-uncertain plant."""
+        if factor == 1.0:
+            return self
+        return self.replace(beams=[dataclasses.replace(b, youngs_modulus=b.youngs_modulus * factor)
+                                   for b in self.beams])
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 

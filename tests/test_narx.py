@@ -28,13 +28,7 @@ torch.set_num_threads(1)
 
 
 def stiffness(params, scale):
-    return dataclasses.replace(params, beams=[dataclasses.replace(b, youngs_modulus=b.youngs_modulus * scale)
-                                              for b in params.beams])
-
-
-def hub_inertia(params, scale):
-    return dataclasses.replace(params, hub=dataclasses.replace(
-        params.hub, inertia=[[v * scale for v in row] for row in params.hub.inertia]))
+    return params.with_beam_stiffness(scale)
 
 
 def record(params, duration, seed, driven=True):
@@ -49,8 +43,7 @@ def nominal():
 @pytest.fixture(scope="module")
 def trained(nominal):
     tr, va, te = split(nominal)
-    model = train(tr, va, NARXConfig(output_lags=2, input_lags=2, hidden=10),
-                  TrainSettings(one_step_epochs=60, multistep_horizon=30, multistep_epochs=25))
+    model = train(tr, va, NARXConfig(), TrainSettings(one_step_epochs=60, multistep_horizon=30, multistep_epochs=25))
     return model, (tr, va, te)
 
 
@@ -144,26 +137,27 @@ def test_lagged_regressors_order():
 
 # --- training ------------------------------------------------------------------------------------------------
 def test_training_reaches_stated_accuracy_and_free_runs(trained):
-    """Stated accuracy on a short record (80 s of ROM data with the paper's random vibration and sensor noise,
-    70/15/15 split; measured in docs/narx.md): series-parallel validation MSE (normalised outputs) < 0.15;
-    after multi-step refinement free-run NRMSE on the test split against the driven outputs < 0.8 on the
-    mid-span sensors and < 1 on average over root and mid sensors. The series-parallel (paper) model alone
-    does worse (NRMSE > 1 on some main channel or divergence): physics.md's warning, measured.
-    The 200 s record of the validation test below reaches < 0.45."""
+    """Stated accuracy on a short record (80 s of ROM data: PZT multi-level excitation, sensor noise, tip random
+    vibration off as in every training record, 70/15/15 split; docs/narx.md). Default configuration (lags 2/3:
+    the sensors' feedthrough needs the third input lag). Measured: series-parallel validation MSE (normalised)
+    0.0012 (bound 0.005); after multi-step refinement free-run NRMSE on the test split against the driven outputs
+    0.26 / 0.27 root, 0.11 / 0.12 mid, 0.008 tip (bounds 0.45, 0.25, 0.05). The paper's training alone
+    (lags 2/2, series-parallel only) free-runs with 0.95 / 0.94 on the root sensors: more than twice the
+    refined model's error (physics.md's warning, measured)."""
     model, (tr, va, te) = trained
     h = model.history
-    assert min(h["one_step"]["val_mse"]) < 0.15
+    assert min(h["one_step"]["val_mse"]) < 0.005
     assert h["multi_step"]["stop_reason"] in ("validation", "epochs")
     result = model.evaluate(te)
     free = np.array(result["free_run_nrmse"])
-    assert np.all(free[[1, 4]] < 0.8) and np.mean(free[[0, 1, 3, 4]]) < 1.0, result["free_run_nrmse"]
-    assert result["one_step_mse_normalised"] < 0.15
+    assert np.all(free[[0, 3]] < 0.45) and np.all(free[[1, 4]] < 0.25) and np.all(free[[2, 5]] < 0.05), free
+    assert result["one_step_mse_normalised"] < 0.005
 
     paper_only = train(tr, va, NARXConfig(output_lags=2, input_lags=2, hidden=10),
                        TrainSettings(one_step_epochs=60, multistep_horizon=0))
     with np.errstate(all="ignore"):
-        free_paper = np.array(paper_only.evaluate(te)["free_run_nrmse"])[[0, 1, 3, 4]]
-    assert not np.all(free_paper < 1.0)
+        free_paper = np.array(paper_only.evaluate(te)["free_run_nrmse"])
+    assert not np.mean(free_paper[[0, 3]]) < 2 * np.mean(free[[0, 3]]), (free_paper, free)
 
 
 @pytest.fixture(scope="module")

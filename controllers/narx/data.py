@@ -4,8 +4,9 @@ A record is one simulation of a plant block (default: the ROM, plant/rom_plant.p
 dt, with
     S(t)  PZT voltages [V]: independent multi-level random signals per patch, levels uniform in
           [fraction * v_min, fraction * v_max], each held for a time uniform in [hold_min, hold_max] [s];
-    d(t)  the paper's disturbances (section V.A): band-limited random vibration at both beam tips (std [N],
-          bandwidth [Hz]), short impulses (5-20 N, random sign, Poisson arrivals at `impulse_rate` [1/s];
+    d(t)  the paper's disturbances (section V.A), each optional: band-limited random vibration at both beam tips
+          (std [N], bandwidth [Hz]; off by default: its response, 90 % of the root sensor's variance, is
+          unpredictable from S and doubles the free-run error of the trained model, docs/narx.md), short impulses (5-20 N, random sign, Poisson arrivals at `impulse_rate` [1/s];
           off by default: a few impulses dominate a least-squares fit, docs/narx.md),
           optionally a tip sinusoid (0.5-2 Hz, 0.2-1 N; off by default, see docs/narx.md);
     tau_w the attitude PD of controllers/pd.py on the reaction wheels (PZT gains zero), the same loop the NARX
@@ -45,7 +46,7 @@ class CollectSettings:
     voltage_fraction: float = 1.0      # excitation levels within this fraction of the PZT voltage limits
     hold_min: float = 0.02             # [s]
     hold_max: float = 0.4              # [s]
-    random_std: float = 0.1            # [N] tip random vibration (paper 0.1); 0 switches it off
+    random_std: float = 0.0            # [N] tip random vibration (paper 0.1); off by default (docs/narx.md)
     random_bandwidth: float = 5.0      # [Hz] (paper 5)
     impulse_rate: float = 0.0          # [1/s] mean impulse arrivals (e.g. 0.02); 0 = off (docs/narx.md)
     impulse_min: float = 5.0           # [N] (paper 5-20)

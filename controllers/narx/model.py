@@ -4,7 +4,10 @@
 
 y: the PZT sensor voltages [V] (all sensors), S: the PZT voltages [V]. dy = `output_lags`, ds = `input_lags`
 (the paper's "feedback delays 1-2, input delays 1-2" are dy = ds = 2 here: MATLAB narxnet(1:2, 1:2) predicts
-y(t) from y(t-1), y(t-2), u(t-1), u(t-2)). h is one hidden layer (paper: 10 neurons, ReLU) and a linear output,
+y(t) from y(t-1), y(t-2), u(t-1), u(t-2)). The default is dy = 2, ds = 3: the PZT sensors carry a static
+feedthrough of the held voltages (plant/rom.py, sensor_feedthrough D), y(k) = C x(k) + D S(k-1), so the modal
+state behind y(k), y(k-1) is determined only together with S(k-1) and S(k-2), and
+y(k+1) = C (A x(k) + B S(k)) + D S(k) needs S(k), S(k-1), S(k-2) (docs/narx.md, measured). h is one hidden layer (paper: 10 neurons, ReLU) and a linear output,
 working on normalised signals: z_y = (y - mean_y) / std_y, z_S = (S - mean_S) / std_S (statistics of the
 training split, stored with the model).
 
@@ -35,7 +38,7 @@ DTYPE = torch.float64
 @dataclass
 class NARXConfig:
     output_lags: int = 2
-    input_lags: int = 2
+    input_lags: int = 3               # the paper's 2 plus one for the sensors' feedthrough (module docstring)
     hidden: int = 10
     activation: str = "relu"          # "relu" (paper) or "tanh" (MATLAB's default)
     seed: int = 0                     # weight initialisation

@@ -39,7 +39,8 @@ def register(sub) -> None:
     t.add_argument("--data", required=True, metavar="FILE")
     t.add_argument("--out", required=True, metavar="FILE", help="model file (.pt)")
     t.add_argument("--output-lags", type=int, default=2, help="feedback delays dy (default 2, the paper's)")
-    t.add_argument("--input-lags", type=int, default=2, help="input delays ds (default 2, the paper's)")
+    t.add_argument("--input-lags", type=int, default=NARXConfig.input_lags,
+                   help=f"input delays ds (default {NARXConfig.input_lags}; the paper's 2 + 1 for the sensor feedthrough)")
     t.add_argument("--hidden", type=int, default=10, help="hidden neurons (default 10)")
     t.add_argument("--activation", choices=["relu", "tanh"], default="relu")
     t.add_argument("--seed", type=int, default=0, help="weight initialisation seed")

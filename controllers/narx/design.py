@@ -1,0 +1,86 @@
+"""A default NARX-NND controller for a parameter set, trained in bounded time: data, LM training, discriminator.
+
+    design_controller(params, out_dir, seed) -> Design(model_file, discriminator_file, metrics)
+
+Deterministic for a given parameter set and seed (seeded records, weight initialisation and discriminator; torch
+on one thread), and bounded: a fixed record length and fixed epoch limits (defaults below: about 30 s of wall
+time on the project's 2-core machine, measured in docs/narx.md). Steps:
+
+1. a training record of `duration` s on the ROM of `params` (data.collect, the paper's tip random vibration,
+   sensor noise, PZT multi-level excitation; seed `seed`), split 70/15/15;
+2. training.train with the default configuration (model.NARXConfig: lags 2/3, 10 ReLU) and bounded epochs;
+3. records of the design-time uncertainty set (beam stiffness x `mismatch_stiffness`, `mismatch_duration` s
+   each, no twin) and nnd.train_discriminator on them against the nominal validation split.
+
+The files are what the narx_controller FMU takes as resources (fmus/narx_fmu.py): MODEL_FILE, NND_FILE.
+CLOSED_LOOP_INVERSE is the inverse-control setting used in closed loop (tests, validation and the FMU default).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import torch
+
+from plant.params import SatelliteParams
+
+from .data import CollectSettings, collect, split
+from .inverse import InverseSettings
+from .model import NARXConfig
+from .nnd import NNDSettings, save_discriminator, train_discriminator
+from .training import TrainSettings, train
+
+MODEL_FILE, NND_FILE, METRICS_FILE = "narx_model.pt", "narx_nnd.pt", "narx_design.json"
+# H = 20 samples held, effort 1 V^2, move penalty 100 V^2 (docs/narx.md: without it the inverse switches rail
+# to rail and exploits model errors).
+CLOSED_LOOP_INVERSE = InverseSettings(horizon=20, effort_weight=1.0, move_weight=100.0)
+
+
+@dataclass
+class DesignSettings:
+    duration: float = 60.0                     # training record [s]
+    one_step_epochs: int = 60
+    multistep_horizon: int = 60                # [samples]: one first-mode period (docs/narx.md, measured)
+    multistep_epochs: int = 20
+    mismatch_stiffness: list[float] = field(default_factory=lambda: [0.85, 1.15])
+    mismatch_duration: float = 20.0            # [s] per perturbed plant
+
+    def validate(self) -> None:
+        if not self.duration > 0 or not self.mismatch_duration > 0 or not self.mismatch_stiffness:
+            raise ValueError(f"NARX design settings: positive durations and at least one mismatch plant: {self}")
+
+
+@dataclass
+class Design:
+    model_file: Path
+    discriminator_file: Path
+    metrics: dict
+
+
+def design_controller(params: SatelliteParams, out_dir: str | Path, seed: int = 0,
+                      settings: DesignSettings | None = None) -> Design:
+    """Train the default NARX model and discriminator for `params`; write MODEL_FILE, NND_FILE and
+    METRICS_FILE (test-split accuracy, discriminator accuracy, training times) into out_dir."""
+    s = settings or DesignSettings()
+    s.validate()
+    torch.set_num_threads(1)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    data = collect(params, CollectSettings(duration=s.duration, seed=seed))
+    tr, va, te = split(data)
+    model = train(tr, va, NARXConfig(seed=seed),
+                  TrainSettings(one_step_epochs=s.one_step_epochs, multistep_horizon=s.multistep_horizon,
+                                multistep_epochs=s.multistep_epochs))
+    mismatch = [collect(params.with_beam_stiffness(a),
+                        CollectSettings(duration=s.mismatch_duration, seed=seed + 31 + k, driven=False))
+                for k, a in enumerate(s.mismatch_stiffness)]
+    nnd = NNDSettings()
+    disc, mean, std, accuracy = train_discriminator(model, va, mismatch, nnd, seed=seed)
+    evaluation = model.evaluate(te)
+    metrics = {"seed": seed, "settings": asdict(s),
+               "free_run_nrmse": evaluation["free_run_nrmse"], "one_step_mse": evaluation["one_step_mse"],
+               "output_names": evaluation["output_names"], "discriminator_accuracy": accuracy,
+               "training_seconds": model.history["seconds"]}
+    (out / METRICS_FILE).write_text(json.dumps(metrics, indent=2))
+    return Design(model.save(out / MODEL_FILE), save_discriminator(out / NND_FILE, disc, mean, std, nnd), metrics)
