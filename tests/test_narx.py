@@ -10,6 +10,7 @@ from torch.func import jacrev, vmap
 
 from controllers.closed_loop import simulate
 from controllers.narx.controller import NARXController
+from controllers.narx.design import CLOSED_LOOP_INVERSE
 from controllers.narx.data import CollectSettings, collect, lagged, load_dataset, save_dataset, split
 from controllers.narx.inverse import InverseSettings, NARXInverse
 from controllers.narx.lm import FlatParameters, LMSettings, train_lm
@@ -17,6 +18,7 @@ from controllers.narx.model import DTYPE, NARXConfig, NARXModel, NARXNet, build
 from controllers.narx.nnd import NNDSettings, OnlineAdapter, train_discriminator
 from controllers.narx.training import TrainSettings, train
 from controllers.pd import PDController
+from controllers.tuning import SWEPT_BEST_PD
 from cosim import metrics
 from cosim.cli import main
 from plant.disturbances import DisturbanceSet, Impulse, RandomVibration
@@ -200,7 +202,7 @@ def test_inverse_respects_limits_and_lowers_predicted_vibration(trained, params)
     inv = NARXInverse(model, v_min, v_max, InverseSettings(horizon=20, effort_weight=1.0))
     k = 400
     y_lags = te.outputs[k - 1::-1][:2]
-    s_past = te.inputs[k - 2::-1][:1]
+    s_past = te.inputs[k - 2::-1][: model.config.input_lags - 1]
     S = inv.command(y_lags, s_past)
     assert np.all(S >= v_min - 1e-9) and np.all(S <= v_max + 1e-9)
     def cost(c):
@@ -287,9 +289,6 @@ def closed_loop_rms(plant_params, controller, duration):
     return float(np.mean([metrics.rms(tr.output(f"beam{i}.tip_deflection")) for i in (1, 2)]))
 
 
-CLOSED_LOOP_INVERSE = InverseSettings(horizon=20, move_weight=100.0)
-
-
 @pytest.mark.validation
 def test_closed_loop_nominal_narx_beats_pd(trained_long, params):
     """Nominal plant: the NARX inverse (no adaptation) damps better than PD (controllers/pd.py defaults).
@@ -297,7 +296,7 @@ def test_closed_loop_nominal_narx_beats_pd(trained_long, params):
     Reduced (10 s, 100 s training record): 5.67 against 6.06 mm (mean of both beams)."""
     model, _ = trained_long
     duration = 10.0 if REDUCED else 30.0
-    pd = closed_loop_rms(params, PDController(params), duration)
+    pd = closed_loop_rms(params, PDController(params, SWEPT_BEST_PD), duration)
     narx = closed_loop_rms(params, NARXController(params, copy_model(model), CLOSED_LOOP_INVERSE), duration)
     assert narx < (0.97 if REDUCED else 0.8) * pd, (narx, pd)
 
@@ -316,7 +315,7 @@ def test_closed_loop_under_uncertainty_adaptive_narx_beats_pd_and_fixed(trained_
     duration = 10.0 if REDUCED else 30.0
     plant_params = stiffness(params, 0.8)
     mismatch = [record(stiffness(params, a), 30.0, seed=31 + k, driven=False) for k, a in enumerate((0.85, 1.15))]
-    pd = closed_loop_rms(plant_params, PDController(params), duration)
+    pd = closed_loop_rms(plant_params, PDController(params, SWEPT_BEST_PD), duration)
     fixed = closed_loop_rms(plant_params, NARXController(params, copy_model(model), CLOSED_LOOP_INVERSE), duration)
     adaptive = closed_loop_rms(plant_params, NARXController.adaptive_from_data(
         params, copy_model(model), va, mismatch, inverse=CLOSED_LOOP_INVERSE), duration)
@@ -340,7 +339,7 @@ def test_narx_fmu_matches_the_block_and_rolls_back(trained, discriminator, param
     fmu = build_fmu("narx_controller", tmp_path / "fmu", params, resources=files)
     inst = Instance(fmu, "narx", tmp=tmp_path / "x")
     ref = NARXController.with_adaptation(params, copy_model(model), disc, mean, std, NNDSettings(),
-                                         inverse=InverseSettings(move_weight=100.0))
+                                         inverse=CLOSED_LOOP_INVERSE)
     meas = np.zeros((40, len(inst.inputs)))
     meas[:, :6] = te.outputs[:40]
     meas[:, 6] = 1.0
