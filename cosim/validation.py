@@ -40,9 +40,12 @@ from .commands.common import ProgressBar
 from .runner import json_safe, load_results, run_system
 from .validation_config import ValidationConfig
 
-# PD runs with the best gains of its documented sweep (never detuned to lose, docs/nmpc.md).
+# PD runs with the best gains of its documented sweep (never detuned to lose, docs/nmpc.md). NARX-NND runs with
+# its online adaptation on (docs/validation.md: in runs shorter than the adaptation window, 10 s, no update
+# can happen, and it acts as the fixed NARX inverse).
 CONTROLLER_PARAMETERS = {"pd": {name: getattr(SWEPT_BEST_PD, name) for name in
-                                ("pzt_kp", "pzt_kd", "attitude_kp", "attitude_kd", "derivative_filter")}}
+                                ("pzt_kp", "pzt_kd", "attitude_kp", "attitude_kd", "derivative_filter")},
+                         "narx": {"adaptation": True}}
 IMPULSE_CLOSED_LOOP = 10.0  # [N], the paper's mid-range impulse for the controller comparison
 
 

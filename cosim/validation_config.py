@@ -8,7 +8,7 @@ A TOML file may override any field; unknown keys are rejected by name:
     step = 0.01                      # communication step = controller sample time [s]
     open_loop_duration = 4.0         # [s]
     closed_loop_duration = 4.0       # [s]
-    controllers = ["pd", "nmpc"]     # of "pd", "nmpc", "narx"
+    controllers = ["pd", "nmpc", "narx"]   # of "pd", "nmpc", "narx" (NARX-NND: trained on the ROM first)
     seed = 1                         # sensor noise and random disturbances
     validity_amplitudes = [5.0, 20.0, 50.0, 100.0, 200.0, 400.0]   # [N] impulses for the ROM's validity limit
     settling_fraction = 0.1          # settling band as a fraction of the open-loop peak tip deflection
@@ -51,7 +51,7 @@ class ValidationConfig:
     step: float = 0.01
     open_loop_duration: float = 4.0
     closed_loop_duration: float = 4.0
-    controllers: list[str] = field(default_factory=lambda: ["pd", "nmpc"])
+    controllers: list[str] = field(default_factory=lambda: ["pd", "nmpc", "narx"])
     seed: int = 1
     amplitudes: dict[str, list[float]] = field(default_factory=lambda: {
         "impulse": [5.0, 20.0], "sine": [0.2, 1.0], "random": [0.1, 1.0]})

@@ -26,5 +26,6 @@ def test_demo_runs_the_default_validation_with_no_argument(tmp_path, monkeypatch
     out = capsys.readouterr().out
     assert "checks passed" in out and "report:" in out
     metrics = json.loads((tmp_path / "flexsat-demo" / "metrics.json").read_text())
-    assert set(metrics["closed_loop"]) == {"pd", "nmpc"}
+    assert set(metrics["closed_loop"]) == {"pd", "nmpc", "narx"}
+    assert "Fig. 7 / 8" in (tmp_path / "flexsat-demo" / "report.html").read_text()
     assert (tmp_path / "flexsat-demo" / "report.html").stat().st_size > 100_000

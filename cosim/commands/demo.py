@@ -17,8 +17,9 @@ def register(sub) -> None:
 
 def run(args) -> int:
     out = Path(args.out)
-    print("flexsat demo: the paper's satellite (Table I), ROM and Exudyn truth plant as FMUs, PD and NMPC "
-          "designed on the ROM, the paper's disturbances, through the co-simulation master ...", flush=True)
+    print("flexsat demo: the paper's satellite (Table I), ROM and Exudyn truth plant as FMUs, PD, NMPC and "
+          "NARX-NND designed (NARX: trained) on the ROM, the paper's disturbances, through the co-simulation "
+          "master ...", flush=True)
     report, metrics = Validation(ValidationConfig(), out).execute()
     print(summary_lines(report, metrics, out))
     return 0
