@@ -2,7 +2,7 @@
 
     /tmp/venv/bin/python bench/narx_training.py [--duration 60] [--adam-lr 1e-2] [--max-adam-seconds 300]
 
-1. Same record, split, network (paper configuration: lags 2/2, 10 ReLU) and initial weights. LM (lm.py)
+1. Same record, split, network (default configuration: lags 2/3, 10 ReLU) and initial weights. LM (lm.py)
    runs to its early stop; its best validation MSE is the target. Adam (full batch, the same loss) runs until
    its validation MSE reaches that target or a time limit. Printed: wall times, epochs, the ratio Adam / LM.
    Done for both training stages: series-parallel (one-step) loss from the initial weights, and the
