@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .commands import build_fmus, demo, modes, run, validate
+from .commands import build_fmus, demo, modes, narx, run, validate
 
-COMMANDS = [modes, demo, build_fmus, run, validate]
+COMMANDS = [modes, demo, build_fmus, run, validate, narx]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -40,18 +40,18 @@ from .commands.common import ProgressBar
 from .runner import json_safe, load_results, run_system
 from .validation_config import ValidationConfig
 
-# PD runs with the best gains of its documented sweep (never detuned to lose, docs/nmpc.md).
+# PD runs with the best gains of its documented sweep (never detuned to lose, docs/nmpc.md). NARX-NND runs with
+# its online adaptation on (docs/validation.md: in runs shorter than the adaptation window, 10 s, no update
+# can happen, and it acts as the fixed NARX inverse).
 CONTROLLER_PARAMETERS = {"pd": {name: getattr(SWEPT_BEST_PD, name) for name in
-                                ("pzt_kp", "pzt_kd", "attitude_kp", "attitude_kd", "derivative_filter")}}
+                                ("pzt_kp", "pzt_kd", "attitude_kp", "attitude_kd", "derivative_filter")},
+                         "narx": {"adaptation": True}}
 IMPULSE_CLOSED_LOOP = 10.0  # [N], the paper's mid-range impulse for the controller comparison
 
 
 def rom_params(nominal: parameters.SatelliteParams, stiffness_factor: float) -> parameters.SatelliteParams:
     """The parameter set the ROM (and every controller designed on it) is built from."""
-    if stiffness_factor == 1.0:
-        return nominal
-    beams = [dataclasses.replace(b, youngs_modulus=b.youngs_modulus * stiffness_factor) for b in nominal.beams]
-    return nominal.replace(beams=beams)
+    return nominal.with_beam_stiffness(stiffness_factor)
 
 
 def _source(kind: str, amplitude: float, params: parameters.SatelliteParams) -> dict:

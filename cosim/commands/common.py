@@ -1,5 +1,8 @@
-"""Helpers shared by the subcommands: loading a parameter set, printing a table."""
+"""Helpers shared by the subcommands: loading a parameter set, printing a table, a progress bar."""
 from __future__ import annotations
+
+import sys
+import time
 
 from plant import params as parameters
 
@@ -23,28 +26,34 @@ def format_table(header: list[str], rows: list[list]) -> str:
 class ProgressBar:
     """A one-line progress bar on stderr, drawn only when stderr is a terminal, at most every 0.1 s.
 
-    Call it as progress(k, n) after step k of n; `close()` ends the line."""
+    Call it as progress(k, n, *extra) after step k of n (extra values, e.g. a training MSE, are shown after the
+    count); the line ends when k reaches n or at `close()`."""
 
     def __init__(self, label: str, stream=None, width: int = 30):
-        import sys
         self.stream = stream or sys.stderr
         self.enabled = self.stream.isatty()
         self.label, self.width = label, width
         self._last = 0.0
+        self._open = False
 
-    def __call__(self, k: int, n: int) -> None:
-        import time
+    def __call__(self, k: int, n: int, *extra) -> None:
         if not self.enabled:
             return
         now = time.monotonic()
         if now - self._last < 0.1 and k < n:
             return
         self._last = now
-        filled = int(self.width * k / max(n, 1))
-        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {k}/{n}")
+        filled = int(self.width * min(k, n) / max(n, 1))
+        tail = "".join(f" {e:.4g}" if isinstance(e, float) else f" {e}" for e in extra)
+        tail += "   " if extra else ""           # clears what a longer previous tail left on the line
+        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {k}/{n}{tail}")
+        self._open = k < n
+        if not self._open:
+            self.stream.write("\n")
         self.stream.flush()
 
     def close(self) -> None:
-        if self.enabled:
+        if self.enabled and self._open:
             self.stream.write("\n")
             self.stream.flush()
+            self._open = False

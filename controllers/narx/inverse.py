@@ -1,0 +1,121 @@
+"""Inverse-dynamics control with the NARX model: the PZT voltages that drive the predicted output to zero.
+
+At sample t, with the output lags y(t), ..., y(t-dy+1) and the past inputs S(t-1), ..., S(t-ds+1), the command
+S(t) is held for `horizon` H samples and chosen as
+
+    S(t) = argmin_{v_min <= S <= v_max}  sum_{h=1..H} || y_hat(t+h | S) - y_d ||^2  +  lambda || S / S_max ||^2
+                                         + lambda_d || (S - S(t-1)) / S_max ||^2
+
+with y_hat the NARX network run in parallel (free-run) mode from the current lags (model.py, Rollout),
+y_d = 0 (zero vibration, all PZT sensors) [V], S_max = max |voltage limit|, lambda [V^2] the effort weight and
+lambda_d [V^2] the move weight (it keeps S(t) from switching rail to rail each sample, which the model, trained
+on levels held >= `hold_min`, has never seen and mispredicts).
+H = 1 is the literal one-step inverse of Eq. 33 (y(t+1) = y_d solved for S(t)); it is useless here because
+the one-step effect of 100 V is below 0.3 V on any sensor, not much above the 0.05 V noise (docs/narx.md),
+so the default holds S over a fraction of the first mode's period.
+
+y_hat is piecewise linear in S (ReLU network): the problem is solved by Gauss-Newton from S(t-1), each
+iteration a bounded linear least-squares problem in the n_s voltages (scipy lsq_linear, exact box
+constraint) followed by backtracking (a step is kept only if the true objective decreases), with
+dy_hat/dS from one batched rollout of S and S + delta e_i (delta = 1e-3 V: exact for a piecewise-linear
+network unless an activation kink lies within delta; torch.func.jacfwd gives the same to 1e-9 and costs 30x
+more here). The saturation limits are therefore respected exactly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.optimize import lsq_linear
+
+from .model import DTYPE, NARXModel
+
+
+@dataclass
+class InverseSettings:
+    horizon: int = 15              # H [samples]
+    effort_weight: float = 1.0     # lambda [V^2]
+    move_weight: float = 0.0       # lambda_d [V^2]
+    iterations: int = 3            # Gauss-Newton iterations
+
+    def validate(self) -> None:
+        if self.horizon < 1 or self.iterations < 1 or self.effort_weight < 0 or self.move_weight < 0:
+            raise ValueError(f"inverse settings: horizon, iterations >= 1 and effort_weight >= 0, got {self}")
+
+
+class NARXInverse:
+    """S(t) from the lag buffers by inverting the (current, possibly adapted) NARX model."""
+
+    def __init__(self, model: NARXModel, v_min, v_max, settings: InverseSettings | None = None):
+        self.model = model
+        self.settings = settings or InverseSettings()
+        self.settings.validate()
+        self.v_min, self.v_max = np.asarray(v_min, float), np.asarray(v_max, float)
+        self.s_max = np.maximum(np.abs(self.v_min), np.abs(self.v_max))
+        self._rollout = model.rollout(self.settings.horizon)
+        n = model.norm
+        self._y_std = torch.as_tensor(np.tile(n.y_std, self.settings.horizon), dtype=DTYPE)
+        self._y_mean = torch.as_tensor(np.tile(n.y_mean, self.settings.horizon), dtype=DTYPE)
+        self._s_mean = torch.as_tensor(n.s_mean, dtype=DTYPE)
+        self._s_std = torch.as_tensor(n.s_std, dtype=DTYPE)
+
+    def predict(self, y_lags, s_past, command) -> np.ndarray:
+        """Predicted outputs (H, n_y) [V] for `command` held over the horizon."""
+        with torch.no_grad():
+            command = torch.as_tensor(command, dtype=DTYPE).reshape(1, -1)
+            return self._predicted(self._fixed_part(y_lags, s_past), command).reshape(self.settings.horizon, -1).numpy()
+
+    def _fixed_part(self, y_lags, s_past):
+        m = self.model
+        zy = m.norm.y(np.asarray(y_lags, float)).ravel()
+        past = np.asarray(s_past, float).reshape(-1, m.n_s)[::-1]          # chronological
+        zs = m.norm.s(past).ravel() if past.size else np.zeros(0)
+        return torch.as_tensor(zy, dtype=DTYPE), torch.as_tensor(zs, dtype=DTYPE)
+
+    def _predicted(self, fixed, command: torch.Tensor) -> torch.Tensor:
+        """Predicted outputs (B, H n_y) [V] for commands (B, n_s) [V] held over the horizon."""
+        zy, zs_past = fixed
+        b = command.shape[0]
+        zs_now = ((command - self._s_mean) / self._s_std).repeat(1, self.settings.horizon)
+        x = torch.cat([zy.expand(b, -1), zs_past.expand(b, -1), zs_now], dim=1)
+        return self._rollout(x) * self._y_std + self._y_mean
+
+    def linearisation(self, y_lags, s_past, command) -> tuple[np.ndarray, np.ndarray]:
+        """(y_hat(S) (H n_y), dy_hat/dS (H n_y, n_s)) at S = command, by one batched rollout."""
+        fixed = self._fixed_part(y_lags, s_past)
+        n = self.model.n_s
+        batch = torch.as_tensor(np.vstack([command, command + self.delta * np.eye(n)]), dtype=DTYPE)
+        with torch.no_grad():
+            out = self._predicted(fixed, batch).numpy()
+        return out[0], (out[1:] - out[0]).T / self.delta
+
+    delta = 1e-3                   # [V]
+
+    def command(self, y_lags, s_past, previous=None) -> np.ndarray:
+        """S(t) [V]. y_lags (dy, n_y) newest first; s_past (ds - 1, n_s) = [S(t-1), S(t-2), ...]; previous =
+        S(t-1) (the move penalty's reference and the Gauss-Newton start; default zero)."""
+        s = self.settings
+        prev = np.zeros(self.model.n_s) if previous is None else np.asarray(previous, float)
+        S = np.clip(prev, self.v_min, self.v_max)
+        reg = np.sqrt(s.effort_weight) / self.s_max
+        move = np.sqrt(s.move_weight) / self.s_max
+        def objective(c, y_hat):
+            return float(np.sum(y_hat**2) + np.sum((reg * c) ** 2) + np.sum((move * (c - prev)) ** 2))
+
+        y0, G = self.linearisation(y_lags, s_past, S)
+        cost = objective(S, y0)
+        for _ in range(s.iterations):
+            A = np.vstack([G, np.diag(reg), np.diag(move)])
+            b = np.concatenate([G @ S - y0, np.zeros(len(S)), move * prev])
+            candidate = lsq_linear(A, b, bounds=(self.v_min, self.v_max), method="bvls").x
+            for _ in range(4):                              # backtracking: keep only descent steps
+                y_c, G_c = self.linearisation(y_lags, s_past, candidate)
+                c_cost = objective(candidate, y_c)
+                if c_cost < cost:
+                    break
+                candidate = 0.5 * (candidate + S)
+            else:
+                break
+            S, y0, G, cost = candidate, y_c, G_c, c_cost
+        return S

@@ -1,0 +1,408 @@
+"""NARX-NND controller (controllers/narx, docs/narx.md): data, Levenberg-Marquardt, model file, inverse
+control, discriminator-driven adaptation, closed loop against PD."""
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+import torch
+from torch.func import jacrev, vmap
+
+from controllers.closed_loop import simulate
+from controllers.narx.controller import NARXController
+from controllers.narx.design import CLOSED_LOOP_INVERSE
+from controllers.narx.data import CollectSettings, collect, lagged, load_dataset, save_dataset, split
+from controllers.narx.inverse import InverseSettings, NARXInverse
+from controllers.narx.lm import FlatParameters, LMSettings, train_lm
+from controllers.narx.model import DTYPE, NARXConfig, NARXModel, NARXNet, build
+from controllers.narx.nnd import NNDSettings, OnlineAdapter, train_discriminator
+from controllers.narx.training import TrainSettings, train
+from controllers.pd import PDController, PDGains
+from controllers.tuning import SWEPT_BEST_PD
+from cosim import metrics
+from cosim.cli import main
+from plant.disturbances import DisturbanceSet, Impulse, RandomVibration
+from plant.params import default_params
+from plant.rom_plant import ROMPlant
+from tests.conftest import REDUCED
+
+torch.set_num_threads(1)
+
+
+def stiffness(params, scale):
+    return params.with_beam_stiffness(scale)
+
+
+def record(params, duration, seed, driven=True):
+    return collect(params, CollectSettings(duration=duration, seed=seed, impulse_rate=0.0, driven=driven))
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return record(default_params(), 80.0, seed=3)
+
+
+@pytest.fixture(scope="module")
+def trained(nominal):
+    tr, va, te = split(nominal)
+    model = train(tr, va, NARXConfig(), TrainSettings(one_step_epochs=60, multistep_horizon=30, multistep_epochs=25))
+    return model, (tr, va, te)
+
+
+def copy_model(model):
+    m = NARXModel(model.config, model.norm, history=model.history)
+    m.net.load_state_dict(model.net.state_dict())
+    return m
+
+
+# --- Levenberg-Marquardt -------------------------------------------------------------------------------------
+def test_lm_reaches_teacher_network_far_faster_than_gradient_descent():
+    """A 1-6-1 tanh student fits a teacher of the same shape (zero loss reachable). LM gets to MSE < 1e-10 in
+    at most 30 epochs (measured: 14 epochs, 9.5e-11); plain gradient descent with the best of four step sizes
+    is still 1000 times worse after 3000 iterations (measured 1.2e-6): the curvature LM uses is the point."""
+    torch.manual_seed(1)
+    x = torch.linspace(-2, 2, 80, dtype=DTYPE).reshape(-1, 1)
+    teacher = NARXNet(1, 6, 1, "tanh")
+    with torch.no_grad():
+        t = teacher(x)
+    torch.manual_seed(2)
+    student = NARXNet(1, 6, 1, "tanh")
+    start = FlatParameters(student).get()
+    hist = train_lm(student, x, t, settings=LMSettings(epochs=150, goal=1e-10, min_grad=0.0))
+    assert hist.train_mse[-1] < 1e-10 or hist.stop_reason == "goal"
+    assert len(hist.train_mse) <= 150
+
+    best = np.inf
+    for lr in (0.3, 0.1, 0.03, 0.01):
+        gd = NARXNet(1, 6, 1, "tanh")
+        FlatParameters(gd).set(start)
+        opt = torch.optim.SGD(gd.parameters(), lr=lr)
+        for _ in range(3000):
+            opt.zero_grad()
+            loss = ((gd(x) - t) ** 2).mean()
+            loss.backward()
+            opt.step()
+        best = min(best, float(loss.detach()))
+    print("LM epochs", len(hist.train_mse), "MSE", hist.train_mse[-1], "GD best MSE", best)
+    assert len(hist.train_mse) <= 30
+    assert best > 1e3 * max(hist.train_mse[-1], 1e-14)
+
+
+def test_rollout_jacobian_equals_torch_func(nominal):
+    """Forward sensitivity propagation (model.Rollout) against torch.func's jacrev of the whole rollout."""
+    model = build(nominal.slice(0, 500), NARXConfig(output_lags=2, input_lags=3, hidden=5))
+    r = model.rollout(6)
+    x, _ = model.segment_pairs(nominal.slice(0, 500), 6, stride=40)
+    flat = FlatParameters(r)
+    theta = flat.get()
+    out, J = r.value_and_jacobian(theta, x)
+    ref = vmap(jacrev(lambda th, xi: flat.output(th, xi[None])[0]), in_dims=(None, 0))(theta, x)
+    assert torch.allclose(J, ref, atol=1e-10) and torch.allclose(out, r(x), atol=1e-12)
+
+
+# --- data ----------------------------------------------------------------------------------------------------
+def test_dataset_file_split_and_excitation(tmp_path, params):
+    s = CollectSettings(duration=2.0, seed=5, hold_min=0.05, hold_max=0.1, max_step=0.01)
+    data = collect(params, s)
+    path = save_dataset(data, tmp_path / "d.npz")
+    back = load_dataset(path)
+    assert np.array_equal(back.outputs, data.outputs) and back.settings["seed"] == 5
+    assert back.output_names[0] == "beam1.pzt1.sensor" and len(back.input_names) == params.n_patches
+    v_min, v_max = params.voltage_bounds()
+    assert np.all(data.inputs >= v_min) and np.all(data.inputs <= v_max)
+    # multi-level: piecewise constant with holds of 5-10 samples
+    changes = np.flatnonzero(np.any(np.diff(data.inputs, axis=0) != 0, axis=1))
+    assert len(changes) > 10
+    tr, va, te = split(data)
+    assert len(tr) + len(va) + len(te) == len(data) and tr.time[-1] < va.time[0] < te.time[0]
+    assert np.array_equal(collect(params, s).outputs, data.outputs)            # seeded
+    with pytest.raises(FileNotFoundError, match="no such dataset"):
+        load_dataset(tmp_path / "missing.npz")
+    with pytest.raises(ValueError, match="hold_max"):
+        collect(params, CollectSettings(duration=1, hold_min=0.2, hold_max=0.1))
+
+
+def test_data_integrator_step_is_accurate(params):
+    """max_step 0.01 (one Lawson-RK4 step per sample, used for data) against 2e-3 (the plant default):
+    noise-free outputs agree to 1e-3 of their range, far below the 0.05 V sensor noise."""
+    a = collect(params, CollectSettings(duration=3.0, seed=9, max_step=0.01, sensor_noise=False, driven=False))
+    b = collect(params, CollectSettings(duration=3.0, seed=9, max_step=2e-3, sensor_noise=False, driven=False))
+    assert np.max(np.abs(a.outputs - b.outputs)) < 1e-3 * np.ptp(b.outputs)
+
+
+def test_lagged_regressors_order():
+    y = np.arange(10.0).reshape(-1, 1)
+    s = 100 + np.arange(10.0).reshape(-1, 1)
+    phi, target = lagged(y, s, output_lags=2, input_lags=3)
+    assert phi[0].tolist() == [2, 1, 102, 101, 100] and target[0, 0] == 3
+
+
+# --- training ------------------------------------------------------------------------------------------------
+def test_training_reaches_stated_accuracy_and_free_runs(trained):
+    """Stated accuracy on a short record (80 s of ROM data: PZT multi-level excitation, sensor noise, tip random
+    vibration off as in every training record, 70/15/15 split; docs/narx.md). Default configuration (lags 2/3:
+    the sensors' feedthrough needs the third input lag). Measured: series-parallel validation MSE (normalised)
+    0.0012 (bound 0.005); after multi-step refinement free-run NRMSE on the test split against the driven outputs
+    0.26 / 0.27 root, 0.11 / 0.12 mid, 0.008 tip (bounds 0.45, 0.25, 0.05). The paper's training alone
+    (lags 2/2, series-parallel only) free-runs with 0.95 / 0.94 on the root sensors: more than twice the
+    refined model's error (physics.md's warning, measured)."""
+    model, (tr, va, te) = trained
+    h = model.history
+    assert min(h["one_step"]["val_mse"]) < 0.005
+    assert h["multi_step"]["stop_reason"] in ("validation", "epochs")
+    result = model.evaluate(te)
+    free = np.array(result["free_run_nrmse"])
+    assert np.all(free[[0, 3]] < 0.45) and np.all(free[[1, 4]] < 0.25) and np.all(free[[2, 5]] < 0.05), free
+    assert result["one_step_mse_normalised"] < 0.005
+
+    paper_only = train(tr, va, NARXConfig(output_lags=2, input_lags=2, hidden=10),
+                       TrainSettings(one_step_epochs=60, multistep_horizon=0))
+    with np.errstate(all="ignore"):
+        free_paper = np.array(paper_only.evaluate(te)["free_run_nrmse"])
+    assert not np.mean(free_paper[[0, 3]]) < 2 * np.mean(free[[0, 3]]), (free_paper, free)
+
+
+@pytest.fixture(scope="module")
+def trained_long():
+    data = record(default_params(), 100.0 if REDUCED else 200.0, seed=7)
+    tr, va, te = split(data)
+    model = train(tr, va, NARXConfig(), TrainSettings(one_step_epochs=100, multistep_horizon=30, multistep_epochs=60))
+    return model, (tr, va, te)
+
+
+@pytest.mark.validation
+def test_training_on_long_record_free_runs(trained_long):
+    """200 s disturbance-free record (default configuration: lags 2/3, 10 ReLU): free-run NRMSE < 0.45 on root
+    and mid sensors (measured 0.29 / 0.28 root, 0.17 / 0.18 mid, 0.005 tip). Reduced (100 s record): root
+    < 0.8, mid < 0.4 (measured 0.46 / 0.53 root, 0.22 / 0.23 mid, 0.009 tip)."""
+    model, (_, _, te) = trained_long
+    free = np.array(model.evaluate(te)["free_run_nrmse"])
+    print("free-run NRMSE", free.round(3))
+    if REDUCED:
+        assert np.all(free[[1, 4]] < 0.4) and np.all(free[[0, 3]] < 0.8), free
+    else:
+        assert np.all(free[[0, 1, 3, 4]] < 0.45), free
+
+
+def test_model_file_round_trip(trained, tmp_path):
+    model, (_, _, te) = trained
+    path = model.save(tmp_path / "m.pt")
+    back = NARXModel.load(path)
+    assert np.allclose(back.one_step(te), model.one_step(te), atol=0, rtol=0)
+    assert back.config == model.config and back.history["one_step"]["val_mse"] == model.history["one_step"]["val_mse"]
+    (tmp_path / "bad.pt").write_bytes(b"not a model")
+    with pytest.raises(ValueError, match="not a flexsat NARX model"):
+        NARXModel.load(tmp_path / "bad.pt")
+
+
+# --- inverse control -----------------------------------------------------------------------------------------
+def test_inverse_respects_limits_and_lowers_predicted_vibration(trained, params):
+    model, (_, _, te) = trained
+    v_min, v_max = params.voltage_bounds()
+    inv = NARXInverse(model, v_min, v_max, InverseSettings(horizon=20, effort_weight=1.0))
+    k = 400
+    y_lags = te.outputs[k - 1::-1][:2]
+    s_past = te.inputs[k - 2::-1][: model.config.input_lags - 1]
+    S = inv.command(y_lags, s_past)
+    assert np.all(S >= v_min - 1e-9) and np.all(S <= v_max + 1e-9)
+    def cost(c):
+        return float(np.sum(inv.predict(y_lags, s_past, c) ** 2) + np.sum((c / 100) ** 2))
+    assert cost(S) < cost(np.zeros(6))
+    for trial in np.random.default_rng(0).normal(0, 2.0, (20, 6)):          # a local optimum inside the box
+        assert cost(S) <= cost(np.clip(S + trial, v_min, v_max)) + 1e-6
+
+
+def test_controller_block_state_round_trip(trained, params):
+    model, _ = trained
+    ctrl = NARXController(params, model, InverseSettings(horizon=10))
+    assert ctrl.output_names[-1] == "hub.wheel_torque_z" and ctrl.input_names[0] == "beam1.pzt1.sensor"
+    plant = ROMPlant(params, max_step=0.01, seed=2)
+    dist = DisturbanceSet([Impulse("beam1.force1", 10.0, start=0.0)])
+    tr = simulate(plant, ctrl, 0.3, 0.01, dist)
+    assert np.all(np.abs(tr.commands[:, :6]) <= 100.0 + 1e-9) and np.any(np.abs(tr.commands[:, :6]) > 1.0)
+    state = ctrl.get_state()
+    y = plant.outputs()[: len(ctrl.input_names)]
+    first = [ctrl.step(0.3 + 0.01 * k, 0.01, y).copy() for k in range(3)]
+    ctrl.set_state(state)
+    again = [ctrl.step(0.3 + 0.01 * k, 0.01, y).copy() for k in range(3)]
+    assert np.allclose(first, again, atol=1e-12)
+    with pytest.raises(ValueError, match="do not match"):
+        NARXController(dataclasses.replace(params, beams=params.beams[:1]), model)
+
+
+# --- NND adaptation ------------------------------------------------------------------------------------------
+def multistep_error(model, data, horizon=30):
+    x, t = model.segment_pairs(data, horizon, horizon // 2)
+    with torch.no_grad():
+        return float(((model.rollout(horizon)(x) - t) ** 2).mean())
+
+
+@pytest.fixture(scope="module")
+def discriminator(trained):
+    model, (_, va, _) = trained
+    params = default_params()
+    mismatch = [record(stiffness(params, a), 30.0, seed=31 + k, driven=False) for k, a in enumerate((0.85, 1.15))]
+    return train_discriminator(model, va, mismatch)
+
+
+def test_nnd_detects_plant_change_and_adaptation_lowers_prediction_error(trained, discriminator, params):
+    """Discriminator trained on the nominal validation split (label 0) and on plants with beam stiffness x0.85
+    and x1.15 (label 1). The plant then changes to stiffness x1.2 (not a training case); driven by the same
+    kind of excitation, the adapter updates online. Checked: the discriminator flags the changed plant
+    (mean p > 0.5) and not the nominal one (mean p < 0.5, no update); after adaptation the multi-step
+    prediction error on a later, unseen stretch of the changed plant is lower than the unadapted model's."""
+    model, _ = trained
+    disc, mean, std, accuracy = discriminator
+    assert accuracy > 0.9
+
+    changed = record(stiffness(params, 1.2), 50.0, seed=21, driven=False)
+    adapt_part, later = changed.slice(0, 4000), changed.slice(4000, 5000)
+    work = NARXModel(model.config, model.norm, history={})
+    work.net.load_state_dict(model.net.state_dict())
+    adapter = OnlineAdapter(work, disc, mean, std, NNDSettings())
+    ps = []
+    for k in range(len(adapt_part)):
+        adapter.observe_pair(adapt_part.outputs[k], adapt_part.inputs[k - 1] if k else np.zeros(6))
+        ps.append(adapter.probability)
+    before, after = multistep_error(model, later), multistep_error(work, later)
+    assert np.mean(ps[200:1000]) > 0.5 and adapter.updates >= 3
+    assert after < 0.95 * before, (before, after)
+
+    quiet = OnlineAdapter(NARXModel(model.config, model.norm, net=None), disc, mean, std)
+    quiet.model.net.load_state_dict(model.net.state_dict())
+    nominal_part = record(params, 12.0, seed=22, driven=False)
+    qs = []
+    for k in range(len(nominal_part)):
+        quiet.observe_pair(nominal_part.outputs[k], nominal_part.inputs[k - 1] if k else np.zeros(6))
+        qs.append(quiet.probability)
+    assert np.mean(qs[200:]) < 0.5
+
+
+# --- closed loop ---------------------------------------------------------------------------------------------
+def closed_loop_rms(plant_params, controller, duration):
+    """Mean over both beams of the RMS tip deflection [m]: 10 N and -15 N tip impulses (at 0.1 s and half
+    time), random vibration std 0.1 N / 5 Hz at both tips, sensor noise (the paper's section V.A)."""
+    dist = DisturbanceSet([Impulse("beam1.force1", 10.0, start=0.1), Impulse("beam2.force1", -15.0, start=duration / 2),
+                           RandomVibration("beam1.force1", 0.1, 5.0, duration=duration + 1, seed=11),
+                           RandomVibration("beam2.force1", 0.1, 5.0, duration=duration + 1, seed=12)])
+    tr = simulate(ROMPlant(plant_params, max_step=0.01, seed=1), controller, duration, 0.01, dist)
+    return float(np.mean([metrics.rms(tr.output(f"beam{i}.tip_deflection")) for i in (1, 2)]))
+
+
+@pytest.mark.validation
+def test_closed_loop_nominal_narx_beats_pd(trained_long, params):
+    """Nominal plant: the NARX inverse (no adaptation) damps better than the swept-best PD (SWEPT_BEST_PD).
+    Measured (30 s, 200 s training record): RMS tip 5.24 / 5.11 mm (beam 1 / 2) against PD 5.55 / 5.43 mm
+    (ratio 0.944, bound 0.97), open loop 13.4 mm. Reduced (10 s, 100 s training record) the advantage is not
+    there: NARX 9.45 mm against PD 7.81 mm (mean of both beams); the reduced form checks only that the NARX
+    damps against open loop (measured 9.45 / 13.36 mm = 0.71, bound 0.85)."""
+    model, _ = trained_long
+    duration = 10.0 if REDUCED else 30.0
+    pd = closed_loop_rms(params, PDController(params, SWEPT_BEST_PD), duration)
+    narx = closed_loop_rms(params, NARXController(params, copy_model(model), CLOSED_LOOP_INVERSE), duration)
+    if REDUCED:
+        open_loop = closed_loop_rms(params, PDController(params, PDGains(0.0, 0.0, SWEPT_BEST_PD.attitude_kp,
+                                                                          SWEPT_BEST_PD.attitude_kd)), duration)
+        print(json.dumps({"open_rms_tip_m": open_loop, "pd_rms_tip_m": pd, "narx_fixed_rms_tip_m": narx}))
+        assert narx < 0.85 * open_loop, (narx, open_loop)
+    else:
+        print(json.dumps({"pd_rms_tip_m": pd, "narx_fixed_rms_tip_m": narx}))
+        assert narx < 0.97 * pd, (narx, pd)
+
+
+@pytest.mark.validation
+@pytest.mark.xfail(strict=True, reason="paper's claim not reproduced: under stiffness -20 % the adaptive NARX "
+                                       "damps worse than PD and than itself without adaptation (docs/narx.md)")
+def test_closed_loop_under_uncertainty_adaptive_narx_beats_pd_and_fixed(trained_long, params):
+    """The paper's claim, tested as stated: plant with beam stiffness x0.8 (model uncertainty), the paper's
+    disturbances; adaptive NARX-NND < swept-best PD and < the same controller with adaptation off (RMS tip).
+    Measured (30 s, 200 s training record): PD 5.95 / 5.78 mm, NARX fixed 6.35 / 6.31 mm, NARX-NND adaptive
+    7.69 / 7.59 mm (14 updates). The NARX's small advantage on the nominal plant (5.2 vs 5.5 mm) is lost to the
+    mismatch, and the online updates on closed-loop data make the control worse (docs/narx.md). Reduced (10 s,
+    100 s record): PD 9.91 mm, fixed 11.72 mm, adaptive 11.72 mm (no update: the 10 s window fills at the end)."""
+    model, (_, va, _) = trained_long
+    duration = 10.0 if REDUCED else 30.0
+    plant_params = stiffness(params, 0.8)
+    mismatch = [record(stiffness(params, a), 30.0, seed=31 + k, driven=False) for k, a in enumerate((0.85, 1.15))]
+    pd = closed_loop_rms(plant_params, PDController(params, SWEPT_BEST_PD), duration)
+    fixed = closed_loop_rms(plant_params, NARXController(params, copy_model(model), CLOSED_LOOP_INVERSE), duration)
+    adaptive = closed_loop_rms(plant_params, NARXController.adaptive_from_data(
+        params, copy_model(model), va, mismatch, inverse=CLOSED_LOOP_INVERSE), duration)
+    print(json.dumps({"pd_rms_tip_m": pd, "narx_fixed_rms_tip_m": fixed, "narx_adaptive_rms_tip_m": adaptive}))
+    assert adaptive < pd and adaptive < fixed
+
+
+# --- FMU ---------------------------------------------------------------------------------------------------
+def test_narx_fmu_matches_the_block_and_rolls_back(trained, discriminator, params, tmp_path):
+    """The narx_controller FMU (model and discriminator in its resources) under fmpy: the same commands as the
+    in-process controller for the same measurements, and get/set FMU state restores lag buffers and the
+    adaptation state (identical commands after a rollback)."""
+    from fmus.build import build_fmu
+    from controllers.narx.nnd import save_discriminator
+    from tests.test_fmus import Instance
+
+    model, (_, _, te) = trained
+    disc, mean, std, _ = discriminator
+    files = {"narx_model.pt": model.save(tmp_path / "m.pt"),
+             "narx_nnd.pt": save_discriminator(tmp_path / "d.pt", disc, mean, std, NNDSettings())}
+    fmu = build_fmu("narx_controller", tmp_path / "fmu", params, resources=files)
+    inst = Instance(fmu, "narx", tmp=tmp_path / "x")
+    ref = NARXController.with_adaptation(params, copy_model(model), disc, mean, std, NNDSettings(),
+                                         inverse=CLOSED_LOOP_INVERSE)
+    meas = np.zeros((40, len(inst.inputs)))
+    meas[:, :6] = te.outputs[:40]
+    meas[:, 6] = 1.0
+    rows = []
+    for k in range(40):
+        inst.set(ref.input_names, meas[k])
+        inst.slave.doStep(k * 0.01, 0.01)
+        rows.append(inst.get(ref.output_names))
+    expected = [ref.step(k * 0.01, 0.01, meas[k]).copy() for k in range(40)]
+    np.testing.assert_allclose(rows, expected, rtol=0, atol=1e-9)
+    assert np.any(np.abs(np.array(rows)[:, :6]) > 1.0)
+
+    saved = inst.slave.getFMUstate()
+    def run():
+        out = []
+        for k in range(40, 45):
+            inst.set(ref.input_names, meas[k - 40] * 0.5)
+            inst.slave.doStep(k * 0.01, 0.01)
+            out.append(inst.get(ref.output_names))
+        return np.array(out)
+    first = run()
+    inst.slave.setFMUstate(saved)
+    np.testing.assert_array_equal(run(), first)
+    inst.slave.freeFMUstate(saved)
+    inst.close()
+
+
+# --- CLI -----------------------------------------------------------------------------------------------------
+def test_cli_collect_train_evaluate(tmp_path, capsys):
+    data, model = tmp_path / "d.npz", tmp_path / "m.pt"
+    assert main(["narx", "collect", "--out", str(data), "--duration", "6", "--seed", "4"]) == 0
+    assert main(["narx", "train", "--data", str(data), "--out", str(model), "--epochs", "3", "--horizon", "5"]) == 0
+    capsys.readouterr()
+    assert main(["narx", "evaluate", "--model", str(model), "--data", str(data), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["free_run_nrmse"]) == 6 and out["one_step_mse"] > 0
+    assert main(["narx", "train", "--data", str(tmp_path / "none.npz"), "--out", str(model)]) == 2
+    assert "no such dataset" in capsys.readouterr().err
+
+
+# --- default design ------------------------------------------------------------------------------------------
+def test_default_design_is_deterministic_and_writes_the_fmu_resources(params, tmp_path):
+    """design.design_controller (the validation's NARX) on a tiny budget, twice with one seed: identical
+    weights and discriminator; another seed gives other weights; the files load as model and discriminator."""
+    from controllers.narx.design import DesignSettings, design_controller
+    from controllers.narx.nnd import load_discriminator
+
+    tiny = DesignSettings(duration=6.0, one_step_epochs=3, multistep_horizon=5, multistep_epochs=2,
+                          mismatch_duration=4.0)
+    runs = [design_controller(params, tmp_path / name, seed, tiny) for name, seed in (("a", 4), ("b", 4), ("c", 5))]
+    nets = [NARXModel.load(r.model_file).net.state_dict() for r in runs]
+    discs = [load_discriminator(r.discriminator_file)[0].state_dict() for r in runs]
+    assert all(torch.equal(nets[0][k], nets[1][k]) for k in nets[0])
+    assert all(torch.equal(discs[0][k], discs[1][k]) for k in discs[0])
+    assert not all(torch.equal(nets[0][k], nets[2][k]) for k in nets[0])
+    assert len(runs[0].metrics["free_run_nrmse"]) == 6
+    assert json.loads((tmp_path / "a" / "narx_design.json").read_text())["seed"] == 4
