@@ -250,7 +250,7 @@ class Validation:
     def _paper_figures(self, runs) -> None:
         r = self.report
         pairs = [("nmpc", "Fig. 5 / 6", "NMPC vs PD"),
-                 ("narx", "Fig. 7 / 8", "NARX-NND vs PD under model uncertainty (truth plant)")]
+                 ("narx", "Fig. 7 / 8", "NARX-NND vs PD, truth plant (model uncertainty)")]
         for ctrl, fig, title in pairs:
             if ctrl not in self.config.controllers or "pd" not in self.config.controllers:
                 continue
