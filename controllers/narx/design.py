@@ -6,8 +6,9 @@ Deterministic for a given parameter set and seed (seeded records, weight initial
 on one thread), and bounded: a fixed record length and fixed epoch limits (defaults below: about 30 s of wall
 time on the project's 2-core machine, measured in docs/narx.md). Steps:
 
-1. a training record of `duration` s on the ROM of `params` (data.collect, the paper's tip random vibration,
-   sensor noise, PZT multi-level excitation; seed `seed`), split 70/15/15;
+1. a training record of `duration` s on the ROM of `params` (data.collect's defaults: PZT multi-level
+   excitation and sensor noise, without the tip random vibration that cannot be predicted from the inputs,
+   docs/narx.md; seed `seed`), split 70/15/15;
 2. training.train with the default configuration (model.NARXConfig: lags 2/3, 10 ReLU) and bounded epochs;
 3. records of the design-time uncertainty set (beam stiffness x `mismatch_stiffness`, `mismatch_duration` s
    each, no twin) and nnd.train_discriminator on them against the nominal validation split.
