@@ -133,7 +133,6 @@ class SensorParams:
 class DisturbanceParams:
     """Defaults for the paper's disturbance scenarios (section V.A) where it leaves values open."""
     impulse_duration: float = 0.01    # [s]: a 5-20 N force must be a short pulse (see docs/model.md)
-    impulse_station: float = 1.0      # [m] along the beam (tip)
     random_std: float = 0.1           # [N], white noise std
     random_bandwidth: float = 5.0     # [Hz]
     sine_frequency: float = 1.0       # [Hz], paper range 0.5-2

@@ -190,18 +190,7 @@ class NARXModel:
         target = np.stack([zy[starts + j] for j in range(1, horizon + 1)], axis=1).reshape(len(starts), -1)
         return (torch.as_tensor(np.hstack([y_part, s_part]), dtype=DTYPE), torch.as_tensor(target, dtype=DTYPE))
 
-    def regressor(self, y_lags, s_lags) -> torch.Tensor:
-        """phi from physical lag buffers y_lags (dy, n_y) = [y(t), y(t-1), ...], s_lags (ds, n_s) = [S(t), ...]."""
-        return torch.as_tensor(np.concatenate([self.norm.y(y_lags).ravel(), self.norm.s(s_lags).ravel()]),
-                               dtype=DTYPE)
-
     # --- predictions -----------------------------------------------------------------------------------------
-    def predict_next(self, y_lags, s_lags) -> np.ndarray:
-        """y(t+1) [V] from physical lag buffers."""
-        with torch.no_grad():
-            z = self.net(self.regressor(y_lags, s_lags).unsqueeze(0))[0].numpy()
-        return self.norm.y_inverse(z)
-
     def one_step(self, data: Dataset) -> np.ndarray:
         """Series-parallel predictions of y[m:] (m = max lag) [V]."""
         phi, _ = self.training_pairs(data)
