@@ -123,7 +123,7 @@ def test_dataset_file_split_and_excitation(tmp_path, params):
 
 
 def test_data_integrator_step_is_accurate(params):
-    """max_step 0.01 (one Lawson-RK4 step per sample, used for data) against 2e-3 (the plant default):
+    """max_step 0.01 (one ETDRK4 step per sample, the plant default, used for data) against a finer 2e-3:
     noise-free outputs agree to 1e-3 of their range, far below the 0.05 V sensor noise."""
     a = collect(params, CollectSettings(duration=3.0, seed=9, max_step=0.01, sensor_noise=False, driven=False))
     b = collect(params, CollectSettings(duration=3.0, seed=9, max_step=2e-3, sensor_noise=False, driven=False))

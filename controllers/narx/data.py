@@ -33,7 +33,7 @@ from controllers.pd import PDController, PDGains
 from plant import ports
 from plant.disturbances import DisturbanceSet, Impulse, RandomVibration, Sinusoid
 from plant.params import SatelliteParams
-from plant.rom_plant import ROMPlant
+from plant.rom_plant import DEFAULT_MAX_STEP, ROMPlant
 
 
 @dataclass
@@ -41,7 +41,7 @@ class CollectSettings:
     """Generator settings of one record (saved with it)."""
     duration: float = 200.0            # [s]
     dt: float = 0.01                   # sample time [s] (the controller's)
-    max_step: float = 0.01             # ROM integrator step bound [s] (docs/narx.md: accuracy check)
+    max_step: float = DEFAULT_MAX_STEP  # ROM integrator step bound [s] (docs/narx.md: accuracy check)
     seed: int = 0
     voltage_fraction: float = 1.0      # excitation levels within this fraction of the PZT voltage limits
     hold_min: float = 0.02             # [s]
