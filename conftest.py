@@ -1,4 +1,4 @@
-"""Makes the project's top-level packages importable when pytest runs from a checkout without install.
+"""Test-wide settings (the package itself is imported as installed: `pip install -e ".[dev]"`).
 
 BLAS is held to one thread: the models here are small (tens of states), and threads fighting over small
 matrices made the NMPC step ten times slower on a 2-core machine (docs/nmpc.md).

@@ -23,15 +23,14 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
-from fmpy import extract  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy import extract
+from fmpy.fmi2 import FMU2Slave
 
-from cosim.master import Master  # noqa: E402
-from cosim.recorder import Recorder  # noqa: E402
-from cosim.system import check_system, parse_system  # noqa: E402
-from tests.cfmu.build import build_c_fmu  # noqa: E402
+from flexsat.cosim.master import Master
+from flexsat.cosim.recorder import Recorder
+from flexsat.cosim.system import check_system, parse_system
+from tests.cfmu.build import build_c_fmu
 
 ROM_PD = """
 [system]

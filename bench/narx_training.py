@@ -17,24 +17,22 @@ import argparse
 import copy
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+import numpy as np
+import torch
 
-from controllers.narx.controller import NARXController  # noqa: E402
-from controllers.narx.data import CollectSettings, collect, split  # noqa: E402
-from controllers.narx.inverse import InverseSettings  # noqa: E402
-from controllers.narx.lm import LMSettings, train_lm  # noqa: E402
-from controllers.narx.model import NARXConfig, build  # noqa: E402
-from controllers.narx.nnd import train_discriminator  # noqa: E402
-from controllers.narx.training import TrainSettings, train  # noqa: E402
-from controllers.pd import PDController  # noqa: E402
-from plant.disturbances import DisturbanceSet, Impulse, RandomVibration  # noqa: E402
-from plant.params import default_params  # noqa: E402
-from plant.rom_plant import ROMPlant  # noqa: E402
+from flexsat.controllers.narx.controller import NARXController
+from flexsat.controllers.narx.data import CollectSettings, collect, split
+from flexsat.controllers.narx.inverse import InverseSettings
+from flexsat.controllers.narx.lm import LMSettings, train_lm
+from flexsat.controllers.narx.model import NARXConfig, build
+from flexsat.controllers.narx.nnd import train_discriminator
+from flexsat.controllers.narx.training import TrainSettings, train
+from flexsat.controllers.pd import PDController
+from flexsat.plant.disturbances import DisturbanceSet, Impulse, RandomVibration
+from flexsat.core.params import default_params
+from flexsat.plant.rom_plant import ROMPlant
 
 
 def adam_to_target(net, x, t, xv, tv, target, lr, max_seconds):

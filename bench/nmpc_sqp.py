@@ -11,19 +11,17 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import sys  # noqa: E402
-from pathlib import Path  # noqa: E402
+import sys
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from controllers.closed_loop import simulate  # noqa: E402
-from controllers.nmpc import NMPCController, NMPCSettings  # noqa: E402
-from controllers.tuning import impulse_disturbance, tip_rms  # noqa: E402
-from plant.params import default_params  # noqa: E402
-from plant.rom import CoupledROM  # noqa: E402
-from plant.rom_plant import ROMPlant  # noqa: E402
+from flexsat.controllers.closed_loop import simulate
+from flexsat.controllers.nmpc import NMPCController, NMPCSettings
+from flexsat.controllers.tuning import impulse_disturbance, tip_rms
+from flexsat.core.params import default_params
+from flexsat.plant.rom import CoupledROM
+from flexsat.plant.rom_plant import ROMPlant
 
 
 def closed_loop_cost(tr, ctrl, params) -> float:

@@ -11,18 +11,16 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import sys  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import sys
+import time
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from controllers.nmpc import NMPCController, NMPCSettings  # noqa: E402
-from controllers.qp import kkt_residual, make_solver  # noqa: E402
-from controllers.tuning import run_impulse  # noqa: E402
-from plant.params import default_params  # noqa: E402
+from flexsat.controllers.nmpc import NMPCController, NMPCSettings
+from flexsat.controllers.qp import kkt_residual, make_solver
+from flexsat.controllers.tuning import run_impulse
+from flexsat.core.params import default_params
 
 
 def stats(samples):

@@ -12,8 +12,8 @@ import time
 
 import numpy as np
 
-from plant.params import default_params
-from plant.rom import CoupledROM
+from flexsat.core.params import default_params
+from flexsat.plant.rom import CoupledROM
 
 
 def rk4(rom, x, h, n):

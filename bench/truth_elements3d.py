@@ -15,21 +15,19 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import exudyn as exu  # noqa: E402
-from exudyn.itemInterface import (GenericJoint, MarkerBodyRigid, MarkerNodeCoordinate, MarkerNodeRigid,  # noqa: E402
+import exudyn as exu
+from exudyn.itemInterface import (GenericJoint, MarkerBodyRigid, MarkerNodeCoordinate, MarkerNodeRigid,
                                   NodePointGround, NodePointSlope1, NodePointSlope23, NodeRigidBodyEP,
                                   ObjectANCFBeam, ObjectANCFCable, ObjectBeamGeometricallyExact,
                                   ObjectConnectorCoordinate, ObjectGround)
 
-from plant.modes import cantilever_frequencies  # noqa: E402
-from plant.params import default_params  # noqa: E402
-from plant.truth_build3d import beam_section, strip_section_constants  # noqa: E402
+from flexsat.plant.modes import cantilever_frequencies
+from flexsat.core.params import default_params
+from flexsat.plant.truth_build3d import beam_section, strip_section_constants
 
 
 def clamp_coordinates(mbs, node, count):

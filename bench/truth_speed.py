@@ -11,13 +11,11 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from plant.params import default_params  # noqa: E402
-from plant.rom_plant import ROMPlant  # noqa: E402
-from plant.truth import DEFAULT_TIME_STEP, TruthPlant  # noqa: E402
+from flexsat.core.params import default_params
+from flexsat.plant.rom_plant import ROMPlant
+from flexsat.plant.truth import DEFAULT_TIME_STEP, TruthPlant
 
 INPUTS = {"beam1.pzt1.voltage": 50.0, "beam1.force1": 1.0}
 

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from plant import ports
-from plant.block import Block
-from plant.params import SatelliteParams
+from flexsat.core import ports
+from flexsat.core.block import Block
+from flexsat.core.params import SatelliteParams
 
 
 class Controller(Block):

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant.block import Block
-from plant.disturbances import DisturbanceSet
+from flexsat.core.block import Block
+from flexsat.plant.disturbances import DisturbanceSet
 
 
 @dataclass

@@ -36,9 +36,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant.kinematics import attitude_error, skew
-from plant.params import SatelliteParams
-from plant.rom import CoupledROM, discretize
+from flexsat.plant.kinematics import attitude_error, skew
+from flexsat.core.params import SatelliteParams
+from flexsat.plant.rom import CoupledROM, discretize
 
 ATTITUDE_SCALE = 1e-3     # [rad]
 RATE_SCALE = 1e-2         # [rad/s]

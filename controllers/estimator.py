@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant.rom import discretize
+from flexsat.plant.rom import discretize
 
 from .control_model import ControlModel, DiscreteModel
 

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from plant.params import SatelliteParams
+from flexsat.core.params import SatelliteParams
 
 from .base import Controller
 from .control_model import ControlModel, DiscreteModel

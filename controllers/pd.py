@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant.kinematics import attitude_error
-from plant.params import SatelliteParams
+from flexsat.plant.kinematics import attitude_error
+from flexsat.core.params import SatelliteParams
 
 from .base import Controller
 

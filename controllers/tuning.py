@@ -11,10 +11,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from cosim import metrics
-from plant.disturbances import DisturbanceSet, Impulse
-from plant.params import SatelliteParams
-from plant.rom_plant import ROMPlant
+from flexsat.core import metrics
+from flexsat.plant.disturbances import DisturbanceSet, Impulse
+from flexsat.core.params import SatelliteParams
+from flexsat.plant.rom_plant import ROMPlant
 
 from .closed_loop import Trajectory, simulate
 from .pd import PDController, PDGains

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-from plant.disturbances import DisturbanceSet
+from flexsat.plant.disturbances import DisturbanceSet
 
 from .recorder import Recorder
 from .slave import Slave, StepDiscarded, type_category

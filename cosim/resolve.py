@@ -1,12 +1,12 @@
 """Where an FMU of a system file comes from: a path to an .fmu, or the name of one of ours, built on demand.
 
     fmu = "models/controller.fmu"   a file, relative to the system file (any tool's FMU)
-    fmu = "rom_plant"               one of ours (fmus.build.REGISTRY), built by `fmus.build.build_fmu` into
+    fmu = "rom_plant"               one of ours (flexsat.fmus.build.REGISTRY), built by `build_fmu` into
                                     the FMU cache and reused while the project's sources are unchanged
 
 The cache folder is, in this order: the `fmu_dir` argument (`flexsat run --fmu-cache`), the environment
 variable FLEXSAT_FMU_CACHE, ~/.cache/flexsat/fmus. Each build lands in `<cache>/<name>-<hash>/<name>.fmu`, the
-hash covering the source files of plant/, controllers/ and fmus/ (a changed model gives a new FMU).
+hash covering the source files of the layers that the FMUs bundle (core/, plant/, controllers/, fmus/) (a changed model gives a new FMU).
 """
 from __future__ import annotations
 
@@ -15,12 +15,11 @@ import os
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-SOURCE_PACKAGES = ("plant", "controllers", "fmus")
+import flexsat
 
 
 def builtin_names() -> list[str]:
-    from fmus.build import fmu_names
+    from flexsat.fmus.build import fmu_names
     return fmu_names()
 
 
@@ -33,10 +32,11 @@ def cache_dir(fmu_dir=None) -> Path:
 
 def source_hash() -> str:
     h = hashlib.sha256()
-    for package in SOURCE_PACKAGES:
-        for f in sorted((ROOT / package).rglob("*")):
+    for layer in flexsat.layers_up_to("fmus"):
+        root = flexsat.layer_dir(layer)
+        for f in sorted(root.rglob("*")):
             if f.is_file() and f.suffix in (".py", ".toml", ".c", ".h"):
-                h.update(str(f.relative_to(ROOT)).encode())
+                h.update(f"{layer}/{f.relative_to(root)}".encode())
                 h.update(f.read_bytes())
     return h.hexdigest()[:12]
 
@@ -54,7 +54,7 @@ def resolve_fmu(ref: str, base_dir: Path, fmu_dir=None) -> Path:
     folder = cache_dir(fmu_dir) / f"{ref}-{source_hash()}"
     target = folder / f"{ref}.fmu"
     if not target.is_file():
-        from fmus.build import build_fmu
+        from flexsat.fmus.build import build_fmu
         folder.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=folder, prefix=".build-") as tmp:
             built = build_fmu(ref, tmp)

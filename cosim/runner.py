@@ -23,9 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from plant.params import PatchParams
+from flexsat.core.params import PatchParams
 
-from . import metrics, scenarios
+from flexsat.core import metrics
+from . import scenarios
 from .master import Master, RunResult
 from .recorder import Recorder, package_versions
 from .system import CheckedSystem, check_system, load_system

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from plant.disturbances import Impulse, RandomVibration, Sinusoid
-from plant.params import DisturbanceParams
+from flexsat.plant.disturbances import Impulse, RandomVibration, Sinusoid
+from flexsat.core.params import DisturbanceParams
 
 KINDS = {"impulse": Impulse, "sine": Sinusoid, "random": RandomVibration}
 

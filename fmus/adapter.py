@@ -38,11 +38,11 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.variables import Boolean, Integer, Real
 
-from plant import params as parameters
-from plant.block import Block
+from flexsat.core import params as parameters
+from flexsat.core.block import Block
 
 from . import parameters as flat_parameters
-from .units import unit_definitions
+from flexsat.core.units import unit_definitions
 
 PARAMS_RESOURCE = "flexsat_params.toml"
 

@@ -2,8 +2,9 @@
 
 Each FMU is built by pythonfmu from its slave script (REGISTRY: FMU name -> module of fmus/), with
     resources/flexsat_params.toml   the parameter set (start values of the FMI parameters)
-    resources/plant, controllers, fmus  the project's packages, so that the FMU runs on a machine with Python and
-                                    the project's dependencies (numpy, scipy, ...) even without flexsat installed
+    resources/flexsat/              the flexsat package with the layers up to fmus (flexsat.layers_up_to("fmus")),
+                                    so that the FMU runs on a machine with Python and the project's dependencies
+                                    (numpy, scipy, ...) even without flexsat installed
 and checked with `fmpy.validation.validate_fmu` before it is returned. A new FMU is one line in REGISTRY.
 """
 from __future__ import annotations
@@ -14,28 +15,28 @@ import sys
 import tempfile
 from pathlib import Path
 
+import flexsat
 from fmpy.validation import validate_fmu
 from pythonfmu.builder import FmuBuilder
 
-from plant import params as parameters
+from flexsat.core import params as parameters
 
 from .adapter import PARAMS_RESOURCE
 
 REGISTRY: dict[str, str] = {
-    "rom_plant": "fmus.rom_plant_fmu",
-    "pd_controller": "fmus.pd_fmu",
-    "nmpc_controller": "fmus.nmpc_fmu",
-    "truth_plant": "fmus.truth_plant_fmu",
+    "rom_plant": "flexsat.fmus.rom_plant_fmu",
+    "pd_controller": "flexsat.fmus.pd_fmu",
+    "nmpc_controller": "flexsat.fmus.nmpc_fmu",
+    "truth_plant": "flexsat.fmus.truth_plant_fmu",
 }
 
 # FMUs that wrap a trained model: built only with their model files (build_fmu(..., resources={name: path})),
 # so they are not in `fmu_names()` (the FMUs buildable from the parameter set alone).
 MODEL_FMUS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "narx_controller": ("fmus.narx_fmu", ("narx_model.pt",)),
+    "narx_controller": ("flexsat.fmus.narx_fmu", ("narx_model.pt",)),
 }
 
-PACKAGES = ("plant", "controllers", "fmus")
-ROOT = Path(__file__).resolve().parent.parent
+BUNDLED_LAYERS = flexsat.layers_up_to("fmus")
 
 # Capabilities declared in <CoSimulation> (the adapter implements whole-state get/set and its serialisation).
 CAPABILITIES = {
@@ -80,13 +81,16 @@ def build_fmu(name: str, out_dir: str | Path, params: parameters.SatelliteParams
         stage = Path(tmp)
         shutil.copy2(script, stage / script.name)
         parameters.save(params, stage / PARAMS_RESOURCE)
-        for package in PACKAGES:
-            shutil.copytree(ROOT / package, stage / package, ignore=shutil.ignore_patterns("__pycache__"))
+        bundle = stage / "flexsat"
+        bundle.mkdir()
+        shutil.copy2(Path(flexsat.__file__), bundle / "__init__.py")
+        for layer in BUNDLED_LAYERS:
+            shutil.copytree(flexsat.layer_dir(layer), bundle / layer, ignore=shutil.ignore_patterns("__pycache__"))
         for key, path in resources.items():
             shutil.copy2(path, stage / key)
         try:
             FmuBuilder.build_FMU(stage / script.name, dest=target,
-                                 project_files=[stage / PARAMS_RESOURCE] + [stage / p for p in PACKAGES]
+                                 project_files=[stage / PARAMS_RESOURCE, bundle]
                                  + [stage / k for k in resources],
                                  **CAPABILITIES)
         finally:

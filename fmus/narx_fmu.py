@@ -11,13 +11,13 @@ from pathlib import Path
 
 from pythonfmu import Fmi2Variability
 
-from controllers.narx.controller import NARXController
-from controllers.narx.design import CLOSED_LOOP_INVERSE as _DEFAULT
-from controllers.narx.design import MODEL_FILE, NND_FILE
-from controllers.narx.inverse import InverseSettings
-from controllers.narx.model import NARXModel
-from controllers.narx.nnd import OnlineAdapter, load_discriminator
-from fmus import adapter
+from flexsat.controllers.narx.controller import NARXController
+from flexsat.controllers.narx.design import CLOSED_LOOP_INVERSE as _DEFAULT
+from flexsat.controllers.narx.design import MODEL_FILE, NND_FILE
+from flexsat.controllers.narx.inverse import InverseSettings
+from flexsat.controllers.narx.model import NARXModel
+from flexsat.controllers.narx.nnd import OnlineAdapter, load_discriminator
+from flexsat.fmus import adapter
 
 
 class FlexsatNarxController(adapter.BlockSlave):

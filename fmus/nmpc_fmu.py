@@ -6,8 +6,8 @@ controller (estimate, covariance, wheel momentum, plan, warm start, linearisatio
 """
 from pythonfmu import Fmi2Variability
 
-from controllers.nmpc import NMPCController, NMPCSettings
-from fmus import adapter
+from flexsat.controllers.nmpc import NMPCController, NMPCSettings
+from flexsat.fmus import adapter
 
 _DEFAULT = NMPCSettings()
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from plant import params as parameters
+from flexsat.core import params as parameters
 
 PREFIX = "params"
 EXCLUDED_SECTIONS = ("disturbances",)

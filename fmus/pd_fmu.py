@@ -5,8 +5,8 @@ name is unique among the FMU scripts (pythonfmu#228).
 """
 from pythonfmu import Fmi2Variability
 
-from controllers.pd import PDController, PDGains
-from fmus import adapter
+from flexsat.controllers.pd import PDController, PDGains
+from flexsat.fmus import adapter
 
 _DEFAULT = PDGains()
 

@@ -4,8 +4,8 @@ Inputs: PZT voltages, wheel torques, external forces and torques; outputs: noisy
 validation outputs (tip deflections, modal coordinates). The module name is unique among the FMU scripts
 (pythonfmu#228: two FMUs from scripts of the same module name cannot be instantiated in one process).
 """
-from fmus import adapter
-from plant.rom_plant import DEFAULT_MAX_STEP, ROMPlant
+from flexsat.fmus import adapter
+from flexsat.plant.rom_plant import DEFAULT_MAX_STEP, ROMPlant
 
 
 class FlexsatRomPlant(adapter.BlockSlave):

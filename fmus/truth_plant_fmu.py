@@ -4,10 +4,10 @@ Same inputs and outputs as the ROM plant FMU; whole-state get/set restores the E
 (coordinates, velocities, accelerations, generalized-alpha algorithmic accelerations). Needs exudyn on the
 importing machine. The module name is unique among the FMU scripts (pythonfmu#228).
 """
-from fmus import adapter
-from plant.truth import DEFAULT_TIME_STEP, TruthPlant
-from plant.truth_build3d import DEFAULT_ELEMENTS_3D
-from plant.truth_mesh import DEFAULT_ELEMENTS
+from flexsat.fmus import adapter
+from flexsat.plant.truth import DEFAULT_TIME_STEP, TruthPlant
+from flexsat.plant.truth_build3d import DEFAULT_ELEMENTS_3D
+from flexsat.plant.truth_mesh import DEFAULT_ELEMENTS
 
 
 class FlexsatTruthPlant(adapter.BlockSlave):

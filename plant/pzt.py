@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from .modes import CantileverModes
-from .params import BeamParams, PatchParams
+from flexsat.core.params import BeamParams, PatchParams
 
 
 def lever_arm(beam: BeamParams, patch: PatchParams) -> float:

@@ -44,7 +44,7 @@ from scipy.linalg import eigh, expm
 from . import pzt
 from .kinematics import quaternion_rate, rotation_matrix, skew
 from .modes import CantileverModes, modal_damping_ratios
-from .params import SatelliteParams
+from flexsat.core.params import SatelliteParams
 
 
 def _cross(a, b) -> np.ndarray:

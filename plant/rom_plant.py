@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import ports
-from .block import Block
+from flexsat.core import ports
+from flexsat.core.block import Block
 from .kinematics import quaternion_multiply, rotation_vector_to_quaternion
-from .params import SatelliteParams
+from flexsat.core.params import SatelliteParams
 from .rom import CoupledROM
 
 

@@ -31,9 +31,10 @@ import copy
 import exudyn as exu
 import numpy as np
 
-from . import ports, pzt
-from .block import Block
-from .params import SatelliteParams
+from flexsat.core import ports
+from . import pzt
+from flexsat.core.block import Block
+from flexsat.core.params import SatelliteParams
 from .rom_plant import MeasurementModel
 from .truth_build import PlanarModel
 from .truth_build3d import DEFAULT_ELEMENTS_3D, SpatialModel

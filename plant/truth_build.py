@@ -38,7 +38,7 @@ from exudyn.itemInterface import (GenericJoint, LoadForceVector, LoadTorqueVecto
                                   ObjectANCFCable2D, ObjectGround, ObjectRigidBody2D)
 
 from .modes import CantileverModes
-from .params import BeamParams, ParameterError, SatelliteParams
+from flexsat.core.params import BeamParams, ParameterError, SatelliteParams
 from .truth_kinematics import cross_2d, rotation_2d
 from .truth_mesh import DEFAULT_ELEMENTS, node_stations
 from .truth_readout import HubFrameReadout, TruthBeam, make_beam

@@ -34,7 +34,7 @@ from exudyn.itemInterface import (GenericJoint, LoadForceVector, LoadTorqueVecto
                                   ObjectGround, ObjectRigidBody)
 
 from .kinematics import rotation_matrix
-from .params import BeamParams, SatelliteParams
+from flexsat.core.params import BeamParams, SatelliteParams
 from .truth_build import bending_damping
 from .truth_kinematics import euler_parameter_rates, first_columns, global_angular_velocities
 from .truth_mesh import node_stations

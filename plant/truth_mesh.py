@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import BeamParams
+from flexsat.core.params import BeamParams
 
 DEFAULT_ELEMENTS = 10
 

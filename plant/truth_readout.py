@@ -22,7 +22,7 @@ import numpy as np
 
 from . import pzt
 from .modes import CantileverModes
-from .params import BeamParams
+from flexsat.core.params import BeamParams
 from .truth_kinematics import BeamInterpolation
 from .truth_mesh import node_index
 

@@ -2,7 +2,7 @@ import os
 
 import pytest
 
-from plant.params import default_params
+from flexsat.core.params import default_params
 
 
 REDUCED = os.environ.get("FLEXSAT_REDUCED") == "1"

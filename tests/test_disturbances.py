@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from plant.disturbances import DisturbanceSet, Impulse, RandomVibration, Sinusoid
+from flexsat.plant.disturbances import DisturbanceSet, Impulse, RandomVibration, Sinusoid
 
 
 def test_random_vibration_has_the_stated_std_and_bandwidth_and_is_reproducible():

@@ -11,15 +11,15 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from controllers.closed_loop import simulate
-from controllers.pd import PDController
-from fmus import parameters as flat_parameters
-from fmus.build import FMUBuildError, build_fmu, fmu_names
-from fmus.units import UnitError, base_exponents
-from plant import ports
-from plant.disturbances import DisturbanceSet, Impulse
-from plant.params import ParameterError, default_params
-from plant.rom_plant import ROMPlant
+from flexsat.controllers.closed_loop import simulate
+from flexsat.controllers.pd import PDController
+from flexsat.fmus import parameters as flat_parameters
+from flexsat.fmus.build import FMUBuildError, build_fmu, fmu_names
+from flexsat.core.units import UnitError, base_exponents
+from flexsat.core import ports
+from flexsat.plant.disturbances import DisturbanceSet, Impulse
+from flexsat.core.params import ParameterError, default_params
+from flexsat.plant.rom_plant import ROMPlant
 
 
 @pytest.fixture(scope="session")
@@ -222,8 +222,8 @@ def test_plant_and_controller_fmus_in_one_process_damp_the_impulse(fmu_dir, para
 
 # --- command line ----------------------------------------------------------------------------------------------
 def test_cli_build_fmus_with_config_and_only(tmp_path, capsys):
-    from cosim.cli import main
-    from plant.params import save
+    from flexsat.app.cli import main
+    from flexsat.core.params import save
 
     custom = default_params()
     custom.hub.mass = 42.0

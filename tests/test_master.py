@@ -7,17 +7,17 @@ import numpy as np
 import pytest
 from scipy.io import loadmat
 
-from controllers.closed_loop import simulate
-from controllers.pd import PDController
-from cosim import metrics
-from cosim.cli import main
-from cosim.master import Master
-from cosim.recorder import Recorder
-from cosim.runner import load_results
-from cosim.system import SystemDescriptionError, check_system, parse_system
+from flexsat.controllers.closed_loop import simulate
+from flexsat.controllers.pd import PDController
+from flexsat.core import metrics
+from flexsat.app.cli import main
+from flexsat.cosim.master import Master
+from flexsat.cosim.recorder import Recorder
+from flexsat.cosim.runner import load_results
+from flexsat.cosim.system import SystemDescriptionError, check_system, parse_system
 from master_fmus import build_test_fmus, description_fmu
-from plant.disturbances import DisturbanceSet, Impulse
-from plant.rom_plant import ROMPlant
+from flexsat.plant.disturbances import DisturbanceSet, Impulse
+from flexsat.plant.rom_plant import ROMPlant
 
 
 @pytest.fixture(scope="module")
@@ -398,7 +398,7 @@ def test_flexsat_run_exit_codes(tmp_path, fmus, capsys):
 
 def test_example_scenarios_pass_the_checks(fmu_cache):
     from pathlib import Path
-    from cosim.system import load_system
+    from flexsat.cosim.system import load_system
     folder = Path(__file__).resolve().parent.parent / "scenarios"
     files = sorted(folder.glob("*.toml"))
     assert len(files) >= 6
@@ -423,7 +423,7 @@ def amplifier_response(u, h, gain, wn, zeta, limit):
 def test_rom_pd_and_c_amplifier_fmus_couple(tmp_path, fmu_cache, c_fmu, params):
     """PD -> C amplifier -> ROM on PZT 1 of beam 1: the amplifier output is its exact filter response to the
     recorded PD command (RK4 inside the FMU, clamped at 60 V), and the plant receives exactly that output."""
-    from plant import ports
+    from flexsat.core import ports
     amp = c_fmu()
     commands = [p.name for p in ports.command_ports(params)]
     routed = "beam1.pzt1.voltage"
@@ -548,7 +548,7 @@ def test_recorder_streams_rows_to_disk_before_the_end(tmp_path):
 
 def test_progress_bar_draws_only_on_a_terminal():
     import io
-    from cosim.commands.common import ProgressBar
+    from flexsat.app.commands.common import ProgressBar
 
     class Terminal(io.StringIO):
         def isatty(self):

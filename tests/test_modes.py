@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from plant.modes import CantileverModes, cantilever_beta
+from flexsat.plant.modes import CantileverModes, cantilever_beta
 
 EI, RHOA, L = 13.8, 1.62, 1.0
 # Published clamped-free roots beta_n L (e.g. Blevins, Formulas for natural frequency and mode shape).

@@ -8,22 +8,22 @@ import pytest
 import torch
 from torch.func import jacrev, vmap
 
-from controllers.closed_loop import simulate
-from controllers.narx.controller import NARXController
-from controllers.narx.design import CLOSED_LOOP_INVERSE
-from controllers.narx.data import CollectSettings, collect, lagged, load_dataset, save_dataset, split
-from controllers.narx.inverse import InverseSettings, NARXInverse
-from controllers.narx.lm import FlatParameters, LMSettings, train_lm
-from controllers.narx.model import DTYPE, NARXConfig, NARXModel, NARXNet, build
-from controllers.narx.nnd import NNDSettings, OnlineAdapter, train_discriminator
-from controllers.narx.training import TrainSettings, train
-from controllers.pd import PDController, PDGains
-from controllers.tuning import SWEPT_BEST_PD
-from cosim import metrics
-from cosim.cli import main
-from plant.disturbances import DisturbanceSet, Impulse, RandomVibration
-from plant.params import default_params
-from plant.rom_plant import ROMPlant
+from flexsat.controllers.closed_loop import simulate
+from flexsat.controllers.narx.controller import NARXController
+from flexsat.controllers.narx.design import CLOSED_LOOP_INVERSE
+from flexsat.controllers.narx.data import CollectSettings, collect, lagged, load_dataset, save_dataset, split
+from flexsat.controllers.narx.inverse import InverseSettings, NARXInverse
+from flexsat.controllers.narx.lm import FlatParameters, LMSettings, train_lm
+from flexsat.controllers.narx.model import DTYPE, NARXConfig, NARXModel, NARXNet, build
+from flexsat.controllers.narx.nnd import NNDSettings, OnlineAdapter, train_discriminator
+from flexsat.controllers.narx.training import TrainSettings, train
+from flexsat.controllers.pd import PDController, PDGains
+from flexsat.controllers.tuning import SWEPT_BEST_PD
+from flexsat.core import metrics
+from flexsat.app.cli import main
+from flexsat.plant.disturbances import DisturbanceSet, Impulse, RandomVibration
+from flexsat.core.params import default_params
+from flexsat.plant.rom_plant import ROMPlant
 from tests.conftest import REDUCED
 
 torch.set_num_threads(1)
@@ -337,8 +337,8 @@ def test_narx_fmu_matches_the_block_and_rolls_back(trained, discriminator, param
     """The narx_controller FMU (model and discriminator in its resources) under fmpy: the same commands as the
     in-process controller for the same measurements, and get/set FMU state restores lag buffers and the
     adaptation state (identical commands after a rollback)."""
-    from fmus.build import build_fmu
-    from controllers.narx.nnd import save_discriminator
+    from flexsat.fmus.build import build_fmu
+    from flexsat.controllers.narx.nnd import save_discriminator
     from tests.test_fmus import Instance
 
     model, (_, _, te) = trained
@@ -393,8 +393,8 @@ def test_cli_collect_train_evaluate(tmp_path, capsys):
 def test_default_design_is_deterministic_and_writes_the_fmu_resources(params, tmp_path):
     """design.design_controller (the validation's NARX) on a tiny budget, twice with one seed: identical
     weights and discriminator; another seed gives other weights; the files load as model and discriminator."""
-    from controllers.narx.design import DesignSettings, design_controller
-    from controllers.narx.nnd import load_discriminator
+    from flexsat.controllers.narx.design import DesignSettings, design_controller
+    from flexsat.controllers.narx.nnd import load_discriminator
 
     tiny = DesignSettings(duration=6.0, one_step_epochs=3, multistep_horizon=5, multistep_epochs=2,
                           mismatch_duration=4.0)

@@ -4,15 +4,15 @@ import pytest
 from scipy.linalg import solve_discrete_are
 
 from conftest import REDUCED
-from controllers.control_model import ControlModel, DiscreteModel
-from controllers.estimator import KalmanEstimator
-from controllers.nmpc import NMPCController, NMPCSettings, NMPCWeights
-from controllers.pd import PDController
-from controllers.qp import QPResult, kkt_residual, make_solver
-from controllers.tuning import SWEPT_BEST_PD as BEST_PD
-from controllers.tuning import pd_gain_sweep, run_impulse, tip_rms
-from cosim import metrics
-from plant.rom_plant import ROMPlant
+from flexsat.controllers.control_model import ControlModel, DiscreteModel
+from flexsat.controllers.estimator import KalmanEstimator
+from flexsat.controllers.nmpc import NMPCController, NMPCSettings, NMPCWeights
+from flexsat.controllers.pd import PDController
+from flexsat.controllers.qp import QPResult, kkt_residual, make_solver
+from flexsat.controllers.tuning import SWEPT_BEST_PD as BEST_PD
+from flexsat.controllers.tuning import pd_gain_sweep, run_impulse, tip_rms
+from flexsat.core import metrics
+from flexsat.plant.rom_plant import ROMPlant
 
 
 
@@ -305,8 +305,8 @@ def test_rom_sensor_feedthrough_matches_the_truth_plant_statically(params):
     """Static PZT sensor readings under held voltages: the 3-mode ROM plus its residual feedthrough equals the
     closed form (pzt.static_sensor_response) and the Exudyn truth plant's static solution; the kept modes alone
     read 1.10 instead of 3.73 V (collocated, 100 V) and -0.03 instead of -1.87 V (tip patch, -50 V)."""
-    from plant.rom import CoupledROM
-    from plant.truth import TruthPlant
+    from flexsat.plant.rom import CoupledROM
+    from flexsat.plant.truth import TruthPlant
 
     rom = CoupledROM(params)
     truth = TruthPlant(params, seed=0)
@@ -328,9 +328,9 @@ def test_same_controller_beats_pd_on_the_truth_plant(params):
     truth, no chatter, and within 15 % of the same closed loop on the ROM. Measured (3 s): NMPC 13.23 mm on the
     truth, 13.20 mm on the ROM (+0.3 %), PD 14.59 mm on the truth (-9.3 %), open loop ~19.5 mm; sign changes 5.6 % of the
     samples. Before the sensor feedthrough: 16.8 mm and +-100 V every sample (docs/nmpc.md)."""
-    from controllers.closed_loop import simulate
-    from controllers.tuning import impulse_disturbance
-    from plant.truth import TruthPlant
+    from flexsat.controllers.closed_loop import simulate
+    from flexsat.controllers.tuning import impulse_disturbance
+    from flexsat.plant.truth import TruthPlant
 
     duration = 2.0 if REDUCED else DURATION
     nmpc = NMPCController(params)
@@ -353,8 +353,8 @@ def test_same_controller_beats_pd_on_the_truth_plant(params):
 def test_estimator_converges_on_truth_plant_data(params):
     """The Kalman filter (ROM model) on the Exudyn truth plant's noisy measurements, PZT excitation plus a
     10 N impulse it is not told about: its tip-deflection estimate follows the truth's exact tip."""
-    from plant.disturbances import DisturbanceSet, Impulse
-    from plant.truth import TruthPlant
+    from flexsat.plant.disturbances import DisturbanceSet, Impulse
+    from flexsat.plant.truth import TruthPlant
     model = ControlModel(params)
     rom = model.rom
     plant = TruthPlant(params, seed=5)

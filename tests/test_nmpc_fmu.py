@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from controllers.closed_loop import simulate
-from controllers.nmpc import NMPCController
-from fmus.build import build_fmu
-from plant.disturbances import DisturbanceSet, Impulse
-from plant.rom_plant import ROMPlant
+from flexsat.controllers.closed_loop import simulate
+from flexsat.controllers.nmpc import NMPCController
+from flexsat.fmus.build import build_fmu
+from flexsat.plant.disturbances import DisturbanceSet, Impulse
+from flexsat.plant.rom_plant import ROMPlant
 from test_fmus import IMPULSE, Instance, fmu_loop
 
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from plant import params as P
+from flexsat.core import params as P
 
 
 def test_table_one_defaults(params):

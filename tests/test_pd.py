@@ -1,10 +1,10 @@
 """PD baseline in closed loop with the ROM."""
 import numpy as np
 
-from controllers.closed_loop import simulate
-from controllers.pd import PDController
-from plant.params import default_params
-from plant.rom_plant import ROMPlant
+from flexsat.controllers.closed_loop import simulate
+from flexsat.controllers.pd import PDController
+from flexsat.core.params import default_params
+from flexsat.plant.rom_plant import ROMPlant
 
 
 def tip_response(controller, params, duration=12.0):

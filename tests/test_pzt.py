@@ -4,8 +4,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from plant import pzt
-from plant.modes import CantileverModes
+from flexsat.plant import pzt
+from flexsat.plant.modes import CantileverModes
 
 
 def test_moment_is_the_thin_patch_value_reduced_by_the_patch_stiffness(params):

@@ -4,9 +4,9 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 from scipy.linalg import eigh
 
-from plant import pzt
-from plant.params import default_params
-from plant.rom import CoupledROM, discretize
+from flexsat.plant import pzt
+from flexsat.core.params import default_params
+from flexsat.plant.rom import CoupledROM, discretize
 
 
 def undamped(p):
@@ -198,7 +198,7 @@ def test_integrator_is_stable_and_accurate_with_stiff_upper_modes():
 def test_external_loads_reach_their_beam_with_the_cantilever_static_deflection(port, closed_form):
     """Each disturbance port loads its own beam (port order of plant/ports.py) and, on the clamped modes,
     gives the closed-form static tip deflection."""
-    from plant import ports
+    from flexsat.core import ports
     p = default_params(n_modes=12)
     rom = CoupledROM(p)
     d = np.zeros(rom.n_d)
@@ -218,7 +218,7 @@ def test_external_loads_reach_their_beam_with_the_cantilever_static_deflection(p
 def test_stiffness_proportional_damping_matches_the_truth_plants_bending_damping():
     """zeta_s = zeta omega_s / omega_1 (default), i.e. D = c_b / rhoA diag(psi''-weighted) = beta K with one
     beta = 2 zeta / omega_1: the damping of a Kelvin-Voigt beam, which is what the ANCF truth element has."""
-    from plant.truth_build import bending_damping
+    from flexsat.plant.truth_build import bending_damping
     p = default_params()
     rom = CoupledROM(p)
     b = p.beams[0]
@@ -233,7 +233,7 @@ def test_stiffness_proportional_damping_matches_the_truth_plants_bending_damping
 def test_a_triangular_distributed_load_gives_its_closed_form_static_deflection():
     """p(y) = p0 (1 - y/L) (load_profile [1, -1], largest at the root): w(L) = p0 L^4 / (30 EI) on the clamped
     modes (and 11 p0 L^4 / (120 EI) for the mirrored load p0 y/L: the two add up to the uniform p0 L^4 / (8 EI))."""
-    from plant import ports
+    from flexsat.core import ports
     p = default_params(n_modes=12)
     p.beams[0].load_profile = [1.0, -1.0]
     rom = CoupledROM(p)

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from plant.rom import CoupledROM
+from flexsat.plant.rom import CoupledROM
 
 
 def _generic_state(rom, rng, scale=1.0):

@@ -1,6 +1,6 @@
 import json
 
-from cosim.cli import main
+from flexsat.app.cli import main
 
 
 def test_modes_json_clamped_gives_euler_bernoulli(capsys):

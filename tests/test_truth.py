@@ -5,16 +5,16 @@ import json
 import numpy as np
 import pytest
 
-from cosim.cli import main
-from cosim.metrics import nrmse
-from plant import pzt
-from plant.modes import cantilever_frequencies
-from plant.params import default_params
-from plant.rom import CoupledROM
-from plant.rom_plant import ROMPlant
-from plant.truth import TruthPlant, truth_frequencies
-from plant.truth_build import PlanarConfigurationError
-from plant.truth_mesh import DEFAULT_ELEMENTS, node_stations
+from flexsat.app.cli import main
+from flexsat.core.metrics import nrmse
+from flexsat.plant import pzt
+from flexsat.plant.modes import cantilever_frequencies
+from flexsat.core.params import default_params
+from flexsat.plant.rom import CoupledROM
+from flexsat.plant.rom_plant import ROMPlant
+from flexsat.plant.truth import TruthPlant, truth_frequencies
+from flexsat.plant.truth_build import PlanarConfigurationError
+from flexsat.plant.truth_mesh import DEFAULT_ELEMENTS, node_stations
 from tests.conftest import REDUCED
 
 
@@ -205,7 +205,7 @@ def test_truth_fmu_matches_the_block_and_rolls_back(tmp_path, params):
     from fmpy import extract, read_model_description, simulate_fmu
     from fmpy.fmi2 import FMU2Slave
 
-    from fmus.build import build_fmu
+    from flexsat.fmus.build import build_fmu
 
     path = build_fmu("truth_plant", tmp_path / "fmus")
     result = simulate_fmu(str(path), stop_time=0.1, step_size=0.01,
@@ -246,8 +246,8 @@ def test_truth_fmu_matches_the_block_and_rolls_back(tmp_path, params):
 
 def test_consistent_load_vectors_of_a_triangular_load_carry_its_force_and_moment():
     """The nodal loads of p(y) = 1 - y/L sum to the load's resultant L/2 and its root moment L^2/6."""
-    from plant.params import default_params
-    from plant.truth_readout import consistent_load_vectors
+    from flexsat.core.params import default_params
+    from flexsat.plant.truth_readout import consistent_load_vectors
     b = default_params().beams[0]
     b.load_profile = [1.0, -1.0]
     stations = np.array([0.0, 0.1, 0.2, 0.5, 0.6, 0.9, 1.0])

@@ -4,15 +4,15 @@ O(h^2), soft-plane f3 +0.44 % at the default 40 elements."""
 import numpy as np
 import pytest
 
-from cosim.cli import main
-from cosim.metrics import nrmse
-from plant import pzt
-from plant.modes import cantilever_frequencies
-from plant.params import default_params
-from plant.rom import CoupledROM
-from plant.rom_plant import ROMPlant
-from plant.truth import TruthPlant, truth_frequencies
-from plant.truth_build3d import strip_section_constants
+from flexsat.app.cli import main
+from flexsat.core.metrics import nrmse
+from flexsat.plant import pzt
+from flexsat.plant.modes import cantilever_frequencies
+from flexsat.core.params import default_params
+from flexsat.plant.rom import CoupledROM
+from flexsat.plant.rom_plant import ROMPlant
+from flexsat.plant.truth import TruthPlant, truth_frequencies
+from flexsat.plant.truth_build3d import strip_section_constants
 from tests.conftest import REDUCED
 from tests.test_truth import diagonal_inertia, run, undamped
 
@@ -153,7 +153,7 @@ def test_truth_fmu_3d_option_matches_the_block(tmp_path, params):
     from fmpy import simulate_fmu
     from fmpy.validation import validate_fmu
 
-    from fmus.build import build_fmu
+    from flexsat.fmus.build import build_fmu
 
     path = build_fmu("truth_plant", tmp_path / "fmus")
     problems = validate_fmu(str(path))

@@ -3,9 +3,9 @@ import json
 
 import pytest
 
-from cosim.cli import main
-from cosim.validation import Validation
-from cosim.validation_config import ConfigError, ValidationConfig, config_from_dict
+from flexsat.app.cli import main
+from flexsat.app.validation import Validation
+from flexsat.app.validation_config import ConfigError, ValidationConfig, config_from_dict
 
 SHORT = dict(open_loop_duration=1.0, closed_loop_duration=1.5, amplitudes={"impulse": [5.0, 20.0]},
              validity_amplitudes=[20.0, 400.0], controllers=["pd"])

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from plant import ports
-from plant.params import SatelliteParams
+from flexsat.core import ports
+from flexsat.core.params import SatelliteParams
 
-from ..base import Controller
-from ..pd import PDController, PDGains
+from flexsat.controllers.base import Controller
+from flexsat.controllers.pd import PDController, PDGains
 from .inverse import InverseSettings, NARXInverse
 from .model import NARXModel
 from .nnd import NNDSettings, OnlineAdapter, train_discriminator

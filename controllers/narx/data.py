@@ -29,11 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.pd import PDController, PDGains
-from plant import ports
-from plant.disturbances import DisturbanceSet, Impulse, RandomVibration, Sinusoid
-from plant.params import SatelliteParams
-from plant.rom_plant import DEFAULT_MAX_STEP, ROMPlant
+from flexsat.controllers.pd import PDController, PDGains
+from flexsat.core import ports
+from flexsat.plant.disturbances import DisturbanceSet, Impulse, RandomVibration, Sinusoid
+from flexsat.core.params import SatelliteParams
+from flexsat.plant.rom_plant import DEFAULT_MAX_STEP, ROMPlant
 
 
 @dataclass

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import torch
 
-from plant.params import SatelliteParams
+from flexsat.core.params import SatelliteParams
 
 from .data import CollectSettings, collect, split
 from .inverse import InverseSettings

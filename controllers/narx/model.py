@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from torch.func import jacrev, vmap
 
-from cosim import metrics
+from flexsat.core import metrics
 
 from .data import Dataset, lagged
 from .lm import FlatParameters

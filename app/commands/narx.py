@@ -12,10 +12,10 @@ import json
 import sys
 from dataclasses import fields
 
-from controllers.narx.data import CollectSettings, collect, load_dataset, save_dataset, split
-from controllers.narx.lm import LMSettings
-from controllers.narx.model import NARXConfig, NARXModel
-from controllers.narx.training import TrainSettings, train
+from flexsat.controllers.narx.data import CollectSettings, collect, load_dataset, save_dataset, split
+from flexsat.controllers.narx.lm import LMSettings
+from flexsat.controllers.narx.model import NARXConfig, NARXModel
+from flexsat.controllers.narx.training import TrainSettings, train
 
 from .common import ProgressBar, add_config_argument, format_table, load_params
 

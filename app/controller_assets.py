@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from controllers.narx.design import MODEL_FILE, NND_FILE, design_controller
-from fmus.build import build_fmu
-from plant.params import SatelliteParams
+from flexsat.controllers.narx.design import MODEL_FILE, NND_FILE, design_controller
+from flexsat.fmus.build import build_fmu
+from flexsat.core.params import SatelliteParams
 
 CONTROLLER_FMUS = {"pd": "pd_controller", "nmpc": "nmpc_controller", "narx": "narx_controller"}
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 import time
 
-from plant import params as parameters
+from flexsat.core import params as parameters
 
 
 def add_config_argument(parser) -> None:

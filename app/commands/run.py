@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from ..runner import run_system
+from flexsat.cosim.runner import run_system
 from .common import ProgressBar, format_table
 
 

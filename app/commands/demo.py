@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..validation import Validation
-from ..validation_config import ValidationConfig
+from flexsat.app.validation import Validation
+from flexsat.app.validation_config import ValidationConfig
 from .validate import summary_lines
 
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 
-from plant.rom import CoupledROM
+from flexsat.plant.rom import CoupledROM
 
 from .common import add_config_argument, format_table, load_params
 
@@ -22,7 +22,7 @@ def register(sub) -> None:
 
 def frequencies(plant: str, params, clamped: bool, configuration: str = "planar") -> list[float]:
     if plant == "truth":
-        from plant.truth import truth_frequencies     # imports Exudyn only when asked for
+        from flexsat.plant.truth import truth_frequencies     # imports Exudyn only when asked for
         return [float(f) for f in truth_frequencies(params, clamped=clamped, configuration=configuration)]
     return [float(f) for f in CoupledROM(params).natural_frequencies(clamped=clamped)]
 

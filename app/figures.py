@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from plant.modes import CantileverModes  # noqa: E402
+from flexsat.plant.modes import CantileverModes  # noqa: E402
 
 
 def _png(fig) -> bytes:

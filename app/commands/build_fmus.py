@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from fmus.build import FMUBuildError, build_fmu, fmu_names
+from flexsat.fmus.build import FMUBuildError, build_fmu, fmu_names
 
 from .common import add_config_argument, load_params
 

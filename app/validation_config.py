@@ -26,7 +26,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from plant.params import read_toml
+from flexsat.core.params import read_toml
 
 
 class ConfigError(ValueError):

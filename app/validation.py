@@ -25,19 +25,20 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from controllers.tuning import SWEPT_BEST_PD
-from fmus.build import build_fmu
-from plant import params as parameters
-from plant import pzt
-from plant.modes import cantilever_frequencies
-from plant.rom import CoupledROM
-from plant.truth import truth_frequencies
+from flexsat.controllers.tuning import SWEPT_BEST_PD
+from flexsat.fmus.build import build_fmu
+from flexsat.core import params as parameters
+from flexsat.plant import pzt
+from flexsat.plant.modes import cantilever_frequencies
+from flexsat.plant.rom import CoupledROM
+from flexsat.plant.truth import truth_frequencies
 
-from . import figures, metrics
+from . import figures
+from flexsat.core import metrics
 from .controller_assets import prepare_controller_fmu
 from .report import Report
 from .commands.common import ProgressBar
-from .runner import json_safe, load_results, run_system
+from flexsat.cosim.runner import json_safe, load_results, run_system
 from .validation_config import ValidationConfig
 
 # PD runs with the best gains of its documented sweep (never detuned to lose, docs/nmpc.md). NARX-NND runs with

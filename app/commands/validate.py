@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..validation import Validation
-from ..validation_config import load_config
+from flexsat.app.validation import Validation
+from flexsat.app.validation_config import load_config
 from .common import format_table
 
 

@@ -1,0 +1,1 @@
+"""Application layer: the model-fidelity validation, its report and figures, and the `flexsat` command line."""

@@ -1,0 +1,4 @@
+"""Core layer: parameter set and TOML loading, port names, the Block interface, units, metrics.
+
+Imports nothing else of flexsat; every other layer may import it.
+"""

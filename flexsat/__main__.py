@@ -1,0 +1,4 @@
+"""`python -m flexsat` is the `flexsat` command."""
+from flexsat.app.cli import main
+
+raise SystemExit(main())
