@@ -21,11 +21,30 @@ PREFIX = "params"
 EXCLUDED_SECTIONS = ("disturbances",)
 
 
+# SI unit of each real field of the parameter set (core/params.py), by field name.
+FIELD_UNITS = {
+    "mass": "kg", "radius": "m", "inertia": "kg.m2", "root": "m", "axis": "1", "deflection": "1", "length": "m",
+    "width": "m", "thickness": "m", "youngs_modulus": "Pa", "density": "kg/m3", "poisson": "1",
+    "damping_ratio": "1", "force_stations": "m", "load_profile": "1", "start": "m", "end": "m", "d31": "m/V",
+    "permittivity": "F/m", "voltage_min": "V", "voltage_max": "V", "torque_max": "N.m", "pzt_noise_std": "V",
+    "attitude_noise_std": "rad", "rate_noise_std": "rad/s",
+}
+
+
 @dataclass(frozen=True)
 class FlatParameter:
     name: str                  # FMI variable name
     path: tuple                # keys / 0-based indices into SatelliteParams.to_dict()
     start: float
+
+    @property
+    def unit(self) -> str:
+        """SI unit (FIELD_UNITS); KeyError names a field without one."""
+        field = next(k for k in reversed(self.path) if isinstance(k, str))
+        try:
+            return FIELD_UNITS[field]
+        except KeyError:
+            raise KeyError(f"{self.name}: no unit for parameter field {field!r} in fmus/parameters.py FIELD_UNITS")
 
 
 def _name(path: tuple) -> str:

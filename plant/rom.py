@@ -31,19 +31,26 @@ q the attitude quaternion (scalar first, body -> inertial), v the hub velocity [
 beam and station, distributed-load amplitudes p_i [N/m] per beam (load p_i s_i(y), s_i from BeamParams.load_shape),
 hub torque (3) [N m]], in the order of plant/ports.py.
 
-Integrals over the beams are Gauss-Legendre sums (exact to round-off for the products of mode shapes).
-Time integration (`integrate`) is an exponential integrator (ETDRK4) that is stable for any modal frequency.
+Integrals over the beams are Gauss-Legendre sums (exact to round-off for the products of mode shapes), reduced
+to mass moments of the undeformed beams (`equation_data`). The equations themselves are written once, in
+plant/rom_equations.py (CasADi); this class evaluates them through plant/rom_core.py (their generated C, or
+CasADi's evaluator without a compiler), and the C FMU (fmus/c/) compiles the same generated C.
+Time integration (`integrate`) is the ETDRK4 exponential integrator of plant/integrators.py, stable for any
+modal frequency.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import eigh, expm
+from scipy.linalg import eigh
 
 from . import pzt
-from .kinematics import quaternion_rate, rotation_matrix, skew
+from .integrators import ETDRK4Operators, discretize, substeps  # discretize: re-exported for controllers
+from .kinematics import rotation_matrix, skew
 from .modes import CantileverModes, modal_damping_ratios
+from .rom_core import RomCore, equations
+from .rom_equations import Dimensions
 from flexsat.core.params import SatelliteParams
 
 
@@ -60,14 +67,6 @@ def _cross(a, b) -> np.ndarray:
     out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
     out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
     return out
-
-
-def _skew_rows(a) -> np.ndarray:
-    """(N, 3, 3) stack of skew matrices [a_j]x of the rows of a (N, 3)."""
-    S = np.zeros((len(a), 3, 3))
-    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -a[:, 2], a[:, 1], -a[:, 0]
-    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = a[:, 2], -a[:, 1], a[:, 0]
-    return S
 
 
 @dataclass(frozen=True)
@@ -119,9 +118,12 @@ class CoupledROM:
     Main methods: `dynamics(x, u, d)` (dx/dt), `linearize` (f and its exact Jacobians), `jacobians` (the same
     by central differences, an independent check), `integrate`, `sensor_voltages`, `tip_deflections`, `energy`,
     `linear_momentum`, `angular_momentum`, `natural_frequencies` and `initial_state`.
+
+    compiled: True requires the compiled core, False uses CasADi's evaluator, None (default) compiles when gcc
+    is available (plant/rom_core.py).
     """
 
-    def __init__(self, params: SatelliteParams, quadrature_points: int | None = None):
+    def __init__(self, params: SatelliteParams, quadrature_points: int | None = None, compiled: bool | None = None):
         self.params = params
         self.modes = [CantileverModes(b.n_modes, b.length, b.mass_per_length, b.bending_stiffness)
                       for b in params.beams]
@@ -217,7 +219,6 @@ class CoupledROM:
         self._station_p0 = np.array(p0_st).reshape(-1, 3)
         self._station_n = np.array(n_st).reshape(-1, 3)
         self._station_psi = np.array(psi_st).reshape(-1, self.n_q)
-        self._etd_cache: dict[float, dict[str, np.ndarray]] = {}
         # f is affine in u and d with W-independent generalized-force columns: PZT modal forces, wheel torques,
         # point forces f n at stations p0 + n w (moment (p0 + n w) x n f = p0 x n f), distributed loads p s(y) n.
         nn = 6 + self.n_q
@@ -243,6 +244,31 @@ class CoupledROM:
             self._Fd[3:6, col] = np.cross(self._p0[on], F).sum(axis=0)
             self._Fd[6:, col] = self._psi[on].T @ self._w[on]
         self._Fd[3:6, -3:] = np.eye(3)
+        self.dims = Dimensions(self.n_q, self.n_pzt, self.n_d, len(params.beams))
+        self.core = RomCore(self.dims, self.equation_data(), compiled=compiled)
+        self._operators: dict[float, ETDRK4Operators] = {}
+        self._A0: np.ndarray | None = None
+        self._bound_step: float | None = None
+
+    def equation_data(self) -> np.ndarray:
+        """The data vector p of plant/rom_equations.py: mass moments of the undeformed beams (quadrature sums),
+        stiffness, damping, input and output matrices."""
+        m, p0, n, psi = self._m, self._p0, self._n, self._psi
+        nq = self.n_q
+        G = np.einsum("j,jk,ja,jb->kab", m, psi, n, p0)                    # G_k = int psi_k n p0^T dm
+        N = np.einsum("j,jk,jl,ja,jb->klab", m, psi, psi, n, n)            # N_kl = int psi_k psi_l n n^T dm
+        Bw = self._M_const[3:6, 6:]
+        C = np.vstack([self._M_v_eta, Bw])
+        Mee_inv = np.linalg.inv(self._M_eta_eta)
+        values = dict(
+            hub_mass=self.hub_mass, total_mass=self.total_mass, hub_inertia=self.hub_inertia,
+            s0=m @ p0, P0=(m[:, None] * p0).T @ p0, A=self._M_v_eta, Bw=Bw, Mee=self._M_eta_eta, Mee_inv=Mee_inv,
+            CMC=C @ Mee_inv @ C.T,
+            G=np.hstack(list(G)), N=np.hstack([N[k, l] for k in range(nq) for l in range(nq)]),
+            K=self.stiffness, D=self.damping, Fu=self._Fu, Fd=self._Fd, S=self.sensor_matrix,
+            Dr=self.sensor_feedthrough, tip=self.tip_matrix)
+        return equations(self.dims).layout.pack(values)
+
 
     # --- states ----------------------------------------------------------------------------------------------
     def initial_state(self, modal=None, rate=None, quaternion=None) -> np.ndarray:
@@ -262,73 +288,30 @@ class CoupledROM:
 
     # --- mechanics -------------------------------------------------------------------------------------------
     def _points(self, eta):
-        """Deformed positions of the quadrature points in body components."""
+        """Deformed positions of the quadrature points in body components (invariants, an independent check)."""
         w = self._psi @ eta
         return self._p0 + self._n * w[:, None]
 
     def mass_matrix(self, eta) -> np.ndarray:
-        """M(W) of size (6 + n_q)^2 for nu = (v, omega, dW/dt).
-
-        Only the first moment s = int p dm and the inertia J = J_h + int (p.p I - p p^T) dm depend on W;
-        M_omega,eta = int (p x n) psi^T dm is constant because p x n = p0 x n.
-        """
-        p = self._points(eta)
-        s = self._m @ p
-        pp = self._mp_T(p) @ p
-        M = self._M_const.copy()
-        M[:3, 3:6] = -skew(s)
-        M[3:6, :3] = skew(s)
-        M[3:6, 3:6] = self.hub_inertia + np.trace(pp) * np.eye(3) - pp
-        return M
-
-    def _mp_T(self, p):
-        return (self._m[:, None] * p).T
+        """M(W) of size (6 + n_q)^2 for nu = (v, omega, dW/dt) (plant/rom_equations.py)."""
+        return self.core.mass_matrix(np.asarray(eta, dtype=float))
 
     def _point_velocities(self, p, v, omega, eta_dot):
         return v + _cross(omega, p) + self._n * (self._psi @ eta_dot)[:, None]
 
-    def _inertia_terms(self, x):
-        """Deformed points p, a_p = v + 2 du_p/dt + omega x p, m c_p = m omega x a_p, [omega]x and h(W, nu).
-
-        The point accelerations are a_p = L_p dnu/dt + c_p; h = (sum m c_p + m_h omega x v,
-        sum m p x c_p + omega x (J_h omega + h_w), sum m psi (n . c_p)).
-        """
-        L = self.layout
-        omega, v = x[L.rate], x[L.velocity]
-        p = self._points(x[L.modal])
-        Sw = skew(omega)
-        a = v + self._n * (2.0 * (self._psi @ x[L.modal_rate]))[:, None] + p @ Sw.T
-        mc = self._m[:, None] * (a @ Sw.T)
-        h = np.empty(6 + self.n_q)
-        h[:3] = mc.sum(axis=0) + self.hub_mass * (Sw @ v)
-        h[3:6] = _cross(p, mc).sum(axis=0) + Sw @ (self.hub_inertia @ omega + x[L.wheel_momentum])
-        h[6:] = self._psi.T @ (mc * self._n).sum(axis=1)
-        return p, a, mc, Sw, h
-
-    def generalized_forces(self, x, u, d) -> np.ndarray:
-        """Q - h: applied generalized forces minus velocity-dependent inertia terms, for nu."""
-        L = self.layout
+    def _inputs(self, x, u, d):
         x = np.asarray(x, dtype=float)
-        rhs = self._Fu @ np.asarray(u, dtype=float) + self._Fd @ np.asarray(d, dtype=float)
-        rhs -= self._inertia_terms(x)[-1]
-        rhs[6:] -= self.stiffness @ x[L.modal] + self.damping @ x[L.modal_rate]
-        return rhs
+        u = np.asarray(u, dtype=float)
+        d = np.zeros(self.n_d) if d is None else np.asarray(d, dtype=float)
+        return x, u, d
+
+    def applied_forces(self, u, d) -> np.ndarray:
+        """Q = F_u u + F_d d: generalized forces of the inputs and disturbances on nu = (v, omega, dW/dt)."""
+        return self._Fu @ np.asarray(u, dtype=float) + self._Fd @ np.asarray(d, dtype=float)
 
     def dynamics(self, x, u, d=None) -> np.ndarray:
         """dx/dt = f(x, u, d)."""
-        L = self.layout
-        x = np.asarray(x, dtype=float)
-        d = np.zeros(self.n_d) if d is None else d
-        M = self.mass_matrix(x[L.modal])
-        nu_dot = np.linalg.solve(M, self.generalized_forces(x, u, d))
-        q = x[L.quaternion]
-        xdot = np.zeros_like(x)
-        xdot[L.position] = rotation_matrix(q) @ x[L.velocity]
-        xdot[L.quaternion] = quaternion_rate(q, x[L.rate])
-        xdot[L.modal] = x[L.modal_rate]
-        xdot[L.generalized_velocity] = nu_dot
-        xdot[L.wheel_momentum] = -self.split_inputs(u)[1]
-        return xdot
+        return self.core.dynamics(*self._inputs(x, u, d))
 
     # --- invariants ------------------------------------------------------------------------------------------
     def energy(self, x) -> float:
@@ -339,7 +322,7 @@ class CoupledROM:
         return 0.5 * nu @ self.mass_matrix(eta) @ nu + 0.5 * eta @ self.stiffness @ eta
 
     def linear_momentum(self, x) -> np.ndarray:
-        """Total linear momentum [N s], inertial components."""
+        """Total linear momentum [N s], inertial components, summed over the quadrature points."""
         L = self.layout
         p = self._points(x[L.modal])
         vp = self._point_velocities(p, x[L.velocity], x[L.rate], x[L.modal_rate])
@@ -367,12 +350,14 @@ class CoupledROM:
         """Tip deflection of each beam in the hub frame [m]."""
         return self.tip_matrix @ x[self.layout.modal]
 
+    def outputs(self, x, voltages) -> np.ndarray:
+        """Noise-free plant outputs in plant/ports.py order: sensors (S W + D_r V), q, omega, tips, W."""
+        return self.core.outputs(np.asarray(x, dtype=float), np.asarray(voltages, dtype=float))
+
     # --- linear analysis -------------------------------------------------------------------------------------
     def jacobians(self, x, u, d=None, eps: float = 1e-6):
         """A = df/dx, B = df/du, E = df/dd by central differences (step eps scaled by |value| + 1)."""
-        x = np.asarray(x, float)
-        u = np.asarray(u, float)
-        d = np.zeros(self.n_d) if d is None else np.asarray(d, float)
+        x, u, d = self._inputs(x, u, d)
 
         def jac(fun, z):
             cols = []
@@ -390,110 +375,14 @@ class CoupledROM:
         return A, B, E
 
     def linearize(self, x, u, d=None):
-        """(f, A, B, E): dx/dt = f(x, u, d) and its exact Jacobians in closed form.
-
-        The same values as `dynamics` and `jacobians` (to round-off), without the ~60 f-evals of central
-        differences (plant/rom.py is the one model; controllers linearise it at every sample through this).
-
-        With c_p = omega x (v + 2 du_p/dt + omega x p) the remainder of the point accelerations (a_p = L_p dnu/dt
-        + c_p), the generalized forces are F = Q - h with h = (sum m c_p + m_h omega x v,
-        sum m p x c_p + omega x (J_h omega + h_w), sum m psi (n . c_p)). Differentiating dnu/dt = M(W)^-1 F:
-
-            d(dnu/dt)/dz = M^-1 (dF/dz - dM/dz dnu/dt),
-
-        where only the W-columns carry dM/dW_k dnu/dt: ds/dW_k = int n psi_k dm = a_k and
-        d(int p p^T dm)/dW_k = G_k + G_k^T, G_k = int psi_k n p^T dm, so that
-        dM/dW_k dnu/dt = (alpha_omega x a_k, a_k x alpha_v + (2 tr G_k I - G_k - G_k^T) alpha_omega, 0).
-        The PZT and point-force terms are affine in u, d; forces along n at positions p0 + n w add no
-        W-dependence to their moments (n x n = 0). Kinematics: dr/dt = C(q) v with
-        C v = v + 2 q0 q_v x v + 2 q_v x (q_v x v), dq/dt = 1/2 q (x) (0, omega), dW/dt = dW/dt, dh_w/dt = -tau_w.
-        """
-        L = self.layout
-        x = np.asarray(x, dtype=float)
-        u = np.asarray(u, dtype=float)
-        d = np.zeros(self.n_d) if d is None else np.asarray(d, dtype=float)
-        nq, nn = self.n_q, 6 + self.n_q
-        eta, v, omega = x[L.modal], x[L.velocity], x[L.rate]
-        eta_dot, h_w, q = x[L.modal_rate], x[L.wheel_momentum], x[L.quaternion]
-        m, n, psi = self._m, self._n, self._psi
-
-        Minv = np.linalg.inv(self.mass_matrix(eta))
-        p, a, mc, Sw, h = self._inertia_terms(x)
-        F = self._Fu @ u + self._Fd @ d - h
-        F[6:] -= self.stiffness @ eta + self.damping @ eta_dot
-        nu_dot = Minv @ F
-        alpha_v, alpha_w = nu_dot[:3], nu_dot[3:6]
-
-        Sw_n = n @ Sw.T                                                # omega x n_j
-        # dc_j/dz for z = v, omega, dW/dt, W: (N, 3, k)
-        dc = np.empty((len(m), 3, nn + nq))
-        dc[:, :, :3] = Sw
-        dc[:, :, 3:6] = -_skew_rows(a) - Sw @ _skew_rows(p)
-        dc[:, :, 6:nn] = 2.0 * Sw_n[:, :, None] * psi[:, None, :]
-        dc[:, :, nn:] = (Sw_n @ Sw.T)[:, :, None] * psi[:, None, :]
-        mdc = m[:, None, None] * dc
-        dF = np.empty((nn, nn + nq))                                   # columns: v, omega, dW/dt, W
-        dF[:3] = -mdc.sum(axis=0)
-        dF[3:6] = -np.einsum("jab,jbk->ak", _skew_rows(p), mdc)
-        dF[6:] = -psi.T @ np.einsum("ja,jak->jk", n, mdc)
-        dF[:3, :3] -= self.hub_mass * Sw
-        dF[:3, 3:6] += self.hub_mass * skew(v)
-        dF[3:6, 3:6] += skew(self.hub_inertia @ omega + h_w) - Sw @ self.hub_inertia
-        dF[3:6, nn:] += _cross(mc, n).T @ psi                          # d(p x m c)/dW through p = p0 + n w
-        dF[6:, 6:nn] -= self.damping
-        dF[6:, nn:] -= self.stiffness
-        # Mass-matrix derivative along W times the accelerations.
-        G = ((m[:, None] * psi).T @ (n[:, :, None] * p[:, None, :]).reshape(len(m), 9)).reshape(nq, 3, 3)
-        dpp = G + G.transpose(0, 2, 1)                                 # G_k = int psi_k n p^T dm
-        trace = 2.0 * (m[:, None] * psi).T @ (n * p).sum(axis=1)       # tr(G_k + G_k^T)
-        dM_nu = np.empty((nn, nq))
-        dM_nu[:3] = _cross(alpha_w, self._M_v_eta.T).T
-        dM_nu[3:6] = (_cross(self._M_v_eta.T, alpha_v) + trace[:, None] * alpha_w - dpp @ alpha_w).T
-        dM_nu[6:] = 0.0
-        dF[:, nn:] -= dM_nu
-
-        A = np.zeros((L.size, L.size))
-        nu = L.generalized_velocity
-        A[nu, nu] = Minv @ dF[:, :nn]
-        A[nu, L.modal] = Minv @ dF[:, nn:]
-        A[nu, L.wheel_momentum] = -Minv[:, 3:6] @ Sw
-        A[L.modal, L.modal_rate] = np.eye(nq)
-        q0, qv = q[0], q[1:]
-        R = rotation_matrix(q)
-        A[L.position, L.velocity] = R
-        Sq = skew(qv)
-        qv_x_v = Sq @ v
-        A[L.position, 3] = 2.0 * qv_x_v
-        A[L.position, 4:7] = -2.0 * (q0 * skew(v) + skew(qv_x_v) + Sq @ skew(v))
-        iq = L.quaternion.start
-        A[iq, iq + 1:iq + 4] = -0.5 * omega
-        A[iq + 1:iq + 4, iq] = 0.5 * omega
-        A[iq + 1:iq + 4, iq + 1:iq + 4] = -0.5 * Sw
-        A[iq, L.rate] = -0.5 * qv
-        A[iq + 1:iq + 4, L.rate] = 0.5 * (q0 * np.eye(3) + Sq)
-        B, E = self._input_columns(Minv)
-        f = np.zeros(L.size)
-        f[L.position] = R @ v
-        f[L.quaternion] = quaternion_rate(q, omega)
-        f[L.modal] = eta_dot
-        f[nu] = nu_dot
-        f[L.wheel_momentum] = -u[self.n_pzt:]
-        return f, A, B, E
-
-    def _input_columns(self, Minv):
-        """B = df/du and E = df/dd given M(W)^-1 (f is affine in u and d, with constant force columns)."""
-        L = self.layout
-        B = np.zeros((L.size, self.n_u))
-        E = np.zeros((L.size, self.n_d))
-        B[L.generalized_velocity] = Minv @ self._Fu
-        B[L.wheel_momentum, self.n_pzt:] = -np.eye(3)
-        E[L.generalized_velocity] = Minv @ self._Fd
-        return B, E
+        """(f, A, B, E): dx/dt = f(x, u, d) and its exact Jacobians (algorithmic differentiation of the one
+        definition in plant/rom_equations.py)."""
+        return self.core.linearize(*self._inputs(x, u, d))
 
     def input_matrices(self, x) -> tuple[np.ndarray, np.ndarray]:
         """B = df/du and E = df/dd at state x: exact, since f is affine in u and d for fixed x."""
-        eta = np.asarray(x, dtype=float)[self.layout.modal]
-        return self._input_columns(np.linalg.inv(self.mass_matrix(eta)))
+        _, _, B, E = self.linearize(x, np.zeros(self.n_u))
+        return B, E
 
     def natural_frequencies(self, clamped: bool = False) -> np.ndarray:
         """Undamped natural frequencies [Hz], ascending, of the linearisation at rest (rigid modes dropped).
@@ -510,67 +399,33 @@ class CoupledROM:
         return np.sqrt(lam) / (2 * np.pi)
 
     # --- integration -----------------------------------------------------------------------------------------
-    def _etd_operators(self, h: float):
-        """exp(A0 h), exp(A0 h/2), h/2 phi1(A0 h/2) and the ETDRK4 weights h f1, h f2, h f3 for step h."""
-        if h not in self._etd_cache:
-            A0 = self.linearize(self.initial_state(), np.zeros(self.n_u))[1]
-            E, phi1, phi2, phi3 = _phi_functions(A0 * h)
-            E_half, phi1_half, _, _ = _phi_functions(A0 * h / 2)
-            self._etd_cache[h] = dict(
-                A0=A0, E=E, E_half=E_half, half_phi1=0.5 * h * phi1_half,
-                f1=h * (phi1 - 3 * phi2 + 4 * phi3), f2=h * (phi2 - 2 * phi3), f3=h * (4 * phi3 - phi2))
-        return self._etd_cache[h]
+    def linear_part(self) -> np.ndarray:
+        """A0 = df/dx at rest: the linear part of the ETDRK4 integrator (it holds every modal frequency)."""
+        if self._A0 is None:
+            x0, u0, d0 = self._inputs(self.initial_state(), np.zeros(self.n_u), None)
+            self._A0 = self.core.linearize(x0, u0, d0, evaluated=True)[1]
+        return self._A0
+
+    def step_operators(self, h: float) -> ETDRK4Operators:
+        """ETDRK4 operators for step h with the linear part A0 (plant/integrators.py)."""
+        if h not in self._operators:
+            self._operators[h] = ETDRK4Operators.build(self.linear_part(), h)
+        return self._operators[h]
 
     def integrate(self, x, u, d, duration: float, max_step: float = 1e-2) -> np.ndarray:
         """Advance x over `duration` [s] with u, d held (zero-order hold); returns the new state.
 
-        ETDRK4 exponential integrator (Cox & Matthews 2002): the linear part A0 of f at rest, which holds
-        every stiff modal frequency, is integrated exactly through exp(A0 h) and the phi-functions; the
-        remainder N(x) = f(x) - A0 x (rigid-body nonlinearity, inputs) by a 4th-order scheme. Fixed step
-        h <= max_step; stable for any modal frequency, exact for constant N (static deflections and momentum
-        balances are kept). The quaternion is renormalised after each step. Measured: a 20 N impulse under PD
-        control with h = 10 ms differs from h = 1 ms by 5e-7 of the peak tip deflection.
+        ETDRK4 (plant/integrators.py) with equal steps h <= max_step: A0, which holds every stiff modal
+        frequency, is integrated exactly; stable for any modal frequency, exact for constant remainders
+        (static deflections and momentum balances are kept). The quaternion is renormalised after each step.
+        Measured: a 20 N impulse under PD control with h = 10 ms differs from h = 1 ms by 5e-7 of the peak tip
+        deflection.
         """
-        n = max(1, int(np.ceil(duration / max_step - 1e-9)))
-        h = duration / n
-        op = self._etd_operators(h)
-        A0, E, Eh, P = op["A0"], op["E"], op["E_half"], op["half_phi1"]
-        x = np.asarray(x, dtype=float).copy()
-
-        def remainder(z):
-            return self.dynamics(z, u, d) - A0 @ z
-
-        qs = self.layout.quaternion
+        n, h = substeps(duration, max_step)
+        if self._bound_step != h:
+            self.core.set_step_operators(self.step_operators(h).stacked())
+            self._bound_step = h
+        x, u, d = self._inputs(x, u, d)
         for _ in range(n):
-            nx = remainder(x)
-            ex = Eh @ x
-            a = ex + P @ nx
-            na = remainder(a)
-            b = ex + P @ na
-            nb = remainder(b)
-            c = Eh @ a + P @ (2 * nb - nx)
-            nc = remainder(c)
-            x = E @ x + op["f1"] @ nx + 2 * op["f2"] @ (na + nb) + op["f3"] @ nc
-            x[qs] /= np.linalg.norm(x[qs])
+            x = self.core.step(x, u, d)
         return x
-
-
-def _phi_functions(Z: np.ndarray):
-    """exp(Z), phi1(Z), phi2(Z), phi3(Z), phi_k(Z) = sum_j Z^j / (j + k)!, from one block exponential."""
-    n = Z.shape[0]
-    aug = np.zeros((4 * n, 4 * n))
-    aug[:n, :n] = Z
-    for k in range(3):
-        aug[k * n:(k + 1) * n, (k + 1) * n:(k + 2) * n] = np.eye(n)
-    e = expm(aug)
-    return tuple(e[:n, k * n:(k + 1) * n] for k in range(4))
-
-
-def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation: Ad = exp(A dt), Bd = int_0^dt exp(A s) ds B."""
-    n, m = B.shape
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n] = A
-    aug[:n, n:] = B
-    e = expm(aug * dt)
-    return e[:n, :n], e[:n, n:]

@@ -70,11 +70,12 @@ class ROMPlant(Block):
         self._y = self._measure()
 
     def _measure(self) -> np.ndarray:
-        m, L = self.model, self.model.layout
-        v, q, w = m.sensor_voltages(self.x, self._voltages), self.x[L.quaternion], self.x[L.rate]
+        """Outputs in port order: the ROM's noise-free outputs (sensors, q, omega, tips, W), then the noise."""
+        y = self.model.outputs(self.x, self._voltages)
         if self.noise:
-            v, q, w = self._noise.measure(v, q, w)
-        return np.concatenate([v, q, w, m.tip_deflections(self.x), self.x[L.modal]])
+            n = self.model.n_pzt
+            y[:n], y[n:n + 4], y[n + 4:n + 7] = self._noise.measure(y[:n], y[n:n + 4], y[n + 4:n + 7])
+        return y
 
     def step(self, t: float, dt: float, u) -> np.ndarray:
         u = np.asarray(u, dtype=float)

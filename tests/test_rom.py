@@ -6,7 +6,8 @@ from scipy.linalg import eigh
 
 from flexsat.plant import pzt
 from flexsat.core.params import default_params
-from flexsat.plant.rom import CoupledROM, discretize
+from flexsat.plant.integrators import discretize
+from flexsat.plant.rom import CoupledROM
 
 
 def undamped(p):
@@ -203,7 +204,7 @@ def test_external_loads_reach_their_beam_with_the_cantilever_static_deflection(p
     rom = CoupledROM(p)
     d = np.zeros(rom.n_d)
     d[ports.names(ports.disturbance_ports(p)).index(port)] = 1.0
-    Q = rom.generalized_forces(rom.initial_state(), np.zeros(rom.n_u), d)
+    Q = rom.applied_forces(np.zeros(rom.n_u), d)
     static_modal = np.linalg.solve(rom.stiffness, Q[6:])
     tips = rom.tip_matrix @ static_modal
     loaded = int(port[4]) - 1
@@ -239,12 +240,12 @@ def test_a_triangular_distributed_load_gives_its_closed_form_static_deflection()
     rom = CoupledROM(p)
     d = np.zeros(rom.n_d)
     d[ports.names(ports.disturbance_ports(p)).index("beam1.distributed_load")] = 2.0
-    Q = rom.generalized_forces(rom.initial_state(), np.zeros(rom.n_u), d)
+    Q = rom.applied_forces(np.zeros(rom.n_u), d)
     tip = rom.tip_matrix[0] @ np.linalg.solve(rom.stiffness, Q[6:])
     b = p.beams[0]
     assert tip == pytest.approx(2.0 * b.length**4 / (30 * b.bending_stiffness), rel=1e-3)
     p.beams[0].load_profile = [0.0, 1.0]
-    Q = CoupledROM(p).generalized_forces(rom.initial_state(), np.zeros(rom.n_u), d)
+    Q = CoupledROM(p).applied_forces(np.zeros(rom.n_u), d)
     tip = rom.tip_matrix[0] @ np.linalg.solve(rom.stiffness, Q[6:])
     assert tip == pytest.approx(11 * 2.0 * b.length**4 / (120 * b.bending_stiffness), rel=1e-3)
     # Total force of the load (linear momentum rows): p0 L / 2.

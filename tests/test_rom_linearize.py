@@ -1,4 +1,5 @@
-"""CoupledROM.linearize: closed-form f and Jacobians agree with `dynamics` and central differences."""
+"""CoupledROM.linearize: f and its Jacobians (algorithmic differentiation) agree with `dynamics` and central
+differences."""
 import numpy as np
 import pytest
 
@@ -27,8 +28,8 @@ def test_linearize_matches_dynamics_and_central_differences(params, seed):
     A_fd, B_fd, E_fd = rom.jacobians(x, u, d)
     np.testing.assert_allclose(f, rom.dynamics(x, u, d), rtol=1e-12, atol=1e-12 * np.abs(f).max())
     # Compare the state-dependent part N = A(x) - A(x at rest, same W) block by block (stiffness entries
-    # ~3e4 would hide errors in the gyroscopic ~1e-2 entries otherwise). Central differences carry ~1e-8
-    # round-off; an error in any term of the closed form shows up at O(1) relative in its block.
+    # ~3e4 would hide errors in the gyroscopic ~1e-2 entries otherwise). Central differences carry up to ~1e-7
+    # round-off (steps ~1e-6 on rates ~1e2); an error in any term shows up at O(1) relative in its block.
     L = rom.layout
     rest = rom.initial_state(modal=x[L.modal])
     N = A - rom.linearize(rest, np.zeros(rom.n_u))[1]
@@ -37,7 +38,7 @@ def test_linearize_matches_dynamics_and_central_differences(params, seed):
     for rows in groups:
         for cols in groups:
             block = N_fd[rows, cols]
-            assert np.abs(N[rows, cols] - block).max() <= 1e-4 * np.abs(block).max() + 5e-8
+            assert np.abs(N[rows, cols] - block).max() <= 1e-4 * np.abs(block).max() + 1e-7
     assert np.abs(N).max() > 1e-1                      # the rates and deflections really matter
     for exact, fd in ((B, B_fd), (E, E_fd)):
         assert np.all(np.abs(exact - fd).max(axis=0) <= 1e-5 * np.abs(fd).max(axis=0) + 1e-12)

@@ -1,0 +1,280 @@
+"""C FMUs (fmus/c/): the same outputs as the Python blocks, portable binaries, no Python at run time.
+
+The FMUs are built once per session (and cached by source hash across sessions, fmus/c/build.py)."""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import warnings
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from flexsat.controllers.closed_loop import simulate
+from flexsat.controllers.pd import PDController
+from flexsat.core.params import default_params
+from flexsat.fmus.c import build as cbuild
+from flexsat.fmus.c.build import FMI_HEADERS
+from flexsat.fmus.c.catalog import build_c, c_fmu_names
+from flexsat.plant.disturbances import DisturbanceSet, Impulse, RandomVibration, Sinusoid
+from flexsat.plant.rom_plant import ROMPlant
+
+from tests.fmu_block import FMUBlock
+
+HOST = Path(__file__).parent / "chost" / "host.c"
+MINGW = shutil.which("x86_64-w64-mingw32-gcc")
+WINE = shutil.which("wine64") or shutil.which("wine") or next(
+    (p for p in ("/usr/lib/wine/wine64",) if os.access(p, os.X_OK)), None)
+NO_MINGW = ("x86_64-w64-mingw32-gcc is not installed (.ci/run installs gcc-mingw-w64-x86-64 with apt-get; "
+            "that install failed here)")
+NO_WINE = "wine64 is not installed (.ci/run installs wine64 with apt-get; that install failed here)"
+
+# The paper's three disturbances (section V.A) on beam 1's tip force port, 10 s.
+PAPER_DISTURBANCES = {
+    "random": RandomVibration("beam1.force1", std=0.1, bandwidth=5.0, duration=10.0, seed=4),
+    "impulse": Impulse("beam1.force1", amplitude=20.0, start=0.1, duration=0.01),
+    "sine": Sinusoid("beam1.force1", amplitude=1.0, frequency=2.0),
+}
+
+
+@pytest.fixture(scope="session")
+def c_fmus(tmp_path_factory) -> dict[str, Path]:
+    out = tmp_path_factory.mktemp("c_fmus")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)       # no mingw: linux64 only (tested below)
+        return {name: build_c(name, out) for name in c_fmu_names()}
+
+
+def _relative_error(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest |a - b| of each signal against that signal's range in b, over all signals."""
+    scale = np.maximum(np.abs(b).max(axis=0), 1e-300)
+    return float((np.abs(a - b).max(axis=0) / scale).max())
+
+
+def test_c_fmus_validate_and_describe_every_variable(c_fmus):
+    for name, path in c_fmus.items():
+        assert validate_fmu(str(path)) == [], name
+        md = read_model_description(str(path))
+        assert md.generationTool.startswith("flexsat ") and md.version
+        assert not md.coSimulation.needsExecutionTool and md.coSimulation.canGetAndSetFMUstate
+        assert md.coSimulation.canSerializeFMUstate
+        for v in md.modelVariables:
+            assert v.description, f"{name}: {v.name} has no description"
+            if v.type == "Real":
+                assert v.unit, f"{name}: {v.name} has no unit"
+        with zipfile.ZipFile(path) as z:
+            xml = z.read("modelDescription.xml").decode()
+            listed = {f"sources/{f}" for f in re.findall(r'<File name="([^"]+)"', xml)}
+            files = set(z.namelist())
+            assert listed and listed <= files
+            assert f"binaries/linux64/{name}.so" in files
+            assert not any(f.endswith(".py") for f in files)
+
+
+def test_c_fmus_have_the_python_fmus_ports_and_parameter_names(c_fmus):
+    p = default_params()
+    plant = ROMPlant(p)
+    pd = PDController(p)
+    rom = FMUBlock(c_fmus["rom_plant"])
+    ctrl = FMUBlock(c_fmus["pd_controller"])
+    try:
+        assert rom.input_names == plant.input_names and rom.output_names == plant.output_names
+        assert rom.input_units == plant.input_units and rom.output_units == plant.output_units
+        assert ctrl.input_names == pd.input_names and ctrl.output_names == pd.output_names
+        settable = {v.name for v in rom.md.modelVariables if v.causality == "parameter"}
+        assert {"max_step", "noise", "seed", "params.sensors.pzt_noise_std"} <= settable
+        assert "params.hub.mass" not in settable
+        constant = rom.by_name["params.hub.mass"]
+        assert constant.variability == "constant" and float(constant.start) == p.hub.mass
+        assert {"pzt_kd", "derivative_filter", "params.wheels.torque_max",
+                "params.beams[1].patches[1].voltage_max"} <= {v.name for v in ctrl.md.modelVariables
+                                                               if v.causality == "parameter"}
+    finally:
+        rom.close()
+        ctrl.close()
+
+
+@pytest.mark.parametrize("kind", list(PAPER_DISTURBANCES))
+def test_c_rom_matches_the_python_rom_open_loop(c_fmus, kind):
+    """10 s of each paper disturbance, noise off: every output within 1e-9 of its range."""
+    p = default_params()
+    dist = DisturbanceSet([PAPER_DISTURBANCES[kind]])
+    python = simulate(ROMPlant(p, noise=False), None, 10.0, 0.01, dist)
+    fmu = FMUBlock(c_fmus["rom_plant"], {"noise": False})
+    try:
+        c = simulate(fmu, None, 10.0, 0.01, dist)
+    finally:
+        fmu.close()
+    tip = python.outputs[:, python.output_names.index("beam1.tip_deflection")]
+    assert np.abs(tip).max() > 1e-4                 # the disturbance really moved the beam
+    assert _relative_error(c.outputs, python.outputs) < 1e-9
+
+
+@pytest.mark.parametrize("kind", list(PAPER_DISTURBANCES))
+def test_c_rom_with_c_pd_matches_the_python_closed_loop(c_fmus, kind):
+    p = default_params()
+    dist = DisturbanceSet([PAPER_DISTURBANCES[kind]])
+    x0 = ROMPlant(p).model.initial_state(modal=[0.01, 0, 0, -0.005, 0, 0], rate=[0.01, 0, 0])
+    python = simulate(ROMPlant(p, initial_state=x0, noise=False), PDController(p), 10.0, 0.01, dist)
+    start = {"noise": False, "initial.beam1.mode1": 0.01, "initial.beam2.mode1": -0.005, "initial.hub.rate_x": 0.01}
+    plant, ctrl = FMUBlock(c_fmus["rom_plant"], start), FMUBlock(c_fmus["pd_controller"])
+    try:
+        c = simulate(plant, ctrl, 10.0, 0.01, dist)
+    finally:
+        plant.close()
+        ctrl.close()
+    assert np.abs(python.commands[:, :6]).max() > 1.0        # the controller acted
+    assert _relative_error(c.outputs, python.outputs) < 1e-9
+    assert _relative_error(c.commands, python.commands) < 1e-9
+
+
+def test_c_rom_noise_has_the_python_plants_statistics(c_fmus):
+    p = default_params()
+    fmu = FMUBlock(c_fmus["rom_plant"], {"seed": 7})
+    try:
+        n = 4000
+        y = np.array([fmu.step(k * 0.01, 0.01, np.zeros(len(fmu.input_names))) for k in range(n)])
+    finally:
+        fmu.close()
+    sensors = y[:, :6]                              # at rest: the sensors read pure noise
+    s = p.sensors.pzt_noise_std
+    assert abs(sensors.mean()) < 4 * s / np.sqrt(sensors.size)
+    assert sensors.std() == pytest.approx(s, rel=0.02)
+    rates = y[:, 10:13]
+    assert rates.std() == pytest.approx(p.sensors.rate_noise_std, rel=0.04)
+    # Seeded: the same seed gives the same record.
+    again = FMUBlock(c_fmus["rom_plant"], {"seed": 7})
+    try:
+        assert np.array_equal(again.step(0.0, 0.01, np.zeros(len(again.input_names))), y[0])
+    finally:
+        again.close()
+
+
+# --- portability -------------------------------------------------------------------------------------
+def _host_arguments(md, starts: dict) -> list[str]:
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    refs = [v.valueReference for v in outputs]
+    assert refs == list(range(refs[0], refs[0] + len(refs)))
+    letters = {"Real": "r", "Integer": "i", "Boolean": "b"}
+    by_name = {v.name: v for v in md.modelVariables}
+    args = [str(refs[0]), str(len(refs))]
+    for name, value in starts.items():
+        v = by_name[name]
+        prefix = "u" if v.causality == "input" else letters[v.type]
+        args.append(f"{prefix}{v.valueReference}={int(value) if v.type != 'Real' else repr(float(value))}")
+    return args
+
+
+HOST_RUNS = {
+    "rom_plant": {"initial.beam1.mode1": 0.02, "seed": 3, "beam1.pzt1.voltage": 20.0},
+    "pd_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.01, "hub.q0": 0.99995, "pzt_kp": 0.2},
+}
+
+
+def _fmpy_run(path: Path, starts: dict, steps: int) -> np.ndarray:
+    """Outputs after initialisation and after each step through fmpy, inputs of `starts` held."""
+    inputs = {v.name for v in read_model_description(str(path)).modelVariables if v.causality == "input"}
+    block = FMUBlock(path, {k: v for k, v in starts.items() if k not in inputs})
+    try:
+        u = np.array([starts.get(n, 0.0) for n in block.input_names])
+        rows = [block.outputs()] + [block.step(j * 0.01, 0.01, u) for j in range(steps)]
+    finally:
+        block.close()
+    return np.array(rows)
+
+
+@pytest.fixture(scope="session")
+def host(tmp_path_factory) -> Path:
+    exe = tmp_path_factory.mktemp("host") / "host"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", f"-I{FMI_HEADERS}", "-o", str(exe), str(HOST),
+                    "-ldl"], check=True)
+    return exe
+
+
+@pytest.mark.parametrize("name", list(HOST_RUNS))
+def test_a_plain_c_host_runs_each_c_fmu(c_fmus, host, tmp_path, name):
+    """dlopen in a C program (no Python in that process) gives fmpy's outputs."""
+    path = c_fmus[name]
+    md = read_model_description(str(path))
+    with zipfile.ZipFile(path) as z:
+        z.extractall(tmp_path)
+    steps = 50
+    done = subprocess.run([str(host), str(tmp_path / "binaries" / "linux64" / f"{name}.so"), md.guid, str(steps),
+                           "0.01", *_host_arguments(md, HOST_RUNS[name])], capture_output=True, text=True,
+                          env={"PATH": "/usr/bin:/bin"})
+    assert done.returncode == 0, done.stderr
+    from_host = np.loadtxt(done.stdout.splitlines())
+    from_fmpy = _fmpy_run(path, HOST_RUNS[name], steps)
+    assert from_host.shape == from_fmpy.shape
+    assert np.abs(from_host - from_fmpy).max() <= 1e-12 * np.abs(from_fmpy).max()
+    assert np.abs(from_fmpy[-1]).max() > 0.0
+
+
+def test_the_linux_binaries_need_no_python(c_fmus, tmp_path):
+    for name, path in c_fmus.items():
+        with zipfile.ZipFile(path) as z:
+            lib = Path(z.extract(f"binaries/linux64/{name}.so", tmp_path))
+        undefined = subprocess.run(["nm", "-D", "--undefined-only", str(lib)], capture_output=True, text=True,
+                                   check=True).stdout
+        symbols = [line.split()[-1] for line in undefined.splitlines() if line.strip()]
+        assert not [s for s in symbols if re.match(r"_?Py", s)], name
+        needed = subprocess.run(["objdump", "-p", str(lib)], capture_output=True, text=True, check=True).stdout
+        libraries = set(re.findall(r"NEEDED\s+(\S+)", needed))
+        assert libraries <= {"libm.so.6", "libc.so.6"}, libraries
+
+
+@pytest.mark.skipif(MINGW is None, reason=NO_MINGW)
+def test_the_win64_dlls_import_only_kernel32_and_msvcrt(c_fmus, tmp_path):
+    for name, path in c_fmus.items():
+        with zipfile.ZipFile(path) as z:
+            dll = Path(z.extract(f"binaries/win64/{name}.dll", tmp_path))
+        dump = subprocess.run(["x86_64-w64-mingw32-objdump", "-p", str(dll)], capture_output=True, text=True,
+                              check=True).stdout
+        assert set(re.findall(r"DLL Name: (\S+)", dump)) == {"KERNEL32.dll", "msvcrt.dll"}, name
+
+
+@pytest.mark.skipif(MINGW is None, reason=NO_MINGW)
+@pytest.mark.skipif(WINE is None, reason=NO_WINE)
+@pytest.mark.parametrize("name", list(HOST_RUNS))
+def test_the_win64_build_under_wine_gives_the_linux64_outputs(c_fmus, host, tmp_path, name):
+    path = c_fmus[name]
+    md = read_model_description(str(path))
+    with zipfile.ZipFile(path) as z:
+        z.extractall(tmp_path)
+    exe = tmp_path / "host.exe"
+    subprocess.run([MINGW, "-std=c99", "-Wall", "-Wextra", "-Werror", f"-I{FMI_HEADERS}", "-o", str(exe), str(HOST)],
+                   check=True)
+    args = [md.guid, "50", "0.01", *_host_arguments(md, HOST_RUNS[name])]
+    linux = subprocess.run([str(host), str(tmp_path / "binaries" / "linux64" / f"{name}.so"), *args],
+                           capture_output=True, text=True, check=True).stdout
+    env = dict(os.environ, WINEDEBUG="-all", WINEPREFIX=str(Path.home() / ".cache" / "flexsat" / "wine"))
+    win = subprocess.run([WINE, str(exe), str(tmp_path / "binaries" / "win64" / f"{name}.dll"), *args],
+                         capture_output=True, text=True, env=env, timeout=600)
+    assert win.returncode == 0, win.stderr[-2000:]
+    a, b = np.loadtxt(linux.splitlines()), np.loadtxt(win.stdout.splitlines())
+    assert a.shape == b.shape
+    assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
+
+
+# --- build-fmus --language c ------------------------------------------------------------------------------
+def test_without_gcc_the_c_build_names_what_to_install_and_exits_2(monkeypatch, tmp_path, capsys):
+    from flexsat.app.cli import main
+    monkeypatch.setattr(cbuild.shutil, "which", lambda name: None)
+    assert main(["build-fmus", "--out", str(tmp_path), "--language", "c"]) == 2
+    err = capsys.readouterr().err
+    assert "gcc is not installed" in err and "apt-get install gcc" in err
+    assert not list(tmp_path.glob("*.fmu"))
+
+
+def test_without_mingw_only_linux64_is_built_with_a_warning(monkeypatch):
+    real = shutil.which
+    monkeypatch.setattr(cbuild.shutil, "which", lambda name: None if "mingw" in name else real(name))
+    with pytest.warns(RuntimeWarning, match="no win64 binary"):
+        tools = cbuild.available_toolchains()
+    assert [t.platform for t in tools] == ["linux64"]
