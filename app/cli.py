@@ -1,4 +1,4 @@
-"""The `flexsat` command line. Each subcommand lives in its own module under cosim/commands/ and registers
+"""The `flexsat` command line. Each subcommand lives in its own module under app/commands/ and registers
 itself with `register(subparsers)`; `flexsat --help` lists them."""
 from __future__ import annotations
 

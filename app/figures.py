@@ -1,6 +1,6 @@
 """Figures of the validation report, rendered by matplotlib (Agg, no display) to PNG bytes.
 
-Each function takes plain arrays (SI units) and returns PNG bytes; cosim/report.py embeds them in the HTML.
+Each function takes plain arrays (SI units) and returns PNG bytes; app/report.py embeds them in the HTML.
 `mode_shapes` is the paper's Fig. 4; `panels` draws time histories (ROM vs truth, and the paper's Fig. 5-8:
 modal coefficients and PZT modal forces of two controllers); `amplitude_sweep` the ROM's validity limit.
 """

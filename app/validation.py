@@ -2,7 +2,7 @@
 
 Every time response is a co-simulation run of FMUs through the master (cosim/runner.py): the ROM plant FMU and
 the truth plant FMU get the same disturbance inputs, alone (open loop) and with each controller designed on the
-ROM. The report (cosim/report.py) and metrics.json hold:
+ROM. The report (app/report.py) and metrics.json hold:
 
 1. frequencies: Euler-Bernoulli clamped values, ROM and truth, clamped and free-floating, relative errors;
 2. open loop: each of the paper's disturbances at a small and a large amplitude; ROM vs truth NRMSE and peak
@@ -14,20 +14,21 @@ ROM. The report (cosim/report.py) and metrics.json hold:
    NARX vs PD on the truth plant, i.e. under model uncertainty (Fig. 7, 8); truth modal coefficients are the
    projection of its deflection on the ROM's mode shapes.
 
-Checks against `Tolerances` (cosim/validation_config.py) are listed at the top; `passed` is their conjunction.
+Checks against `Tolerances` (app/validation_config.py) are listed at the top; `passed` is their conjunction.
 """
 from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import tomli_w
 
-from flexsat.controllers.tuning import SWEPT_BEST_PD
-from flexsat.fmus.build import build_fmu
 from flexsat.core import params as parameters
+from flexsat.cosim.resolve import cache_dir, cached_fmu
+from flexsat.fmus import registry
 from flexsat.plant import pzt
 from flexsat.plant.modes import cantilever_frequencies
 from flexsat.plant.rom import CoupledROM
@@ -35,18 +36,11 @@ from flexsat.plant.truth import truth_frequencies
 
 from . import figures
 from flexsat.core import metrics
-from .controller_assets import prepare_controller_fmu
 from .report import Report
 from .commands.common import ProgressBar
 from flexsat.cosim.runner import json_safe, load_results, run_system
 from .validation_config import ValidationConfig
 
-# PD runs with the best gains of its documented sweep (never detuned to lose, docs/nmpc.md). NARX-NND runs with
-# its online adaptation on (docs/validation.md: in runs shorter than the adaptation window, 10 s, no update
-# can happen, and it acts as the fixed NARX inverse).
-CONTROLLER_PARAMETERS = {"pd": {name: getattr(SWEPT_BEST_PD, name) for name in
-                                ("pzt_kp", "pzt_kd", "attitude_kp", "attitude_kd", "derivative_filter")},
-                         "narx": {"adaptation": True}}
 IMPULSE_CLOSED_LOOP = 10.0  # [N], the paper's mid-range impulse for the controller comparison
 
 
@@ -67,8 +61,14 @@ def _source(kind: str, amplitude: float, params: parameters.SatelliteParams) -> 
 
 
 class Validation:
-    def __init__(self, config: ValidationConfig, out_dir: str | Path, stream=None):
+    """`fresh`: rebuild every FMU (and design) instead of taking it from the FMU cache `fmu_dir`
+    (cosim/resolve.py; default $FLEXSAT_FMU_CACHE or ~/.cache/flexsat/fmus)."""
+
+    def __init__(self, config: ValidationConfig, out_dir: str | Path, stream=None, fresh: bool = False,
+                 fmu_dir=None):
         self.config = config
+        self.fresh, self.fmu_dir = fresh, fmu_dir
+        self.reused: list[str] = []          # FMUs (with their designs) taken from the cache
         self.out = Path(out_dir).resolve()
         self.nominal = parameters.load(config.params) if config.params else parameters.default_params()
         self.rom_params = rom_params(self.nominal, config.rom_stiffness_factor)
@@ -87,14 +87,29 @@ class Validation:
 
     # --- FMUs and runs ----------------------------------------------------------------------------------------
     def build(self) -> None:
-        fmu_dir = self.out / "fmus"
-        self.fmus = {"rom": build_fmu("rom_plant", fmu_dir / "rom", self.rom_params)}   # keys: plant kinds
-        self._advance("ROM FMU")
-        self.fmus["truth"] = build_fmu("truth_plant", fmu_dir / "truth", self.nominal)
-        self._advance("truth FMU")
-        for name in self.config.controllers:
-            self.fmus[name] = prepare_controller_fmu(name, self.rom_params, fmu_dir / name, self.config.seed)
-            self._advance(f"{name} controller FMU")
+        """The FMUs of the runs, from the FMU cache (built there when missing or `fresh`), copied with their
+        design files into out/fmus/<plant or controller>/: the ROM plant and every controller from the ROM's
+        parameter set (the controllers are designed on the ROM), the truth plant from the nominal one."""
+        wanted = [(registry.plant("rom"), self.rom_params), (registry.plant("truth"), self.nominal)]
+        wanted += [(registry.controller(name), self.rom_params) for name in self.config.controllers]
+        self.fmus = {}                                   # keys: plant and controller names
+        for spec, params in wanted:
+            entry = cached_fmu(spec.fmu, params, self.config.seed, self.fmu_dir, fresh=self.fresh)
+            folder = self.out / "fmus" / spec.name
+            folder.mkdir(parents=True, exist_ok=True)
+            self.fmus[spec.name] = Path(shutil.copy2(entry.path, folder / entry.path.name))
+            if entry.design_dir is not None:
+                shutil.copytree(entry.design_dir, folder / entry.design_dir.name, dirs_exist_ok=True)
+            if entry.reused:
+                self.reused.append(spec.fmu + (" (with its design)" if spec.design else ""))
+            self._advance(f"{spec.name} FMU")
+
+    def cache_note(self) -> str | None:
+        """What was taken from the FMU cache, for the user (None: everything was built now)."""
+        if not self.reused:
+            return None
+        return (f"reused from the FMU cache {cache_dir(self.fmu_dir)} (same sources, parameters and seed): "
+                f"{', '.join(self.reused)}; --fresh rebuilds")
 
     def run(self, name: str, plant: str, controller: str | None, source: dict, duration: float,
             noise: bool) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -111,7 +126,7 @@ class Validation:
         }
         if controller:
             system["fmus"]["ctrl"] = {"fmu": str(self.fmus[controller]),
-                                      "parameters": CONTROLLER_PARAMETERS.get(controller, {})}
+                                      "parameters": registry.controller(controller).options_for_validation()}
             system["connections"] = [{"from": "plant", "to": "ctrl"}, {"from": "ctrl", "to": "plant"}]
         path = folder / "system.toml"
         path.write_text(tomli_w.dumps(system))

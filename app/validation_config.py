@@ -8,7 +8,8 @@ A TOML file may override any field; unknown keys are rejected by name:
     step = 0.01                      # communication step = controller sample time [s]
     open_loop_duration = 4.0         # [s]
     closed_loop_duration = 4.0       # [s]
-    controllers = ["pd", "nmpc", "narx"]   # of "pd", "nmpc", "narx" (NARX-NND: trained on the ROM first)
+    controllers = ["pd", "nmpc", "narx"]   # registered controllers (flexsat.fmus.registry; NARX-NND: trained on
+                                           # the ROM first)
     seed = 1                         # sensor noise and random disturbances
     validity_amplitudes = [5.0, 20.0, 50.0, 100.0, 200.0, 400.0]   # [N] impulses for the ROM's validity limit
     settling_fraction = 0.1          # settling band as a fraction of the open-loop peak tip deflection
@@ -27,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from flexsat.core.params import read_toml
+from flexsat.fmus import registry
 
 
 class ConfigError(ValueError):
@@ -65,7 +67,6 @@ class ValidationConfig:
                                    closed_loop_duration=min(self.closed_loop_duration, 2.0))
 
 
-KNOWN_CONTROLLERS = ("pd", "nmpc", "narx")
 KNOWN_SCENARIOS = ("impulse", "sine", "random")
 
 
@@ -96,9 +97,10 @@ def config_from_dict(data: dict, base: Path = Path(".")) -> ValidationConfig:
         if not (isinstance(value, list) and len(value) == 2 and all(isinstance(v, (int, float)) for v in value)):
             raise ConfigError(f"amplitudes.{key}: expected [small, large], got {value!r}")
         amplitudes[key] = [float(v) for v in value]
+    known = list(registry.controllers())
     for key in data.get("controllers", []):
-        if key not in KNOWN_CONTROLLERS:
-            raise ConfigError(f"controllers: unknown controller {key!r} (known: {list(KNOWN_CONTROLLERS)})")
+        if key not in known:
+            raise ConfigError(f"controllers: unknown controller {key!r} (known: {known})")
     if data.get("params") is not None:
         data["params"] = str((base / data["params"]).resolve())
     try:

@@ -7,7 +7,7 @@ with sensor noise. The score is the RMS over time of both beams' tip deflections
 from __future__ import annotations
 
 import itertools
-from dataclasses import replace
+from dataclasses import asdict, replace
 
 import numpy as np
 
@@ -27,6 +27,7 @@ ATTITUDE = ((0.5, 1.5), (2.0, 3.0), (0.2, 0.5), (5.0, 8.0))
 # The best point of that sweep (20 N impulse, 3 s, ROM with sensor noise; docs/nmpc.md), the PD that every
 # controller comparison uses. tests/test_nmpc.py re-runs the sweep and checks it is still the best.
 SWEPT_BEST_PD = PDGains(pzt_kd=2.0, pzt_kp=0.0, attitude_kp=2.0, attitude_kd=3.0)
+SWEPT_BEST_PD_OPTIONS = asdict(SWEPT_BEST_PD)     # the same gains as options of the pd_controller FMU
 
 
 def impulse_disturbance(params: SatelliteParams, amplitude: float = 20.0, start: float = 0.1) -> DisturbanceSet:

@@ -1,15 +1,15 @@
 """Build the project's FMUs: `build_fmu(name, out_dir, params=None) -> Path` (file `out_dir/<name>.fmu`).
 
-Each FMU is built by pythonfmu from its slave script (REGISTRY: FMU name -> module of fmus/), with
+Each FMU is built by pythonfmu from the slave script its plant or controller declares (fmus/registry.py), with
     resources/flexsat_params.toml   the parameter set (start values of the FMI parameters)
     resources/flexsat/              the flexsat package with the layers up to fmus (flexsat.layers_up_to("fmus")),
                                     so that the FMU runs on a machine with Python and the project's dependencies
                                     (numpy, scipy, ...) even without flexsat installed
-and checked with `fmpy.validation.validate_fmu` before it is returned. A new FMU is one line in REGISTRY.
+    resources/<file>                the files of a controller's design step (e.g. the trained NARX model)
+and checked with `fmpy.validation.validate_fmu` before it is returned. A new FMU is a declaration in the registry.
 """
 from __future__ import annotations
 
-import importlib
 import shutil
 import sys
 import tempfile
@@ -21,20 +21,9 @@ from pythonfmu.builder import FmuBuilder
 
 from flexsat.core import params as parameters
 
+from . import registry
 from .adapter import PARAMS_RESOURCE
-
-REGISTRY: dict[str, str] = {
-    "rom_plant": "flexsat.fmus.rom_plant_fmu",
-    "pd_controller": "flexsat.fmus.pd_fmu",
-    "nmpc_controller": "flexsat.fmus.nmpc_fmu",
-    "truth_plant": "flexsat.fmus.truth_plant_fmu",
-}
-
-# FMUs that wrap a trained model: built only with their model files (build_fmu(..., resources={name: path})),
-# so they are not in `fmu_names()` (the FMUs buildable from the parameter set alone).
-MODEL_FMUS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "narx_controller": ("flexsat.fmus.narx_fmu", ("narx_model.pt",)),
-}
+from .registry import fmu_names
 
 BUNDLED_LAYERS = flexsat.layers_up_to("fmus")
 
@@ -51,29 +40,25 @@ class FMUBuildError(RuntimeError):
     """An FMU could not be built or does not validate; the message names it."""
 
 
-def fmu_names() -> list[str]:
-    return list(REGISTRY)
-
-
 def build_fmu(name: str, out_dir: str | Path, params: parameters.SatelliteParams | None = None,
               resources: dict[str, str | Path] | None = None) -> Path:
-    """Build FMU `name` (REGISTRY or MODEL_FMUS) with parameter set `params` (default Table I) into
-    `out_dir/<name>.fmu`; `resources` (file name in resources/ -> source path) adds files such as a trained model."""
+    """Build FMU `name` (fmus/registry.py) with parameter set `params` (default Table I) into
+    `out_dir/<name>.fmu`; `resources` (file name in resources/ -> source path) adds files such as a trained model
+    (a controller with a design step needs the files it declares)."""
     resources = {k: Path(v) for k, v in (resources or {}).items()}
-    if name in MODEL_FMUS:
-        module, required = MODEL_FMUS[name]
-        missing = [r for r in required if r not in resources]
-        if missing:
-            raise FMUBuildError(f"FMU {name!r} needs resource file(s) {missing} (build_fmu(..., resources=...))")
-    elif name in REGISTRY:
-        module = REGISTRY[name]
-    else:
-        raise FMUBuildError(f"unknown FMU {name!r}; known: {fmu_names() + list(MODEL_FMUS)}")
+    try:
+        spec = registry.fmu(name)
+    except registry.RegistryError as exc:
+        raise FMUBuildError(str(exc)) from None
+    missing = [r for r in spec.resources if r not in resources]
+    if missing:
+        raise FMUBuildError(f"FMU {name!r} needs resource file(s) {missing} from its design step "
+                            f"{spec.design} (build_fmu(..., resources=...))")
     for key, path in resources.items():
         if not path.is_file():
             raise FMUBuildError(f"FMU {name!r}: resource {key!r}: no such file {path}")
     params = params or parameters.default_params()
-    script = Path(importlib.import_module(module).__file__)
+    script = spec.slave_file()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / f"{name}.fmu"
@@ -104,6 +89,21 @@ def build_fmu(name: str, out_dir: str | Path, params: parameters.SatelliteParams
 def build_all(out_dir: str | Path, params: parameters.SatelliteParams | None = None,
               names: list[str] | None = None) -> list[Path]:
     return [build_fmu(n, out_dir, params) for n in (names or fmu_names())]
+
+
+def design_and_build(name: str, out_dir: str | Path, params: parameters.SatelliteParams | None = None,
+                     seed: int = 0) -> Path:
+    """Build FMU `name` into `out_dir/<name>.fmu`, first running its design step (if it declares one) on
+    `params` with `seed`, into `out_dir/<name>-design/`, whose files become the FMU's resources."""
+    spec = registry.fmu(name)
+    params = params or parameters.default_params()
+    resources = None
+    if spec.design:
+        resources = spec.design_step()(params, Path(out_dir) / f"{name}-design", seed)
+        if set(resources) != set(spec.resources):
+            raise FMUBuildError(f"FMU {name!r}: design step {spec.design} gave files {sorted(resources)}, "
+                                f"the registry declares {sorted(spec.resources)}")
+    return build_fmu(name, out_dir, params, resources=resources)
 
 
 def _forget(stage: Path, module: str) -> None:

@@ -1,4 +1,6 @@
-"""`flexsat validate [--config FILE] --out DIR`: the model-fidelity validation report (cosim/validation.py)."""
+"""`flexsat validate [--config FILE] --out DIR [--reduced] [--fresh]`: the model-fidelity validation report
+(app/validation.py). The FMUs and the controllers' designs come from the FMU cache when their sources,
+parameters and seed are unchanged (cosim/resolve.py); --fresh rebuilds them."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -13,7 +15,27 @@ def register(sub) -> None:
     p.add_argument("--config", metavar="FILE", help="validation configuration (TOML); default: built in")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--reduced", action="store_true", help="shorter runs of the same checks")
+    add_cache_arguments(p)
     p.set_defaults(run=run)
+
+
+def add_cache_arguments(parser) -> None:
+    parser.add_argument("--fresh", action="store_true",
+                        help="rebuild the FMUs and the controller designs instead of reusing them from the cache")
+    parser.add_argument("--fmu-cache", metavar="DIR", default=None,
+                        help="FMU cache folder (default: $FLEXSAT_FMU_CACHE or ~/.cache/flexsat/fmus)")
+
+
+def execute(config, out: Path, args) -> int:
+    """Run the validation `config` into `out` with the cache arguments of `args`, print its summary;
+    exit code 0 when every check passed, 1 otherwise."""
+    validation = Validation(config, out, fresh=args.fresh, fmu_dir=args.fmu_cache)
+    report, metrics = validation.execute()
+    note = validation.cache_note()
+    if note:
+        print(note)
+    print(summary_lines(report, metrics, out))
+    return 0 if report.passed else 1
 
 
 def headline(metrics: dict) -> str:
@@ -38,7 +60,4 @@ def summary_lines(report, metrics: dict, out: Path) -> str:
 
 def run(args) -> int:
     config = load_config(args.config)
-    out = Path(args.out)
-    report, metrics = Validation(config.reduced() if args.reduced else config, out).execute()
-    print(summary_lines(report, metrics, out))
-    return 0 if report.passed else 1
+    return execute(config.reduced() if args.reduced else config, Path(args.out), args)

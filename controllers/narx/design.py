@@ -85,3 +85,10 @@ def design_controller(params: SatelliteParams, out_dir: str | Path, seed: int = 
                "training_seconds": model.history["seconds"]}
     (out / METRICS_FILE).write_text(json.dumps(metrics, indent=2))
     return Design(model.save(out / MODEL_FILE), save_discriminator(out / NND_FILE, disc, mean, std, nnd), metrics)
+
+
+def design_files(params: SatelliteParams, out_dir: str | Path, seed: int = 0) -> dict[str, Path]:
+    """The design step of the narx_controller FMU (fmus/registry.py): `design_controller` with the default
+    settings; {resource file name: path} of what the FMU needs."""
+    design = design_controller(params, out_dir, seed)
+    return {MODEL_FILE: design.model_file, NND_FILE: design.discriminator_file}
