@@ -71,6 +71,7 @@ class Validation:
         self.reused: list[str] = []          # FMUs (with their designs) taken from the cache
         self.out = Path(out_dir).resolve()
         self.nominal = parameters.load(config.params) if config.params else parameters.default_params()
+        _check_layout(self.nominal, config.params or "the default parameter set")
         self.rom_params = rom_params(self.nominal, config.rom_stiffness_factor)
         self.rom = CoupledROM(self.rom_params)
         n_runs = 2 * (2 * len(config.amplitudes) + len(config.validity_amplitudes) + 1 + len(config.controllers))
@@ -138,19 +139,25 @@ class Validation:
 
     # --- sections ---------------------------------------------------------------------------------------------
     def frequencies(self) -> None:
+        """Clamped: on a fixed hub the beams decouple, so the clamped spectrum is the union of every beam's
+        Euler-Bernoulli cantilever frequencies (n_modes of each, any number and layout of beams); the ROM's and
+        the truth's clamped frequencies, sorted, are compared with that union sorted, each labelled with its
+        beam and mode. Free: the first (up to) four flexible modes of the coupled ROM and truth."""
         cfg, tol, r = self.config, self.config.tolerances, self.report
-        beam = self.nominal.beams[0]
-        analytic = cantilever_frequencies(beam.n_modes, beam.length, beam.bending_stiffness,
-                                          beam.mass_per_length) / (2 * np.pi)
-        rom_c = np.unique(np.round(self.rom.natural_frequencies(clamped=True), 9))[:beam.n_modes]
-        truth_c = np.asarray(truth_frequencies(self.nominal, clamped=True,
-                                               elements_per_beam=cfg.truth_elements))[::2][:beam.n_modes]
-        n_free = 4
-        rom_f = self.rom.natural_frequencies()[:n_free]
-        truth_f = np.asarray(truth_frequencies(self.nominal, clamped=False,
-                                               elements_per_beam=cfg.truth_elements))[:n_free]
+        analytic, labels = _clamped_spectrum(self.nominal)
+        rom_c = np.sort(self.rom.natural_frequencies(clamped=True))
+        truth_c = np.sort(truth_frequencies(self.nominal, clamped=True, elements_per_beam=cfg.truth_elements))
+        if len(rom_c) != len(analytic) or len(truth_c) < len(analytic):
+            raise ValueError(f"clamped spectra: {len(analytic)} Euler-Bernoulli modes ({', '.join(labels)}), "
+                             f"{len(rom_c)} ROM and {len(truth_c)} truth frequencies")
+        truth_c = truth_c[:len(analytic)]
+        rom_f = self.rom.natural_frequencies()
+        truth_f = np.asarray(truth_frequencies(self.nominal, clamped=False, elements_per_beam=cfg.truth_elements))
+        n_free = min(4, len(rom_f), len(truth_f))
+        rom_f, truth_f = rom_f[:n_free], truth_f[:n_free]
         err = lambda a, b: 100 * np.abs(np.asarray(a) - b) / b  # noqa: E731
         self.metrics["frequencies"] = {
+            "clamped_modes": labels,
             "analytic_clamped_hz": analytic.tolist(), "rom_clamped_hz": rom_c.tolist(),
             "truth_clamped_hz": truth_c.tolist(), "rom_free_hz": rom_f.tolist(), "truth_free_hz": truth_f.tolist(),
             "rom_clamped_error_percent": err(rom_c, analytic).tolist(),
@@ -167,11 +174,11 @@ class Validation:
                     "Errors of the ROM and the truth against Euler-Bernoulli theory, and the ROM against the truth.")
         r.table(["mode", "Euler-Bernoulli [Hz]", "ROM clamped [Hz]", "truth clamped [Hz]", "ROM err [%]",
                  "truth err [%]"],
-                [[k + 1, analytic[k], rom_c[k], truth_c[k], err(rom_c, analytic)[k], err(truth_c, analytic)[k]]
+                [[labels[k], analytic[k], rom_c[k], truth_c[k], err(rom_c, analytic)[k], err(truth_c, analytic)[k]]
                  for k in range(len(analytic))])
         r.table(["mode", "ROM free [Hz]", "truth free [Hz]", "gap [%]"],
                 [[k + 1, rom_f[k], truth_f[k], err(rom_f, truth_f)[k]] for k in range(n_free)])
-        r.figure(figures.mode_shapes(self.rom.modes[0], 4), "Fig. 4: clamped-free mode shapes of the beam")
+        r.figure(figures.mode_shapes(self.rom.modes[0], 4), "Fig. 4: clamped-free mode shapes of beam 1")
 
     def open_loop(self) -> None:
         cfg, r = self.config, self.report
@@ -241,7 +248,8 @@ class Validation:
             for plant in ("rom", "truth"):
                 t, sig = runs[(plant, ctrl)]
                 _, ref = runs[(plant, "open")]
-                results[ctrl][plant] = _performance(t, sig, ref, lower, upper, cfg.settling_fraction)
+                results[ctrl][plant] = _performance(t, sig, ref, len(self.nominal.beams), lower, upper,
+                                                    cfg.settling_fraction)
             rom_rms, truth_rms = results[ctrl]["rom"]["rms_tip_m"], results[ctrl]["truth"]["rms_tip_m"]
             gap = 100 * abs(truth_rms / rom_rms - 1)
             results[ctrl]["rms_gap_percent"] = gap
@@ -256,9 +264,10 @@ class Validation:
         self.metrics["closed_loop"] = results
         r.heading("Closed loop: controllers designed on the ROM, run on the ROM and on the truth")
         r.paragraph(f"{IMPULSE_CLOSED_LOOP:g} N impulse for {self.nominal.disturbances.impulse_duration:g} s at "
-                    f"the tip of beam 1, sensor noise on. Settling: the time after which the tip stays within "
-                    f"{100 * cfg.settling_fraction:g} % of the open-loop peak on the same plant (inf: not within the run). "
-                    "Reduction: of the RMS tip deflection against open loop on the same plant.")
+                    f"the tip of beam 1, sensor noise on. RMS and peak tip: of the worst beam (the RMS over time "
+                    f"of each beam's tip deflection, the largest of them). Settling: the time after which every "
+                    f"tip stays within {100 * cfg.settling_fraction:g} % of the open-loop peak on the same plant "
+                    "(inf: not within the run). Reduction: of the RMS tip against open loop on the same plant.")
         r.table(["controller", "plant", "RMS tip [mm]", "peak tip [mm]", "reduction [%]", "settling [s]",
                  "effort RMS [V]", "saturated [s]", "attitude RMS [mrad]"], table)
         self._paper_figures(runs)
@@ -272,13 +281,14 @@ class Validation:
                 continue
             t, _ = runs[("truth", "pd")]
             sigs = {name.upper(): runs[("truth", name)][1] for name in ("pd", ctrl)}
-            coeff = {k: _modal_coefficients(v, 3) for k, v in sigs.items()}
-            force = {k: self._modal_force(v, 3) for k, v in sigs.items()}
+            n = min(3, self.rom_params.beams[0].n_modes)
+            coeff = {k: _modal_coefficients(v, n) for k, v in sigs.items()}
+            force = {k: self._modal_force(v, n) for k, v in sigs.items()}
             r.figure(figures.panels(t, [(f"W{s + 1} [kg^0.5 m]", {k: v[:, s] for k, v in coeff.items()})
-                                        for s in range(3)], f"{title}: modal coefficients"),
-                     f"{fig}: first three modal coefficients of beam 1 on the truth plant, {title}")
+                                        for s in range(n)], f"{title}: modal coefficients"),
+                     f"{fig}: first {n} modal coefficients of beam 1 on the truth plant, {title}")
             r.figure(figures.panels(t, [(f"F_c{s + 1} [N m kg^-0.5]", {k: v[:, s] for k, v in force.items()})
-                                        for s in range(3)], f"{title}: PZT modal force"),
+                                        for s in range(n)], f"{title}: PZT modal force"),
                      f"{fig}: PZT modal force F_c = sum_j P_y (psi'(y2) - psi'(y1)) V_j on beam 1's first modes, "
                      f"{title}")
 
@@ -311,6 +321,26 @@ class Validation:
         return self.report, self.metrics
 
 
+def _check_layout(params: parameters.SatelliteParams, source: str) -> None:
+    """Any number and layout of beams is validated; the disturbances act at beam 1's first force station and the
+    open-loop sensor comparison reads its first patch, so beam 1 needs both (refused before anything runs)."""
+    beam = params.beams[0]
+    missing = [what for what, present in (("a force station (force_stations)", beam.force_stations),
+                                          ("a PZT patch (patches)", beam.patches)) if not present]
+    if missing:
+        raise ValueError(f"{source}: flexsat validate applies its disturbances at beam 1's first force station "
+                         f"and compares its first patch's sensor; beams[0] ({beam.name}) has no "
+                         + " and no ".join(m.removeprefix("a ") for m in missing))
+
+
+def _clamped_spectrum(params: parameters.SatelliteParams) -> tuple[np.ndarray, list[str]]:
+    """Every beam's Euler-Bernoulli cantilever frequencies [Hz] (its n_modes), sorted, and their labels."""
+    entries = sorted((f / (2 * np.pi), f"beam{i + 1} mode{k + 1}") for i, b in enumerate(params.beams)
+                     for k, f in enumerate(cantilever_frequencies(b.n_modes, b.length, b.bending_stiffness,
+                                                                  b.mass_per_length)))
+    return np.array([f for f, _ in entries]), [label for _, label in entries]
+
+
 def _modal_coefficients(sig: dict, n_modes: int) -> np.ndarray:
     return np.column_stack([sig[f"plant.beam1.mode{s + 1}"] for s in range(n_modes)])
 
@@ -327,12 +357,22 @@ def _fidelity(rom: dict, truth: dict) -> dict:
             "attitude_nrmse": metrics.nrmse(_attitude(truth), _attitude(rom))}
 
 
-def _performance(t, sig: dict, reference: dict, lower, upper, settling_fraction: float) -> dict:
-    tip, ref_tip = sig["plant.beam1.tip_deflection"], reference["plant.beam1.tip_deflection"]
+def _tips(sig: dict, n_beams: int) -> np.ndarray:
+    """Tip deflections [m] of every beam, samples x beams."""
+    return np.column_stack([sig[f"plant.beam{i + 1}.tip_deflection"] for i in range(n_beams)])
+
+
+def _performance(t, sig: dict, reference: dict, n_beams: int, lower, upper, settling_fraction: float) -> dict:
+    """Closed-loop performance against the open-loop `reference` on the same plant. The tip figures are the
+    headline ones of core/metrics.py (worst beam); the settling time is the last beam's to settle into
+    `settling_fraction` of the open-loop peak."""
+    tips, ref_tips = _tips(sig, n_beams), _tips(reference, n_beams)
+    band = settling_fraction * metrics.tip_peak(ref_tips)
     commands = np.column_stack([sig[k] for k in sorted(sig) if k.startswith("plant.") and k.endswith(".voltage")])
-    return {"rms_tip_m": metrics.rms(tip), "peak_tip_m": metrics.peak(tip),
-            "reduction_percent": metrics.reduction_percent(metrics.rms(tip), metrics.rms(ref_tip)),
-            "settling_time_s": metrics.settling_time(t, tip, settling_fraction * metrics.peak(ref_tip)),
+    return {"rms_tip_m": metrics.tip_rms(tips), "rms_tip_per_beam_m": metrics.tip_rms_per_beam(tips).tolist(),
+            "peak_tip_m": metrics.tip_peak(tips),
+            "reduction_percent": metrics.reduction_percent(metrics.tip_rms(tips), metrics.tip_rms(ref_tips)),
+            "settling_time_s": max(metrics.settling_time(t, tip, band) for tip in tips.T),
             "effort_rms_v": metrics.control_effort(t, commands),
             "saturation_time_s": metrics.saturation_time(t, commands, lower, upper),
             "attitude_rms_rad": metrics.rms(_attitude(sig))}

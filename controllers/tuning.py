@@ -2,7 +2,8 @@
 
 The scenario is the paper's sudden impact (Section V.A): a rectangular force pulse of `amplitude` [N] (paper
 5-20 N) lasting params.disturbances.impulse_duration (0.01 s) at the tip force station of beam 1, on the ROM plant
-with sensor noise. The score is the RMS over time of both beams' tip deflections (root of the mean of squares).
+with sensor noise. The score is the headline RMS tip of core/metrics.py: the RMS over time of each beam's tip
+deflection, worst beam.
 """
 from __future__ import annotations
 
@@ -35,8 +36,9 @@ def impulse_disturbance(params: SatelliteParams, amplitude: float = 20.0, start:
 
 
 def tip_rms(tr: Trajectory, params: SatelliteParams) -> float:
-    tips = np.column_stack([tr.output(f"beam{i + 1}.tip_deflection") for i in range(len(params.beams))])
-    return metrics.rms(tips.ravel())
+    """The headline RMS tip of a closed-loop run: the worst beam's RMS tip deflection [m] (core.metrics.tip_rms)."""
+    return metrics.tip_rms(np.column_stack([tr.output(f"beam{i + 1}.tip_deflection")
+                                            for i in range(len(params.beams))]))
 
 
 def run_impulse(params: SatelliteParams, controller, duration: float, amplitude: float = 20.0,

@@ -1,4 +1,17 @@
-"""Performance metrics of a recorded response (all SI; signals are 1-D arrays sampled at `time`)."""
+"""Performance metrics of a recorded response (all SI; signals are 1-D arrays sampled at `time`).
+
+The one definition of each metric: tuning (controllers/tuning.py), the tests, the run summaries
+(cosim/runner.py) and the validation report (app/validation.py) call these functions.
+
+The headline "RMS tip" that ranks controllers is `tip_rms`: the RMS over time of each beam's tip deflection,
+and of those the worst beam,
+
+    RMS_tip = max_i sqrt( (1/N) sum_k w_i(t_k)^2 )      [m]
+
+(per beam, so that a beam the disturbance hit is not averaged away by a quiet one; the worst beam, so that a
+controller cannot win by damping one beam and leaving another). `tip_rms_per_beam` gives the per-beam values
+reported next to it; the peak tip (`tip_peak`) is the worst beam's too.
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -12,6 +25,23 @@ def rms(x) -> float:
 def peak(x) -> float:
     x = np.asarray(x, dtype=float)
     return float(np.max(np.abs(x))) if x.size else float("nan")
+
+
+def tip_rms_per_beam(tips) -> np.ndarray:
+    """RMS over time [m] of each column of `tips` (samples x beams, one tip deflection per beam)."""
+    tips = np.asarray(tips, dtype=float)
+    tips = tips.reshape(len(tips), -1)
+    return np.sqrt(np.mean(tips**2, axis=0)) if tips.size else np.full(tips.shape[1], np.nan)
+
+
+def tip_rms(tips) -> float:
+    """The headline RMS tip deflection [m]: the worst beam's RMS over time (module doc)."""
+    return float(np.max(tip_rms_per_beam(tips)))
+
+
+def tip_peak(tips) -> float:
+    """The worst beam's peak tip deflection max_i max_k |w_i(t_k)| [m]."""
+    return peak(np.ravel(tips))
 
 
 def settling_time(time, x, band: float, start: float = 0.0) -> float:

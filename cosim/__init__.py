@@ -1,1 +1,1 @@
-"""Co-simulation master, scenarios, metrics, reports and the flexsat command line."""
+"""The co-simulation master: system files, scenarios, the FMU cache, recorder and runner."""

@@ -7,8 +7,9 @@ writes out/impulse/results.csv, results.mat (cosim/recorder.py) and summary.json
     {"system": name, "result": {status, steps, time, message, failure, ...}, "metrics": {...},
      "reference": {...} (the open-loop twin's result, when there is one), "warnings": [...]}
 
-Metrics (cosim/metrics.py), from the recorded signals chosen in [metrics] (defaults by port name):
-tip deflection RMS / peak / settling time for every `tip` signal, their reduction against the open-loop twin
+Metrics (core/metrics.py), from the recorded signals chosen in [metrics] (defaults by port name):
+tip deflection RMS / peak / settling time for every `tip` signal and the headline RMS / peak tip over them
+(`tip_headline`: the worst beam, core/metrics.py), their reduction against the open-loop twin
 (`metrics.open_loop`, run into out/<dir>/open_loop) or a reference run folder, control effort and saturation
 time of the `commands`, RMS and peak attitude error from the quaternion `attitude`.
 """
@@ -112,6 +113,8 @@ def run_metrics(checked: CheckedSystem, recorder: Recorder, reference: dict | No
     tips = [n for n in _select(names, m.tip, "*.tip_deflection") if n in names]
     out["tip"] = {n: metrics.tip_metrics(t, recorder.signal(n), m.settling_band,
                                          reference.get(n) if reference else None) for n in tips}
+    if tips:
+        out["tip_headline"] = _headline(tips, np.column_stack([recorder.signal(n) for n in tips]), reference)
     commands = [n for n in _select(names, m.commands, "*.voltage") if n in names
                 and checked.port(n).variable.causality == "output"]
     if commands:
@@ -126,6 +129,18 @@ def run_metrics(checked: CheckedSystem, recorder: Recorder, reference: dict | No
         angle = metrics.attitude_angle(np.column_stack([recorder.signal(f"{prefix}{k}") for k in range(4)]))
         out["attitude"] = {"quaternion": prefix, "rms_rad": metrics.rms(angle), "peak_rad": metrics.peak(angle)}
     return out
+
+
+def _headline(names: list[str], tips: np.ndarray, reference: dict | None) -> dict:
+    """The headline RMS and peak tip (core/metrics.py: worst beam) over the tip signals `names`, the signal
+    with the largest RMS, and the reduction against the reference run's headline RMS."""
+    per_beam = metrics.tip_rms_per_beam(tips)
+    entry = {"rms_m": metrics.tip_rms(tips), "peak_m": metrics.tip_peak(tips),
+             "worst": names[int(np.argmax(per_beam))]}
+    if reference is not None and all(n in reference for n in names):
+        entry["reduction_rms_percent"] = metrics.reduction_percent(
+            entry["rms_m"], metrics.tip_rms(np.column_stack([reference[n] for n in names])))
+    return entry
 
 
 def _limits(checked: CheckedSystem, commands: list[str], configured) -> tuple[np.ndarray, np.ndarray]:

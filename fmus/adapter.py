@@ -39,6 +39,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.variables import Boolean, Integer, Real
 
 from flexsat.core import params as parameters
+from flexsat.core.blas import pin_blas_threads
 from flexsat.core.block import Block
 
 from . import parameters as flat_parameters
@@ -108,6 +109,7 @@ class BlockSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        pin_blas_threads()                   # one BLAS thread, as the benchmarks measure (core/blas.py)
         if self.resources is None:
             raise RuntimeError(f"{type(self).__name__}: no resources folder, cannot read {PARAMS_RESOURCE}")
         self._base_params = parameters.load(Path(self.resources) / PARAMS_RESOURCE)

@@ -280,13 +280,13 @@ def test_nnd_detects_plant_change_and_adaptation_lowers_prediction_error(trained
 
 # --- closed loop ---------------------------------------------------------------------------------------------
 def closed_loop_rms(plant_params, controller, duration):
-    """Mean over both beams of the RMS tip deflection [m]: 10 N and -15 N tip impulses (at 0.1 s and half
+    """The headline RMS tip (core.metrics.tip_rms: worst beam) [m]: 10 N and -15 N tip impulses (at 0.1 s and half
     time), random vibration std 0.1 N / 5 Hz at both tips, sensor noise (the paper's section V.A)."""
     dist = DisturbanceSet([Impulse("beam1.force1", 10.0, start=0.1), Impulse("beam2.force1", -15.0, start=duration / 2),
                            RandomVibration("beam1.force1", 0.1, 5.0, duration=duration + 1, seed=11),
                            RandomVibration("beam2.force1", 0.1, 5.0, duration=duration + 1, seed=12)])
     tr = simulate(ROMPlant(plant_params, max_step=0.01, seed=1), controller, duration, 0.01, dist)
-    return float(np.mean([metrics.rms(tr.output(f"beam{i}.tip_deflection")) for i in (1, 2)]))
+    return metrics.tip_rms(np.column_stack([tr.output(f"beam{i}.tip_deflection") for i in (1, 2)]))
 
 
 @pytest.mark.validation

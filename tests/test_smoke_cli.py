@@ -1,6 +1,13 @@
 import json
+import re
+import subprocess
+import sys
+
+import pytest
 
 from flexsat.app.cli import main
+
+HEAVY = ("torch", "exudyn", "matplotlib", "fmpy", "pythonfmu", "scipy")
 
 
 def test_modes_json_clamped_gives_euler_bernoulli(capsys):
@@ -11,12 +18,22 @@ def test_modes_json_clamped_gives_euler_bernoulli(capsys):
 
 
 def test_help_lists_every_subcommand(capsys):
-    import pytest
     with pytest.raises(SystemExit):
         main(["--help"])
     out = capsys.readouterr().out
-    for command in ("modes", "demo", "build-fmus", "run", "validate"):
+    for command in ("modes", "demo", "build-fmus", "run", "validate", "narx"):
         assert command in out
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["run", "--help"], ["validate", "--help"], ["build-fmus", "--help"]])
+def test_help_imports_no_heavy_library_and_pins_blas(argv):
+    """Lazy imports (app/cli.py): help needs neither torch, Exudyn, matplotlib, fmpy nor scipy; BLAS is pinned
+    to one thread before numpy loads (core/blas.py). Timed in bench/cli_startup.py."""
+    code = ("import os, sys\nfrom flexsat.app.cli import main\ntry:\n    main(%r)\nexcept SystemExit:\n    pass\n"
+            "print([m for m in %r if m in sys.modules], os.environ['OPENBLAS_NUM_THREADS'])" % (argv, HEAVY))
+    env = {k: v for k, v in __import__("os").environ.items() if not k.endswith("_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    assert out.stdout.strip().splitlines()[-1] == "[] 1"
 
 
 def test_demo_runs_the_default_validation_with_no_argument(tmp_path, monkeypatch, capsys):
@@ -24,7 +41,9 @@ def test_demo_runs_the_default_validation_with_no_argument(tmp_path, monkeypatch
     monkeypatch.chdir(tmp_path)
     assert main(["demo"]) == 0
     out = capsys.readouterr().out
-    assert "checks passed" in out and "report:" in out
+    passed = re.search(r"^(\d+) of (\d+) checks passed$", out, re.MULTILINE)
+    assert passed and passed[1] == passed[2] and int(passed[2]) >= 12, out     # every check, not "0 of 12"
+    assert "report:" in out
     metrics = json.loads((tmp_path / "flexsat-demo" / "metrics.json").read_text())
     assert set(metrics["closed_loop"]) == {"pd", "nmpc", "narx"}
     assert "Fig. 7 / 8" in (tmp_path / "flexsat-demo" / "report.html").read_text()

@@ -1,11 +1,14 @@
 """`flexsat validate`: the report's numbers checked against physics, and a wrong ROM caught."""
+import dataclasses
 import json
+import re
 
 import pytest
 
 from flexsat.app.cli import main
 from flexsat.app.validation import Validation
 from flexsat.app.validation_config import ConfigError, ValidationConfig, config_from_dict
+from flexsat.core.params import save
 
 SHORT = dict(open_loop_duration=1.0, closed_loop_duration=1.5, amplitudes={"impulse": [5.0, 20.0]},
              validity_amplitudes=[20.0, 400.0], controllers=["pd"])
@@ -21,7 +24,8 @@ def nominal(tmp_path_factory):
 def test_frequencies_in_the_report_are_those_of_euler_bernoulli_and_of_each_other(nominal):
     _, _, m = nominal
     f = m["frequencies"]
-    assert f["analytic_clamped_hz"] == pytest.approx([1.6333, 10.2354, 28.6594], rel=5e-4)
+    assert f["analytic_clamped_hz"] == pytest.approx([1.6333] * 2 + [10.2354] * 2 + [28.6594] * 2, rel=5e-4)
+    assert f["clamped_modes"][:2] == ["beam1 mode1", "beam2 mode1"]
     assert max(f["rom_clamped_error_percent"]) < 1e-4
     assert max(f["truth_clamped_error_percent"]) < 0.1
     # Free-floating hub: the coupled frequencies sit above the clamped ones, and both models agree.
@@ -49,7 +53,12 @@ def test_closed_loop_pd_performs_alike_on_rom_and_truth(nominal):
 def test_report_and_metrics_are_written_and_agree(nominal):
     out, report, m = nominal
     html = (out / "report.html").read_text()
-    assert "Verdict" in html and html.count("<img") == 4 and "Fig. 4" in html
+    assert "Verdict" in html
+    # The figures this configuration must hold, each an embedded image with its caption (more may be added).
+    captions = re.findall(r'<figure><img alt="([^"]*)" src="data:image/png;base64,[A-Za-z0-9+/=]{1000,}">', html)
+    for expected in ("Fig. 4", "Open loop, impulse disturbance, small", "Open loop, impulse disturbance, large",
+                     "Tip-deflection NRMSE"):
+        assert any(c.startswith(expected) for c in captions), (expected, captions)
     on_disk = json.loads((out / "metrics.json").read_text())
     assert on_disk["passed"] == report.passed == all(c["passed"] for c in on_disk["checks"])
     assert report.passed, [c for c in on_disk["checks"] if not c["passed"]]
@@ -75,3 +84,35 @@ def test_bad_configuration_names_the_key():
         config_from_dict({"tolerances": {"nope": 1.0}})
     with pytest.raises(ConfigError, match="amplitudes.impulse"):
         config_from_dict({"amplitudes": {"impulse": [5.0]}})
+
+
+def _frequency_metrics(params, tmp_path) -> dict:
+    path = tmp_path / "sat.toml"
+    save(params, path)
+    validation = Validation(ValidationConfig(params=str(path)), tmp_path / "out")
+    validation.frequencies()
+    return validation.metrics["frequencies"]
+
+
+def test_any_beam_count_and_layout_compares_the_right_modes(params, tmp_path):
+    """One beam, and two beams of different lengths: each clamped ROM and truth frequency is held against its own
+    beam's Euler-Bernoulli value (the spectra are not assumed to come in identical pairs)."""
+    one = params.replace(beams=params.beams[:1])
+    long = dataclasses.replace(params.beams[1], length=1.3)
+    asymmetric = params.replace(beams=[params.beams[0], long])
+    for case, expected_modes in ((one, 3), (asymmetric, 6)):
+        f = _frequency_metrics(case, tmp_path)
+        assert len(f["analytic_clamped_hz"]) == len(f["clamped_modes"]) == expected_modes
+        assert max(f["rom_clamped_error_percent"]) < 1e-3 and max(f["truth_clamped_error_percent"]) < 0.1
+        assert max(f["free_gap_percent"]) < 0.5
+    # The 1.3 m beam's first mode is (1 / 1.3)^2 = 0.59 x the 1 m beam's: it comes first.
+    assert f["clamped_modes"][:3] == ["beam2 mode1", "beam1 mode1", "beam2 mode2"]
+    assert f["analytic_clamped_hz"][0] == pytest.approx(f["analytic_clamped_hz"][1] / 1.3**2, rel=1e-9)
+
+
+def test_a_layout_the_validation_cannot_drive_is_refused_by_name(params, tmp_path):
+    bare = params.replace(beams=[dataclasses.replace(params.beams[0], patches=[])] + params.beams[1:])
+    path = tmp_path / "bare.toml"
+    save(bare, path)
+    with pytest.raises(ValueError, match=r"bare.toml: .* beams\[0\] \(.*\) has no PZT patch"):
+        Validation(ValidationConfig(params=str(path)), tmp_path / "out")

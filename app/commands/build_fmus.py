@@ -13,8 +13,10 @@ from flexsat.fmus import registry
 from .common import add_config_argument, load_params
 
 
-def register(sub) -> None:
-    p = sub.add_parser("build-fmus", help="build the FMI 2.0 co-simulation FMUs (ROM plant, PD controller, ...)")
+HELP = "build the FMI 2.0 co-simulation FMUs (ROM plant, PD controller, ...)"
+
+
+def register(p) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder for the .fmu files")
     add_config_argument(p)
     designed = [n for n in registry.fmu_names(with_design=True) if n not in registry.fmu_names()]

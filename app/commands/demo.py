@@ -8,8 +8,10 @@ from pathlib import Path
 from .validate import add_cache_arguments, execute
 
 
-def register(sub) -> None:
-    p = sub.add_parser("demo", help="run the default validation end to end and print the headline table")
+HELP = "run the default validation end to end and print the headline table"
+
+
+def register(p) -> None:
     p.add_argument("--out", default="flexsat-demo", metavar="DIR", help="output folder (default: flexsat-demo)")
     add_cache_arguments(p)
     p.set_defaults(run=run)

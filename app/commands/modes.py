@@ -3,13 +3,12 @@ from __future__ import annotations
 
 import json
 
-from flexsat.plant.rom import CoupledROM
-
 from .common import add_config_argument, format_table, load_params
 
+HELP = "print natural frequencies of the plant model"
 
-def register(sub) -> None:
-    p = sub.add_parser("modes", help="print natural frequencies of the plant model")
+
+def register(p) -> None:
     add_config_argument(p)
     p.add_argument("--plant", choices=["rom", "truth"], default="rom",
                    help="which model: the coupled ROM or the Exudyn truth plant (default: rom)")
@@ -24,6 +23,7 @@ def frequencies(plant: str, params, clamped: bool, configuration: str = "planar"
     if plant == "truth":
         from flexsat.plant.truth import truth_frequencies     # imports Exudyn only when asked for
         return [float(f) for f in truth_frequencies(params, clamped=clamped, configuration=configuration)]
+    from flexsat.plant.rom import CoupledROM
     return [float(f) for f in CoupledROM(params).natural_frequencies(clamped=clamped)]
 
 

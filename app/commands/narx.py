@@ -1,7 +1,8 @@
 """`flexsat narx collect|train|evaluate`: the NARX pipeline (controllers/narx, docs/narx.md).
 
     flexsat narx collect  --out data.npz [--duration 200 --seed 0 ...]   simulate a training record (ROM)
-    flexsat narx train    --data data.npz --out model.pt [--lags 2 ...]  split, train (LM), save the model
+    flexsat narx train    --data data.npz --out model.pt [--output-lags 2 --input-lags 3 ...]
+                                                                         split, train (LM), save the model
     flexsat narx evaluate --model model.pt --data data.npz [--json]      one-step and free-run metrics (test split)
 
 Seeds make every step repeatable; progress bars go to stderr when it is a terminal.
@@ -12,16 +13,16 @@ import json
 import sys
 from dataclasses import fields
 
-from flexsat.controllers.narx.data import CollectSettings, collect, load_dataset, save_dataset, split
-from flexsat.controllers.narx.lm import LMSettings
-from flexsat.controllers.narx.model import NARXConfig, NARXModel
-from flexsat.controllers.narx.training import TrainSettings, train
-
 from .common import ProgressBar, add_config_argument, format_table, load_params
 
+HELP = "NARX-NND controller: collect data, train, evaluate"
 
-def register(sub) -> None:
-    p = sub.add_parser("narx", help="NARX-NND controller: collect data, train, evaluate")
+
+def register(p) -> None:
+    """The steps' arguments come from the NARX settings classes (importing them imports torch: only here)."""
+    from flexsat.controllers.narx.data import CollectSettings
+    from flexsat.controllers.narx.model import NARXConfig
+
     cmds = p.add_subparsers(dest="narx_command", required=True, metavar="STEP")
 
     c = cmds.add_parser("collect", help="simulate a training record on the ROM and save it (.npz)")
@@ -38,7 +39,8 @@ def register(sub) -> None:
     t = cmds.add_parser("train", help="train a NARX model on a dataset (chronological split 70/15/15)")
     t.add_argument("--data", required=True, metavar="FILE")
     t.add_argument("--out", required=True, metavar="FILE", help="model file (.pt)")
-    t.add_argument("--output-lags", type=int, default=2, help="feedback delays dy (default 2, the paper's)")
+    t.add_argument("--output-lags", type=int, default=NARXConfig.output_lags,
+                   help=f"feedback delays dy (default {NARXConfig.output_lags}, the paper's)")
     t.add_argument("--input-lags", type=int, default=NARXConfig.input_lags,
                    help=f"input delays ds (default {NARXConfig.input_lags}; the paper's 2 + 1 for the sensor feedthrough)")
     t.add_argument("--hidden", type=int, default=10, help="hidden neurons (default 10)")
@@ -57,6 +59,8 @@ def register(sub) -> None:
 
 
 def run_collect(args) -> int:
+    from flexsat.controllers.narx.data import CollectSettings, collect, save_dataset
+
     params = load_params(args.config)
     values = {f.name: getattr(args, f.name) for f in fields(CollectSettings) if hasattr(args, f.name)}
     settings = CollectSettings(**values, sensor_noise=not args.no_noise)
@@ -67,6 +71,11 @@ def run_collect(args) -> int:
 
 
 def run_train(args) -> int:
+    from flexsat.controllers.narx.data import load_dataset, split
+    from flexsat.controllers.narx.lm import LMSettings
+    from flexsat.controllers.narx.model import NARXConfig
+    from flexsat.controllers.narx.training import TrainSettings, train
+
     data = load_dataset(args.data)
     tr, va, _ = split(data)
     config = NARXConfig(output_lags=args.output_lags, input_lags=args.input_lags, hidden=args.hidden,
@@ -86,6 +95,9 @@ def run_train(args) -> int:
 
 
 def run_evaluate(args) -> int:
+    from flexsat.controllers.narx.data import load_dataset, split
+    from flexsat.controllers.narx.model import NARXModel
+
     model = NARXModel.load(args.model)
     _, _, test = split(load_dataset(args.data))
     result = model.evaluate(test)

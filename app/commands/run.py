@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import sys
 
-from flexsat.cosim.runner import run_system
 from .common import ProgressBar, format_table
 
+HELP = "co-simulate a system description file (FMUs, connections, scenario)"
 
-def register(sub) -> None:
-    p = sub.add_parser("run", help="co-simulate a system description file (FMUs, connections, scenario)")
+
+def register(p) -> None:
     p.add_argument("system", metavar="SYSTEM.toml", help="system description file")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder for results and summary.json")
     p.add_argument("--fmu-cache", metavar="DIR", default=None,
@@ -27,6 +27,11 @@ def register(sub) -> None:
 def summary_rows(summary: dict) -> list[list]:
     m = summary["metrics"]
     rows = []
+    if "tip_headline" in m:
+        h = m["tip_headline"]
+        rows.append([f"RMS tip, worst beam ({h['worst']}) [mm]", h["rms_m"] * 1e3])
+        if "reduction_rms_percent" in h:
+            rows.append(["RMS tip reduction vs open loop, worst beam [%]", h["reduction_rms_percent"]])
     for name, e in m.get("tip", {}).items():
         rows.append([f"{name} RMS [mm]", e["rms_m"] * 1e3])
         rows.append([f"{name} peak [mm]", e["peak_m"] * 1e3])
@@ -45,6 +50,8 @@ def summary_rows(summary: dict) -> list[list]:
 
 
 def run(args) -> int:
+    from flexsat.cosim.runner import run_system
+
     bar = ProgressBar(f"flexsat run {args.system}")
     try:
         outcome = run_system(args.system, args.out, fmu_dir=args.fmu_cache, progress=bar,

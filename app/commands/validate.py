@@ -5,13 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from flexsat.app.validation import Validation
-from flexsat.app.validation_config import load_config
 from .common import format_table
 
+HELP = "hold the ROM-based design against the FE truth: report.html, metrics.json"
 
-def register(sub) -> None:
-    p = sub.add_parser("validate", help="hold the ROM-based design against the FE truth: report.html, metrics.json")
+
+def register(p) -> None:
     p.add_argument("--config", metavar="FILE", help="validation configuration (TOML); default: built in")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--reduced", action="store_true", help="shorter runs of the same checks")
@@ -29,6 +28,8 @@ def add_cache_arguments(parser) -> None:
 def execute(config, out: Path, args) -> int:
     """Run the validation `config` into `out` with the cache arguments of `args`, print its summary;
     exit code 0 when every check passed, 1 otherwise."""
+    from flexsat.app.validation import Validation
+
     validation = Validation(config, out, fresh=args.fresh, fmu_dir=args.fmu_cache)
     report, metrics = validation.execute()
     note = validation.cache_note()
@@ -59,5 +60,7 @@ def summary_lines(report, metrics: dict, out: Path) -> str:
 
 
 def run(args) -> int:
+    from flexsat.app.validation_config import load_config
+
     config = load_config(args.config)
     return execute(config.reduced() if args.reduced else config, Path(args.out), args)
