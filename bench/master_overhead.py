@@ -76,8 +76,7 @@ frequency = 20.0
 def master_time(text: str, folder: Path, cache: Path) -> float:
     desc = parse_system(text, folder / "system.toml")
     checked = check_system(desc, cache)
-    rec = Recorder(folder / "out", [p.name for p in checked.record], [""] * len(checked.record),
-                   desc.n_steps + 1, {})
+    rec = Recorder.for_ports(folder / "out", checked.record, desc.n_steps + 1, {})
     master = Master(checked, rec)
     t0 = time.process_time()
     result = master.run()

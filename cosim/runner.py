@@ -54,8 +54,7 @@ def run_system(path, out_dir, fmu_dir=None, progress=None, reference_dir=None, t
         reference = run_system(desc.base_dir / desc.metrics.open_loop, out_dir / "open_loop", fmu_dir, progress,
                                twin=False)
         reference_dir = reference.out_dir
-    recorder = Recorder(out_dir, [p.name for p in checked.record], [p.variable.unit or "" for p in checked.record],
-                        desc.n_steps + 1, run_metadata(checked))
+    recorder = Recorder.for_ports(out_dir, checked.record, desc.n_steps + 1, run_metadata(checked))
     result = Master(checked, recorder, progress).run()
     recorder.close(result.to_dict())
     ref_signals = load_results(reference_dir)[1] if reference_dir else None

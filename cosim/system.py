@@ -30,7 +30,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from . import scenarios
+from . import capabilities, scenarios
 from .resolve import resolve_fmu
 from .slave import type_category
 
@@ -328,9 +328,9 @@ def check_system(desc: SystemDescription, fmu_dir=None) -> CheckedSystem:
         except Exception as exc:  # noqa: BLE001 - any reason an FMU cannot be opened is reported by name
             problems.append(f"fmus.{name}: cannot use {spec.ref!r}: {exc}")
             continue
-        if mds[name].coSimulation is None:
-            problems.append(f"fmus.{name}: {paths[name].name} has no co-simulation interface "
-                            "(model exchange only)")
+        problem = capabilities.interface_problem(mds[name]) or capabilities.binary_problem(paths[name], mds[name])
+        if problem:
+            problems.append(f"fmus.{name}: {paths[name].name} {problem}")
     if problems:
         raise SystemDescriptionError(where, problems)
 
@@ -346,7 +346,11 @@ def check_system(desc: SystemDescription, fmu_dir=None) -> CheckedSystem:
             hint = f"; did you mean {', '.join(close)}?" if close else ""
             problems.append(f"{what}: FMU {fmu!r} has no variable {var!r}{hint}")
             return None
-        return Port(fmu, variables[fmu][var])
+        port = Port(fmu, variables[fmu][var])
+        if capabilities.is_array(port.variable):
+            problems.append(f"{what}: {capabilities.array_problem(full, port.variable)}")
+            return None
+        return port
 
     # Parameters (start values).
     for name, spec in desc.fmus.items():
@@ -366,6 +370,10 @@ def check_system(desc: SystemDescription, fmu_dir=None) -> CheckedSystem:
         for a, b in pairs:
             if a is None or b is None:
                 continue
+            arrays = [p for p in (a, b) if capabilities.is_array(p.variable)]
+            if arrays:
+                problems.append(f"{what}: {capabilities.array_problem(arrays[0].name, arrays[0].variable)}")
+                continue
             if a.variable.causality != "output":
                 problems.append(f"{what}: causality mismatch: {a.name} is {a.variable.causality!r}, a "
                                 "connection must start at an output")
@@ -374,11 +382,14 @@ def check_system(desc: SystemDescription, fmu_dir=None) -> CheckedSystem:
                 problems.append(f"{what}: causality mismatch: {b.name} is {b.variable.causality!r}, a "
                                 "connection must end at an input")
                 continue
-            if a.category != b.category or a.category in ("string", "other"):
-                note = " (the master exchanges Real, Integer and Boolean ports)" \
-                    if a.category in ("string", "other") else ""
+            unexchanged = [p for p in (a, b) if p.category in ("string", "other")]
+            if unexchanged:
+                problems.append(f"{what}: {unexchanged[0].name} is a {unexchanged[0].variable.type} port; the "
+                                "master exchanges Real, Integer and Boolean ports only")
+                continue
+            if a.category != b.category:
                 problems.append(f"{what}: type mismatch: {a.name} is {a.variable.type}, {b.name} is "
-                                f"{b.variable.type}{note}")
+                                f"{b.variable.type}")
                 continue
             if b.name in driven:
                 problems.append(f"{what}: input {b.name} is already driven by {driven[b.name]}")
@@ -416,7 +427,7 @@ def check_system(desc: SystemDescription, fmu_dir=None) -> CheckedSystem:
 
     problems += _algebraic_loops(desc, mds, connections)
     record = _record_ports(desc, mds, connections, sources, problems)
-    problems += _capability_problems(desc, mds, paths, warnings)
+    problems += capabilities.capability_problems(desc, mds, paths, warnings)
     for full in desc.rollback.max_change:
         port = lookup(full, "rollback.max_change")
         if port is not None and (port.variable.causality != "output" or port.category != "real"):
@@ -511,7 +522,13 @@ def _algebraic_loops(desc: SystemDescription, mds, connections) -> list[str]:
 def _record_ports(desc, mds, connections, sources, problems: list) -> list[Port]:
     exchangeable = [Port(name, v) for name, md in mds.items() for v in md.modelVariables
                     if v.causality in ("input", "output") and type_category(v.type) in ("real", "integer",
-                                                                                          "boolean")]
+                                                                                          "boolean")
+                    and not capabilities.is_array(v)]
+    arrays = {f"{name}.{v.name}": v for name, md in mds.items() for v in md.modelVariables
+              if v.causality in ("input", "output") and capabilities.is_array(v)}
+    for pattern in desc.record or []:
+        if pattern in arrays:
+            problems.append(f"record.variables: {capabilities.array_problem(pattern, arrays[pattern])}")
     if desc.record is None:
         driven = {b.name for _, b in connections} | {p.name for p, _ in sources}
         return [p for p in exchangeable if p.variable.causality == "output" or p.name in driven]
@@ -525,32 +542,3 @@ def _record_ports(desc, mds, connections, sources, problems: list) -> list[Port]
                 seen.add(p.name)
                 chosen.append(p)
     return chosen
-
-
-def _capability_problems(desc: SystemDescription, mds, paths, warnings: list) -> list[str]:
-    problems = []
-    for name, md in mds.items():
-        cs = md.coSimulation
-        if desc.rollback.enabled and not cs.canGetAndSetFMUstate:
-            problems.append(f"rollback.enabled: FMU {name!r} cannot get and set its state "
-                            "(canGetAndSetFMUstate is false); disable rollback")
-        if desc.rollback.enabled and desc.rollback.max_refinements > 0 and not cs.canHandleVariableCommunicationStepSize:
-            problems.append(f"rollback.max_refinements: FMU {name!r} needs a fixed step "
-                            "(canHandleVariableCommunicationStepSize is false); set max_refinements = 0")
-        fixed = cs.fixedInternalStepSize
-        if fixed:
-            ratio = desc.step / float(fixed)
-            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-                problems.append(f"system.step: {desc.step} s is not a multiple of FMU {name!r}'s fixed internal "
-                                f"step {fixed} s")
-        default = md.defaultExperiment.stepSize if md.defaultExperiment else None
-        if not cs.canHandleVariableCommunicationStepSize and default and \
-                abs(float(default) - desc.step) > 1e-12 * desc.step:
-            warnings.append(f"FMU {name!r} needs a fixed step and proposes {default} s; the run uses "
-                            f"{desc.step} s")
-        if cs.canBeInstantiatedOnlyOncePerProcess:
-            twins = [n for n in mds if paths[n].resolve() == paths[name].resolve()]
-            if len(twins) > 1 and twins[0] == name:
-                problems.append(f"fmus: {', '.join(twins)} are instances of {paths[name].name}, which can be "
-                                "instantiated only once per process")
-    return problems

@@ -12,8 +12,8 @@
                 No slave raises: an exception inside a pythonfmu 0.7.0 slave corrupts the interpreter's memory
                 (segfaults later, in the garbage collector), so refusals return False.
 
-`description_fmu(path, variables, dependencies)` writes an FMU holding only a modelDescription.xml (enough for
-the system checks, which read model descriptions only).
+`description_fmu(path, variables, dependencies, ...)` writes an FMU holding a modelDescription.xml (FMI 2 or 3) and
+empty library files (enough for the system checks, which read model descriptions and archive listings only).
 """
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ import textwrap
 import zipfile
 from pathlib import Path
 
+import fmpy
 from pythonfmu import FmuBuilder
 
 HEADER = "import math\nfrom pythonfmu import Fmi2Slave, Fmi2Causality, Fmi2Variability, Real, Integer\n"
@@ -124,19 +125,33 @@ def build_test_fmus(folder: Path) -> dict[str, Path]:
 
 
 def description_fmu(path: Path, variables: list[tuple], dependencies: dict | None = None,
-                    can_get_set_state: bool = True, fmi_version: str = "2.0") -> Path:
-    """An FMU file with only a modelDescription.xml.
+                    can_get_set_state: bool = True, fmi_version: str = "2.0",
+                    interfaces: tuple = ("CoSimulation",), binaries: tuple | None = None,
+                    cosim_attributes: str = "", sources: bool = False) -> Path:
+    """An FMU file with a modelDescription.xml and, for the checks that look for one, empty library files.
 
-    variables: (name, causality, type, start or None); dependencies: output name -> list of input names
-    (an output missing from the dict gets no `dependencies` attribute: it depends on every input).
+    variables: (name, causality, type, start or None[, dimensions]) with FMI 2 types (Real, Integer, String, ...)
+    or, for fmi_version "3.x", FMI 3 types (Float64, Int64, ...; dimensions: a list of sizes); dependencies:
+    output name -> list of input names (an output missing from the dict gets no `dependencies` attribute: it
+    depends on every input). interfaces: CoSimulation, ModelExchange, ScheduledExecution. binaries: the
+    platform folders to hold an empty `<modelIdentifier>.<ext>` file (default: this platform's, which the checks
+    look for and never load). cosim_attributes: more XML attributes of <CoSimulation>, e.g.
+    'fixedInternalStepSize="0.01"'; sources: add an (empty) sources/model.c.
     """
+    fmi3 = fmi_version.startswith("3")
     dependencies = dependencies or {}
     rows, outputs = [], []
-    for k, (name, causality, type_, start) in enumerate(variables, start=1):
+    for k, (name, causality, type_, start, *dims) in enumerate(variables, start=1):
         start_attr = f' start="{start}"' if start is not None else ""
-        variability = ' variability="fixed"' if causality == "parameter" else ""
-        rows.append(f'<ScalarVariable name="{name}" valueReference="{k}" causality="{causality}"{variability}>'
-                    f'<{type_}{start_attr}/></ScalarVariable>')
+        variability = ' variability="fixed"' if causality == "parameter" else (
+            ' variability="discrete"' if fmi3 and type_ not in ("Float64", "Float32") else "")
+        if fmi3:
+            dimensions = "".join(f'<Dimension start="{n}"/>' for n in (dims[0] if dims else []))
+            rows.append(f'<{type_} name="{name}" valueReference="{k}" causality="{causality}"{variability}'
+                        f'{start_attr}>{dimensions}</{type_}>')
+        else:
+            rows.append(f'<ScalarVariable name="{name}" valueReference="{k}" causality="{causality}"'
+                        f'{variability}><{type_}{start_attr}/></ScalarVariable>')
         if causality == "output":
             outputs.append((k, name))
     index = {name: k for k, (name, *_rest) in enumerate(variables, start=1)}
@@ -144,16 +159,30 @@ def description_fmu(path: Path, variables: list[tuple], dependencies: dict | Non
     for k, name in outputs:
         deps = dependencies.get(name)
         attr = "" if deps is None else f' dependencies="{" ".join(str(index[d]) for d in deps)}"'
-        unknowns.append(f'<Unknown index="{k}"{attr}/>')
+        unknowns.append(f'<Output valueReference="{k}"{attr}/>' if fmi3 else f'<Unknown index="{k}"{attr}/>')
+    state = "canGetAndSetFMUState" if fmi3 else "canGetAndSetFMUstate"
+    elements = "".join(f'<{kind} modelIdentifier="{path.stem}" {state}="{str(can_get_set_state).lower()}"'
+                       + (' canHandleVariableCommunicationStepSize="true" ' + cosim_attributes
+                          if kind == "CoSimulation" else "")
+                       + "/>" for kind in interfaces)
+    token = "instantiationToken" if fmi3 else "guid"
+    structure = "".join(unknowns) if fmi3 else f"<Outputs>{''.join(unknowns)}</Outputs>"
     xml = textwrap.dedent(f"""\
         <?xml version="1.0" encoding="UTF-8"?>
-        <fmiModelDescription fmiVersion="{fmi_version}" modelName="{path.stem}" guid="{{{path.stem}}}">
-        <CoSimulation modelIdentifier="{path.stem}" canGetAndSetFMUstate="{str(can_get_set_state).lower()}"
-                      canHandleVariableCommunicationStepSize="true"/>
+        <fmiModelDescription fmiVersion="{fmi_version}" modelName="{path.stem}" {token}="{{{path.stem}}}">
+        {elements}
         <ModelVariables>{''.join(rows)}</ModelVariables>
-        <ModelStructure><Outputs>{''.join(unknowns)}</Outputs></ModelStructure>
+        <ModelStructure>{structure}</ModelStructure>
         </fmiModelDescription>
         """)
+    if binaries is None:
+        binaries = (fmpy.platform_tuple if fmi3 else fmpy.platform,)
     with zipfile.ZipFile(path, "w") as z:
         z.writestr("modelDescription.xml", xml)
+        for folder in binaries:
+            extension = {"win": ".dll", "dar": ".dylib"}.get(folder[:3], ".dll" if "windows" in folder else
+                                                             ".dylib" if "darwin" in folder else ".so")
+            z.writestr(f"binaries/{folder}/{path.stem}{extension}", b"")
+        if sources:
+            z.writestr("sources/model.c", b"")
     return path

@@ -42,8 +42,7 @@ def run_text(tmp_path, text, fmu_dir=None):
     """Parse, check and run a system given as TOML text; returns (result, recorder)."""
     desc = parse_system(text, write(tmp_path, text))
     checked = check_system(desc, fmu_dir)
-    recorder = Recorder(tmp_path / "out", [p.name for p in checked.record], [""] * len(checked.record),
-                        desc.n_steps + 1, {"system_toml": text})
+    recorder = Recorder.for_ports(tmp_path / "out", checked.record, desc.n_steps + 1, {"system_toml": text})
     result = Master(checked, recorder).run()
     recorder.close(result.to_dict())
     return result, recorder
@@ -319,6 +318,95 @@ def test_parameter_override_is_checked(tmp_path, md_fmus):
     assert any("y is a" in p and "output" in p for p in problems)
 
 
+# --- FMUs from other tools: what the check refuses, naming the FMU and the variable --------------------------
+def fmus_system(paths: dict, extra: str = "", step: float = 0.1) -> str:
+    tables = "".join(f'[fmus.{name}]\nfmu = "{path}"\n' for name, path in paths.items())
+    return f"[system]\nstep = {step}\nstop_time = 1.0\n{tables}{extra}"
+
+
+@pytest.mark.parametrize("interfaces, expected", [
+    (("ModelExchange",), "(model exchange only)"),
+    (("ScheduledExecution",), "(scheduled execution only)"),
+    (("ModelExchange", "ScheduledExecution"), "(model exchange and scheduled execution only)"),
+])
+def test_an_fmu_without_co_simulation_says_which_interfaces_it_has(tmp_path, interfaces, expected):
+    fmu = description_fmu(tmp_path / "m.fmu", [("y", "output", "Float64", None)], fmi_version="3.0",
+                          interfaces=interfaces)
+    problems = problems_of(tmp_path, fmus_system({"m": fmu}))
+    assert any(p.startswith("fmus.m: m.fmu has no co-simulation interface " + expected) for p in problems), problems
+
+
+def test_an_fmu_without_a_binary_for_this_platform_is_refused_naming_the_platforms_it_has(tmp_path, capsys):
+    fmu = description_fmu(tmp_path / "w.fmu", [("y", "output", "Real", None)], binaries=("win64", "darwin64"),
+                          sources=True)
+    problems = problems_of(tmp_path, fmus_system({"w": fmu}))
+    assert any("fmus.w: w.fmu has no binary for this platform (linux64: binaries/linux64/w.so is missing); it "
+               "has binaries for darwin64, win64; it has sources/" in p for p in problems), problems
+    bare = description_fmu(tmp_path / "bare.fmu", [("y", "output", "Float64", None)], fmi_version="3.0",
+                           binaries=())
+    assert any("x86_64-linux" in p and "it has no binaries" in p
+               for p in problems_of(tmp_path, fmus_system({"bare": bare})))
+    system = write(tmp_path, fmus_system({"w": fmu}), "w.toml")          # flexsat run: refused before running
+    assert main(["run", str(system), "--out", str(tmp_path / "out")]) == 2
+    assert "no binary for this platform" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "results.csv").exists()
+
+
+def test_a_string_connection_is_refused_as_not_exchanged_not_as_a_type_mismatch(tmp_path):
+    a = description_fmu(tmp_path / "a.fmu", [("label", "output", "String", None)])
+    b = description_fmu(tmp_path / "b.fmu", [("label", "input", "String", "x")])
+    problems = problems_of(tmp_path, fmus_system({"a": a, "b": b}, conn("a.label", "b.label")))
+    assert any("a.label is a String port; the master exchanges Real, Integer and Boolean ports only" in p
+               for p in problems), problems
+    assert not any("type mismatch" in p for p in problems)
+
+
+ARRAY_VARIABLES = [("v", "output", "Float64", None, [3]), ("y", "output", "Float64", None),
+                   ("w", "input", "Float64", "0 0", [2]), ("u", "input", "Float64", "0")]
+
+
+@pytest.mark.parametrize("extra, expected", [
+    (conn("a.v", "b.u"), "a.v is an array variable (3, FMI 3 dimensions)"),
+    (conn("a.y", "b.w"), "b.w is an array variable (2, FMI 3 dimensions)"),
+    (conn("a", "b"), "a.v is an array variable"),                  # by name: a.v -> b.v would be arrays
+    ('[record]\nvariables = ["a.v"]', "record.variables: a.v is an array variable"),
+    ('[rollback]\nmax_change = { "a.v" = 1.0 }', "rollback.max_change: a.v is an array variable"),
+])
+def test_fmi3_array_variables_are_refused_at_the_check_naming_the_variable(tmp_path, extra, expected):
+    a = description_fmu(tmp_path / "a.fmu", ARRAY_VARIABLES, fmi_version="3.0")
+    b = description_fmu(tmp_path / "b.fmu", [("v", "input", "Float64", "0 0 0", [3])] + ARRAY_VARIABLES[2:],
+                        fmi_version="3.0")
+    problems = problems_of(tmp_path, fmus_system({"a": a, "b": b}, extra))
+    assert any(expected in p for p in problems), problems
+
+
+def test_unconnected_array_ports_are_left_out_of_the_record_with_a_warning(tmp_path):
+    a = description_fmu(tmp_path / "a.fmu", ARRAY_VARIABLES, fmi_version="3.0")
+    text = fmus_system({"a": a})
+    checked = check_system(parse_system(text, write(tmp_path, text)))
+    assert [p.name for p in checked.record] == ["a.y"]
+    assert any("FMU 'a': array ports v (3), w (2)" in w and "neither connected nor recorded" in w
+               for w in checked.warnings), checked.warnings
+
+
+@pytest.mark.parametrize("fixed, refinements, expected", [
+    (0.025, 2, None),              # 0.1 s = 4 x 0.025 s: two halvings land on the FMU's grid
+    (0.025, 3, "cannot help beyond 2 halving(s): FMU 'a' takes only multiples of its fixedInternalStepSize "
+               "0.025 s (the step 0.1 s is 4 of them); set max_refinements = 2"),
+    (0.1 / 3, 1, "beyond 0 halving(s)"),
+    (0.1 / 3, 0, None),
+])
+def test_halving_respects_the_fixed_internal_step_and_says_when_it_cannot_help(tmp_path, fixed, refinements,
+                                                                               expected):
+    a = description_fmu(tmp_path / "a.fmu", [("y", "output", "Float64", None)], fmi_version="3.0",
+                        cosim_attributes=f'fixedInternalStepSize="{fixed!r}"')
+    text = fmus_system({"a": a}, f"[rollback]\nenabled = true\nmax_refinements = {refinements}\n")
+    if expected is None:
+        check_system(parse_system(text, write(tmp_path, text)))
+    else:
+        assert any(expected in p for p in problems_of(tmp_path, text))
+
+
 # --- our FMUs ----------------------------------------------------------------------------------------------
 PD_ROM = """
 [system]
@@ -544,6 +632,29 @@ def test_recorder_streams_rows_to_disk_before_the_end(tmp_path):
     mat = loadmat(tmp_path / "results.mat")
     assert mat["values"].shape == (2, 2) and list(mat["names"][0]) == ["a.x", "b.y"]
     assert mat["signals"]["a_x"][0, 0].ravel()[0] == 1.0
+
+
+def test_results_mat_has_columns_like_time_exact_integers_and_metadata_as_structs(tmp_path):
+    """[r.time, r.signals.a_x] must concatenate in MATLAB (n x 1 each); metadata fields are structs, not JSON
+    text; an Int64 signal keeps 9007199254740993 (float64 would give ...992)."""
+    meta = {"versions": {"numpy": "2.0"}, "seeds": {"scenario": 1, "fmu_parameters": {"plant.seed": 3}},
+            "warnings": ["w1", "w2"], "step": 0.1}
+    rec = Recorder(tmp_path, ["a.x", "b.n"], ["m", ""], 3, meta, types=["Real", "Int64"])
+    rec.write(0.0, np.array([1.0, 0.0]), [9007199254740993])
+    rec.write(0.1, np.array([2.0, 0.0]), [-(2**63)])
+    rec.close({"status": "completed", "failure": None})
+    mat = loadmat(tmp_path / "results.mat")
+    x, n = mat["signals"]["a_x"][0, 0], mat["signals"]["b_n"][0, 0]
+    assert x.shape == n.shape == mat["time"].shape == (2, 1)
+    assert np.hstack([mat["time"], x]).tolist() == [[0.0, 1.0], [0.1, 2.0]]
+    assert n.dtype == np.int64 and n[:, 0].tolist() == [9007199254740993, -(2**63)]
+    m = loadmat(tmp_path / "results.mat", simplify_cells=True)["metadata"]
+    assert m["versions"] == {"numpy": "2.0"} and m["seeds"]["fmu_parameters"] == {"plant_seed": 3}
+    assert list(m["warnings"]) == ["w1", "w2"] and m["step"] == 0.1
+    assert m["status"]["status"] == "completed" and m["status"]["failure"].size == 0
+    assert mat["metadata"].dtype.names == ("versions", "seeds", "warnings", "step", "status")
+    assert (tmp_path / "results.csv").read_text().splitlines()[1:] == ["0.0,1.0,9007199254740993",
+                                                                       f"0.1,2.0,{-(2**63)}"]
 
 
 def test_progress_bar_draws_only_on_a_terminal():
