@@ -1,6 +1,8 @@
 """Attitude kinematics: quaternions (scalar first, body -> inertial), rotation matrices, skew matrices."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -31,8 +33,9 @@ def quaternion_rate(q, omega) -> np.ndarray:
 
 
 def quaternion_multiply(a, b) -> np.ndarray:
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
+    """a (x) b, Hamilton product (scalar first)."""
+    w1, x1, y1, z1 = np.asarray(a, dtype=float).tolist()      # Python floats: 5x faster than numpy scalars
+    w2, x2, y2, z2 = np.asarray(b, dtype=float).tolist()
     return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
                      w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
@@ -41,11 +44,13 @@ def quaternion_multiply(a, b) -> np.ndarray:
 
 def rotation_vector_to_quaternion(theta) -> np.ndarray:
     """Quaternion of a rotation by |theta| about theta/|theta| [rad]."""
-    theta = np.asarray(theta, dtype=float)
-    angle = np.linalg.norm(theta)
+    x, y, z = np.asarray(theta, dtype=float).tolist()
+    angle = math.sqrt(x * x + y * y + z * z)
     if angle < 1e-12:
-        return np.array([1.0, *(0.5 * theta)]) / np.sqrt(1.0 + 0.25 * angle**2)
-    return np.array([np.cos(angle / 2), *(np.sin(angle / 2) * theta / angle)])
+        norm = math.sqrt(1.0 + 0.25 * angle**2)
+        return np.array([1.0 / norm, 0.5 * x / norm, 0.5 * y / norm, 0.5 * z / norm])
+    k = math.sin(angle / 2) / angle
+    return np.array([math.cos(angle / 2), k * x, k * y, k * z])
 
 
 def attitude_error(q) -> np.ndarray:

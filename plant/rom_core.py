@@ -248,6 +248,9 @@ class RomCore:
                 store["rom_step"].bind(4, self._ops)
 
     def step(self, x, u, d) -> np.ndarray:
+        """One ETDRK4 step with the operators of `set_step_operators`."""
+        if self._ops is None:
+            raise RuntimeError("RomCore.step: no ETDRK4 operators bound (set_step_operators)")
         return _squeeze(self._function("rom_step")(x, u, d)[0])
 
 

@@ -1,6 +1,8 @@
 """The ROM as a steppable plant block (plant/block.py): ports in, noisy measurements out."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from flexsat.core import ports
@@ -26,11 +28,14 @@ class MeasurementModel:
         self.rng = np.random.default_rng(seed)
 
     def measure(self, sensor_v, quaternion, rate) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        s = self.sensors
-        noisy_v = sensor_v + s.pzt_noise_std * self.rng.standard_normal(len(sensor_v))
-        dq = rotation_vector_to_quaternion(s.attitude_noise_std * self.rng.standard_normal(3))
+        """Draws n + 6 standard normals in one call (the same stream as n, 3 and 3 in turn): sensors, attitude,
+        rate."""
+        s, n = self.sensors, len(sensor_v)
+        z = self.rng.standard_normal(n + 6)
+        noisy_v = sensor_v + s.pzt_noise_std * z[:n]
+        dq = rotation_vector_to_quaternion(s.attitude_noise_std * z[n:n + 3])
         noisy_q = quaternion_multiply(quaternion, dq)
-        noisy_rate = rate + s.rate_noise_std * self.rng.standard_normal(3)
+        noisy_rate = rate + s.rate_noise_std * z[n + 3:]
         return noisy_v, noisy_q, noisy_rate
 
 
@@ -81,7 +86,7 @@ class ROMPlant(Block):
         u = np.asarray(u, dtype=float)
         self.x = self.model.integrate(self.x, u[: self._n_u], u[self._n_u:], dt, self.max_step)
         self._voltages = u[: self.model.n_pzt].copy()
-        if not np.all(np.isfinite(self.x)):
+        if not math.isfinite(self.x.sum()):                # NaN or Inf anywhere makes the sum non-finite
             raise FloatingPointError(f"ROM state became non-finite at t = {t + dt:.6g} s")
         self.t = t + dt
         self._y = self._measure()

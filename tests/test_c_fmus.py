@@ -278,3 +278,132 @@ def test_without_mingw_only_linux64_is_built_with_a_warning(monkeypatch):
     with pytest.warns(RuntimeWarning, match="no win64 binary"):
         tools = cbuild.available_toolchains()
     assert [t.platform for t in tools] == ["linux64"]
+
+
+# --- bad input ---------------------------------------------------------------------------------------------
+def _error_message(block: FMUBlock, call) -> str:
+    from fmpy.fmi1 import FMICallException
+    block.messages.clear()
+    with pytest.raises(FMICallException):
+        call()
+    return " ".join(block.messages)
+
+
+def test_bad_parameters_and_inputs_are_refused_by_name(c_fmus):
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy import extract
+    rom = FMUBlock(c_fmus["rom_plant"])
+    ctrl = FMUBlock(c_fmus["pd_controller"])
+    try:
+        ref = rom.by_name["beam1.force1"].valueReference
+        assert "beam1.force1" in _error_message(rom, lambda: rom.fmu.setReal([ref], [float("nan")]))
+        assert "beam1.force1" in _error_message(rom, lambda: rom.fmu.setReal([ref], [float("inf")]))
+        ref = rom.by_name["params.sensors.pzt_noise_std"].valueReference
+        text = _error_message(rom, lambda: rom.fmu.setReal([ref], [0.01]))       # fixed after initialisation
+        assert "params.sensors.pzt_noise_std" in text and "fixed parameter" in text
+        ref = rom.by_name["params.hub.mass"].valueReference
+        assert "constant" in _error_message(rom, lambda: rom.fmu.setReal([ref], [3.0]))
+        assert "value reference" in _error_message(rom, lambda: rom.fmu.getReal([10 ** 6]))
+        # The instance stays usable after refused calls.
+        rom.step(0.0, 0.01, np.zeros(len(rom.input_names)))
+        assert "t = 0.01" in _error_message(rom, lambda: rom.fmu.doStep(0.5, 0.01))
+        assert "step size" in _error_message(rom, lambda: rom.fmu.doStep(0.01, -0.01))
+        assert "more than" in _error_message(rom, lambda: rom.fmu.doStep(0.01, 1e9))
+    finally:
+        rom.close()
+        ctrl.close()
+    # Before initialisation: ranges of settable parameters.
+    for path, name, value, words in (
+            (c_fmus["rom_plant"], "params.sensors.pzt_noise_std", -0.1, "out of its range"),
+            (c_fmus["rom_plant"], "max_step", 0.0, "out of its range"),
+            (c_fmus["pd_controller"], "params.beams[1].patches[1].voltage_max", -5.0, "out of its range"),
+            (c_fmus["pd_controller"], "derivative_filter", -1.0, "out of its range")):
+        md = read_model_description(str(path))
+        unzip = extract(str(path))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier)
+        block = FMUBlock.__new__(FMUBlock)
+        block.messages, block._keep = [], []
+        fmu.instantiate(callbacks=FMUBlock._callbacks(block))
+        ref = next(v.valueReference for v in md.modelVariables if v.name == name)
+        block.fmu = fmu
+        text = _error_message(block, lambda: fmu.setReal([ref], [value]))
+        assert name in text and words in text
+        fmu.freeInstance()
+        shutil.rmtree(unzip, ignore_errors=True)
+
+
+def test_calls_out_of_order_and_a_wrong_guid_are_refused(c_fmus):
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+    path = c_fmus["rom_plant"]
+    md = read_model_description(str(path))
+    unzip = extract(str(path))
+    try:
+        block = FMUBlock.__new__(FMUBlock)
+        block.messages, block._keep = [], []
+        wrong = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzip,
+                          modelIdentifier="rom_plant")
+        with pytest.raises(Exception, match="instantiate"):
+            wrong.instantiate(callbacks=FMUBlock._callbacks(block))
+        assert "GUID" in " ".join(block.messages)
+        wrong.freeLibrary()
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier="rom_plant")
+        fmu.instantiate(callbacks=FMUBlock._callbacks(block))
+        block.fmu = fmu
+        assert "instantiated state" in _error_message(block, lambda: fmu.doStep(0.0, 0.01))
+        assert "instantiated state" in _error_message(block, lambda: fmu.exitInitializationMode())
+        fmu.enterInitializationMode()
+        assert "initialization mode" in _error_message(block, lambda: fmu.enterInitializationMode())
+        fmu.freeInstance()
+    finally:
+        shutil.rmtree(unzip, ignore_errors=True)
+
+
+def test_serialized_states_round_trip_and_foreign_or_damaged_ones_are_refused(c_fmus):
+    u = np.zeros(0)
+    rom = FMUBlock(c_fmus["rom_plant"], {"seed": 5})
+    ctrl = FMUBlock(c_fmus["pd_controller"])
+    try:
+        u = np.zeros(len(rom.input_names))
+        u[0] = 30.0
+        for k in range(5):
+            rom.step(k * 0.01, 0.01, u)
+        blob = rom.fmu.serializeFMUstate(rom.fmu.getFMUstate())
+        after = [rom.step((5 + k) * 0.01, 0.01, u) for k in range(5)]
+        rom.fmu.setFMUstate(rom.fmu.deSerializeFMUstate(blob))
+        again = [rom.step((5 + k) * 0.01, 0.01, u) for k in range(5)]
+        assert np.array_equal(np.array(after), np.array(again))        # the noise generator is in the state
+        foreign = ctrl.fmu.serializeFMUstate(ctrl.fmu.getFMUstate())
+        assert "bytes" in _error_message(rom, lambda: rom.fmu.deSerializeFMUstate(foreign))
+        assert "bytes" in _error_message(rom, lambda: rom.fmu.deSerializeFMUstate(blob[:-8]))
+        damaged = bytearray(blob)
+        damaged[0] ^= 0xFF
+        assert "magic" in _error_message(rom, lambda: rom.fmu.deSerializeFMUstate(bytes(damaged)))
+        damaged = bytearray(blob)
+        damaged[4] += 1
+        assert "version" in _error_message(rom, lambda: rom.fmu.deSerializeFMUstate(bytes(damaged)))
+        damaged = bytearray(blob)
+        damaged[20] ^= 0x01                                            # a GUID character
+        assert "another FMU" in _error_message(rom, lambda: rom.fmu.deSerializeFMUstate(bytes(damaged)))
+    finally:
+        rom.close()
+        ctrl.close()
+
+
+@pytest.mark.parametrize("name", ["rom_plant", "pd_controller"])
+def test_random_call_sequences_under_asan_and_ubsan(c_fmus, tmp_path, name):
+    """fuzz.c linked with the FMU's own sources: legal and illegal calls, no crash, no UB, no leak."""
+    with zipfile.ZipFile(c_fmus[name]) as z:
+        z.extractall(tmp_path)
+    exe = tmp_path / "fuzz"
+    sources = sorted(str(p) for p in (tmp_path / "sources").glob("*.c"))
+    subprocess.run(["gcc", "-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                    "-fno-omit-frame-pointer", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", f"-I{tmp_path / 'sources'}",
+                    "-o", str(exe), str(HOST.parent / "fuzz.c"), *sources, "-lm"], check=True)
+    steps = 0
+    for seed in range(4):
+        done = subprocess.run([str(exe), str(seed), "4000"], capture_output=True, text=True, timeout=600,
+                              env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"))
+        assert done.returncode == 0, done.stderr[-3000:]
+        steps += int(done.stdout.split()[1])
+    assert steps > 20                               # the sequences did reach stepping

@@ -472,14 +472,17 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         fmu_log(inst, fmi2Error, "fmi2DeSerializeFMUstate: the state is from another FMU (GUID %.40s)", header.guid);
         return fmi2Error;
     }
-    copy = *state ? (FmuState *)*state : (FmuState *)inst->cb.allocateMemory(1, sizeof(FmuState));
-    if (!copy) return fmi2Error;
-    memcpy(copy, serializedState + sizeof header, sizeof(FmuState));
-    if (copy->phase < PHASE_INSTANTIATED || copy->phase > PHASE_ERROR) {
-        if (!*state) inst->cb.freeMemory(copy);
-        fmu_log(inst, fmi2Error, "fmi2DeSerializeFMUstate: corrupt state (phase %d)", copy->phase);
+    memcpy(&inst->scratch, serializedState + sizeof header, sizeof(FmuState));
+    if (inst->scratch.phase < PHASE_INSTANTIATED || inst->scratch.phase > PHASE_ERROR) {
+        fmu_log(inst, fmi2Error, "fmi2DeSerializeFMUstate: corrupt state (phase %d)", inst->scratch.phase);
         return fmi2Error;
     }
+    copy = *state ? (FmuState *)*state : (FmuState *)inst->cb.allocateMemory(1, sizeof(FmuState));
+    if (!copy) {
+        fmu_log(inst, fmi2Error, "fmi2DeSerializeFMUstate: out of memory");
+        return fmi2Error;
+    }
+    *copy = inst->scratch;
     *state = copy;
     return fmi2OK;
 }

@@ -60,6 +60,7 @@ typedef struct ModelWork ModelWork;   /* the model's scratch memory, allocated o
 
 typedef struct {
     FmuState s;
+    FmuState scratch;      /* a deserialised state under validation */
     ModelWork *work;
     fmi2CallbackFunctions cb;
     int logging;

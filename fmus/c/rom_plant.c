@@ -2,7 +2,8 @@
  *
  * doStep(t, h): the ETDRK4 integrator of plant/integrators.py in n = ceil(h / max_step) equal steps with the
  * inputs held (zero-order hold), the operators exp(A0 hs), phi_k(A0 hs) computed here (phi_functions.c) for
- * each new step size hs and kept; each step is the generated rom_step. Outputs after the step: the generated
+ * each new step size hs and kept; each step is the generated rom_step. A doStep that would need more than
+ * MAX_SUBSTEPS steps is refused. Outputs after the step: the generated
  * rom_outputs (PZT sensors S W + D_r V_held, quaternion, body rate, tip deflections, modal coordinates), then, if
  * `noise` is on, the measurement noise of plant/rom_plant.py MeasurementModel in the same draw order:
  *     sensor_j += sigma_pzt n_j;   q <- q (x) dq(sigma_att n),  dq(theta) = (cos(|theta|/2), sin(|theta|/2) theta/|theta|);
@@ -17,6 +18,7 @@
 
 #define NOPS (7 * NX * NX)      /* [A0, E, E_half, half_phi1, f1, f2, f3], column-major (integrators.py) */
 #define BLOCK(k) ((k) * NX * NX)
+#define MAX_SUBSTEPS 100000     /* a longer doStep is refused (1000 s of simulated time at the default step) */
 
 struct ModelWork {
     double ops[NOPS];
@@ -108,8 +110,8 @@ static void rotation_vector_quaternion(const double *theta, double *q) {
     }
 }
 
-/* Outputs of the current state into the variable store, with noise if enabled. */
-static void compute_outputs(Instance *inst) {
+/* Outputs of the current state into the variable store, with noise if enabled; an error names a non-finite one. */
+static fmi2Status compute_outputs(Instance *inst) {
     ModelWork *wk = inst->work;
     ModelState *m = &inst->s.m;
     double *y = &inst->s.r[VR_OUTPUT0];
@@ -129,6 +131,14 @@ static void compute_outputs(Instance *inst) {
         memcpy(&y[NPZT], q, sizeof q);
         for (k = 0; k < 3; k++) y[NPZT + 4 + k] += s_rate * normal_draw(&m->noise);
     }
+    for (k = 0; k < NY; k++)
+        if (!isfinite(y[k])) {
+            fmu_log(inst, fmi2Error, "output %s is not finite (noise standard deviations of %g, %g, %g)",
+                    REAL_VARIABLES[VR_OUTPUT0 + k].name, inst->s.r[VR_PZT_NOISE_STD],
+                    inst->s.r[VR_ATTITUDE_NOISE_STD], inst->s.r[VR_RATE_NOISE_STD]);
+            return fmi2Error;
+        }
+    return fmi2OK;
 }
 
 fmi2Status model_exit_initialization(Instance *inst) {
@@ -145,8 +155,7 @@ fmi2Status model_exit_initialization(Instance *inst) {
     for (k = 0; k < 4; k++) m->x[3 + k] /= sqrt(norm);
     memset(m->v_held, 0, sizeof m->v_held);
     normal_seed(&m->noise, (uint64_t)(int64_t)inst->s.i[IVR_SEED]);
-    compute_outputs(inst);
-    return fmi2OK;
+    return compute_outputs(inst);
 }
 
 fmi2Status model_do_step(Instance *inst, double t, double h) {
@@ -154,9 +163,15 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
     ModelState *m = &inst->s.m;
     const double *u = &inst->s.r[VR_INPUT0], *d = &inst->s.r[VR_INPUT0 + NU];
     const double max_step = inst->s.r[VR_MAX_STEP];
-    int n = (int)ceil(h / max_step - 1e-9), j, k;
+    const double substeps = ceil(h / max_step - 1e-9);
+    int n, j, k;
     double hs;
-    if (n < 1) n = 1;
+    if (!(max_step > 0.0) || !(substeps <= MAX_SUBSTEPS)) {
+        fmu_log(inst, fmi2Error, "doStep(%g, %g): more than %d integrator steps of max_step = %g in one "
+                "communication step", t, h, MAX_SUBSTEPS, max_step);
+        return fmi2Error;
+    }
+    n = substeps < 1.0 ? 1 : (int)substeps;
     hs = h / n;
     if (hs != wk->step_size && build_operators(wk, hs)) {
         fmu_log(inst, fmi2Error, "doStep(%g, %g): the integrator operators are not finite", t, h);
@@ -178,6 +193,5 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
         memcpy(m->x, wk->x_next, sizeof m->x);
     }
     memcpy(m->v_held, u, sizeof m->v_held);
-    compute_outputs(inst);
-    return fmi2OK;
+    return compute_outputs(inst);
 }
