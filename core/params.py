@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any, get_args, get_origin, get_type_hints
 
 import numpy as np
-import tomli_w
 
 
 class ParameterError(ValueError):
@@ -349,4 +348,6 @@ def load(path: str | Path) -> SatelliteParams:
 
 
 def save(params: SatelliteParams, path: str | Path) -> None:
+    import tomli_w      # only for writing: an FMU that reads its parameter file does not need it
+
     Path(path).write_text(tomli_w.dumps(params.to_dict()))
