@@ -6,6 +6,7 @@ Each FMU is built by pythonfmu from the slave script its plant or controller dec
                                     so that the FMU runs on a machine with Python and the project's dependencies
                                     (numpy, scipy, ...) even without flexsat installed
     resources/<file>                the files of a controller's design step (e.g. the trained NARX model)
+    resources/requirements.txt      the Python packages (pinned) the FMU imports, measured (fmus/requirements.py)
 and checked with `fmpy.validation.validate_fmu` before it is returned. A new FMU is a declaration in the registry.
 """
 from __future__ import annotations
@@ -23,9 +24,11 @@ from flexsat.core import params as parameters
 
 from . import registry
 from .adapter import PARAMS_RESOURCE
+from .requirements import requirements
 from .registry import fmu_names
 
 BUNDLED_LAYERS = flexsat.layers_up_to("fmus")
+REQUIREMENTS = "requirements.txt"       # resources/requirements.txt: the Python packages the FMU imports
 
 # Capabilities declared in <CoSimulation> (the adapter implements whole-state get/set and its serialisation).
 CAPABILITIES = {
@@ -66,6 +69,7 @@ def build_fmu(name: str, out_dir: str | Path, params: parameters.SatelliteParams
         stage = Path(tmp)
         shutil.copy2(script, stage / script.name)
         parameters.save(params, stage / PARAMS_RESOURCE)
+        (stage / REQUIREMENTS).write_text("\n".join(requirements(spec.slave)) + "\n")
         bundle = stage / "flexsat"
         bundle.mkdir()
         shutil.copy2(Path(flexsat.__file__), bundle / "__init__.py")
@@ -75,7 +79,7 @@ def build_fmu(name: str, out_dir: str | Path, params: parameters.SatelliteParams
             shutil.copy2(path, stage / key)
         try:
             FmuBuilder.build_FMU(stage / script.name, dest=target,
-                                 project_files=[stage / PARAMS_RESOURCE, bundle]
+                                 project_files=[stage / PARAMS_RESOURCE, stage / REQUIREMENTS, bundle]
                                  + [stage / k for k in resources],
                                  **CAPABILITIES)
         finally:

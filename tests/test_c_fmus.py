@@ -407,3 +407,38 @@ def test_random_call_sequences_under_asan_and_ubsan(c_fmus, tmp_path, name):
         assert done.returncode == 0, done.stderr[-3000:]
         steps += int(done.stdout.split()[1])
     assert steps > 20                               # the sequences did reach stepping
+
+
+@pytest.fixture(scope="session")
+def fmpy_only_python() -> Path:
+    """A virtual environment with fmpy (from the package index) and without flexsat; kept between sessions."""
+    folder = Path(os.environ.get("FLEXSAT_CACHE", Path.home() / ".cache" / "flexsat")) / "venv-fmpy-only"
+    python = folder / "bin" / "python"
+    probe = [str(python), "-c", "import fmpy, importlib.util; assert importlib.util.find_spec('flexsat') is None"]
+    if not (python.exists() and subprocess.run(probe, capture_output=True, cwd="/").returncode == 0):
+        shutil.rmtree(folder, ignore_errors=True)
+        subprocess.run(["python3", "-m", "venv", str(folder)], check=True)
+        done = subprocess.run([str(python), "-m", "pip", "install", "-q", "fmpy"], capture_output=True, text=True)
+        assert done.returncode == 0, f"pip install fmpy into a fresh venv failed:\n{done.stderr[-2000:]}"
+        subprocess.run(probe, check=True, cwd="/")
+    return python
+
+
+@pytest.mark.parametrize("name", list(HOST_RUNS))
+def test_fmpy_without_flexsat_runs_each_c_fmu(c_fmus, fmpy_only_python, tmp_path, name):
+    path = c_fmus[name]
+    inputs = {v.name for v in read_model_description(str(path)).modelVariables if v.causality == "input"}
+    starts = {k: v for k, v in HOST_RUNS[name].items() if k not in inputs}
+    script = (f"import numpy as np\nfrom fmpy import simulate_fmu\n"
+              f"r = simulate_fmu({str(path)!r}, stop_time=0.5, step_size=0.01, output_interval=0.01, "
+              f"start_values={starts!r})\n"
+              f"np.save({str(tmp_path / 'out.npy')!r}, np.array([list(row) for row in r]))\n")
+    done = subprocess.run([str(fmpy_only_python), "-c", script], capture_output=True, text=True, cwd=tmp_path,
+                          env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)})
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = np.load(tmp_path / "out.npy")
+    assert rows.shape[0] == 51 and np.all(np.isfinite(rows))
+    if name == "rom_plant":
+        mode = read_model_description(str(path))
+        names = ["time"] + [v.name for v in mode.modelVariables if v.causality == "output"]
+        assert np.abs(rows[:, names.index("beam1.mode1")]).max() > 0.01    # the initial deflection rings
