@@ -3,6 +3,7 @@ FMU and on what the run asks of them (docs/cosim.md, "FMUs from other tools").
 
     interface_problem(md)              no co-simulation interface (says which interfaces it has instead)
     binary_problem(path, md)           no binary for this platform (lists the platforms it has)
+    signals_termination(md)            whether a discard with fmi2Terminated true means "end the simulation"
     is_array(variable), array_problem  an FMI 3 variable with <Dimension> elements, refused where it is used
     refinement_limit(step, mds)        how many times the master may halve `step` (rollback), and why no more
     capability_problems(desc, mds, paths, warnings)   rollback, fixed steps, halving, single instances,
@@ -29,6 +30,15 @@ def interface_problem(md) -> str | None:
                                          ("scheduled execution", md.scheduledExecution is not None)) if present]
     what = " and ".join(has) + " only" if has else "no interface at all"
     return f"has no co-simulation interface ({what}); the master runs co-simulation FMUs"
+
+
+def signals_termination(md) -> bool:
+    """Whether fmi2GetBooleanStatus(fmi2Terminated) after a discard means the FMU asks to end the simulation.
+
+    False for FMI 2 FMUs made by PythonFMU (generationTool "PythonFMU x.y"): its fmi2DoStep sets fmi2Terminated
+    on every discard (a slave's do_step returning False) and never clears it, so a step the FMU merely rejects
+    would read as the end of the simulation; their discards stay rejections (rollback can redo them)."""
+    return md.fmiVersion.startswith("3") or not (md.generationTool or "").startswith("PythonFMU")
 
 
 def platform_folder(md) -> str:

@@ -15,9 +15,19 @@ half steps, recursively, up to `max_refinements` times; results stay on the comm
 rollback, or when refinement is exhausted, the run stops with a `StepFailure` that names the FMU, the step,
 the time and the variable, and every row before that step stays on disk.
 
+An FMU that ends the simulation (FMI 2: doStep returns discard and fmi2GetBooleanStatus(fmi2Terminated) is
+true; FMI 3: doStep returns terminateSimulation) ends the run as completed, never retried by halving: if it
+completed the step (FMI 3, lastSuccessfulTime = t + h), the other FMUs complete it too and the run ends at
+t + h with that row; otherwise the run ends at the last recorded row. `RunResult.ended_by` names the FMU, the
+time and the reason.
+
 Initialisation: FMUs are instantiated, given their start values, and initialised one by one in `sequence`,
-each with inputs from the outputs known so far (start values, else 0). Outputs an FMU cannot give before its
-first step (a get error or a non-finite value) take their start value, else 0, and a note says so.
+each with inputs from the outputs known so far (start values, else 0). An error status from a get call then
+stops the run at initialisation naming the FMU and the call; outputs an FMU cannot give before its first step
+(a discard, or a non-finite value) take their start value, else 0, and a note says so.
+
+Signals live in two lanes (cosim/slave.py): float64 arrays for Real/Float32/Boolean ports, object arrays of
+Python ints for integer ports (Int64 and UInt64 exactly); a connection joins ports of one lane.
 """
 from __future__ import annotations
 
@@ -31,7 +41,7 @@ from fmpy.fmi1 import FMICallException
 from flexsat.plant.disturbances import DisturbanceSet
 
 from .recorder import Recorder
-from .slave import Slave, StepDiscarded, type_category
+from .slave import ERROR, InputOutOfRange, Lane, Slave, StepDiscarded, type_category
 from .system import CheckedSystem
 
 
@@ -51,14 +61,27 @@ class StepFailure:
 
 
 @dataclass
+class EndedBy:
+    """An FMU ended the simulation before the stop time."""
+    fmu: str
+    time: float                     # [s] where the run ended (its last row)
+    reached: float | None           # [s] the FMU's last successful time, if it told
+    reason: str
+
+    def message(self) -> str:
+        return f"FMU {self.fmu!r} ended the simulation at t = {self.time:.6g} s ({self.reason})"
+
+
+@dataclass
 class RunResult:
-    status: str                     # "completed", "terminated" (an FMU asked to stop) or "failed"
+    status: str                     # "completed" (to the stop time, or ended by an FMU: `ended_by`) or "failed"
     steps: int                      # communication steps completed
     time: float                     # [s] last communication point reached
     wall_time: float                # [s]
     rejections: int = 0             # steps redone after a rollback
     failure: StepFailure | None = None
     notes: list[str] = field(default_factory=list)
+    ended_by: EndedBy | None = None
 
     @property
     def ok(self) -> bool:
@@ -68,7 +91,8 @@ class RunResult:
     def message(self) -> str:
         if self.failure:
             return self.failure.message()
-        return f"{self.status}: {self.steps} steps to t = {self.time:.6g} s"
+        text = f"{self.status}: {self.steps} steps to t = {self.time:.6g} s"
+        return text + (f"; {self.ended_by.message()}" if self.ended_by else "")
 
     def to_dict(self) -> dict:
         d = {"status": self.status, "steps": self.steps, "time": self.time, "wall_time": self.wall_time,
@@ -76,6 +100,9 @@ class RunResult:
         if self.failure:
             d["failure"] = {"step": self.failure.step, "time": self.failure.time, "fmu": self.failure.fmu,
                             "variable": self.failure.variable, "reason": self.failure.reason}
+        if self.ended_by:
+            e = self.ended_by
+            d["ended_by"] = {"fmu": e.fmu, "time": e.time, "reached": e.reached, "reason": e.reason}
         return d
 
 
@@ -90,13 +117,21 @@ class _Failed(_Rejected):
 
 
 class _Terminated(Exception):
-    pass
+    """An FMU ended the simulation: the run ends at `time` (recorded there if `completed`)."""
+
+    def __init__(self, time: float, completed: bool, fmu: str, reached: float | None, reason: str):
+        super().__init__(reason)
+        self.time, self.completed, self.fmu, self.reached, self.reason = time, completed, fmu, reached, reason
 
 
-def _ordered(variables) -> list:
-    """Real (FMI 2 Real, FMI 3 Float64) ports first: they use the slave's fast buffer path."""
-    fast = [v for v in variables if v.type in ("Real", "Float64")]
-    return fast + [v for v in variables if v.type not in ("Real", "Float64")]
+def _float_lane(variables) -> list:
+    """Real/Float64 ports first (the slave's fast buffer path), then Float32, then Boolean."""
+    rank = {"Real": 0, "Float64": 0, "Float32": 1, "Boolean": 2}
+    return sorted((v for v in variables if type_category(v.type) in ("real", "boolean")), key=lambda v: rank[v.type])
+
+
+def _int_lane(variables) -> list:
+    return [v for v in variables if type_category(v.type) == "integer"]
 
 
 class Master:
@@ -123,36 +158,45 @@ class Master:
         s = self.system
         needed = {a.name for a, _ in s.connections} | {p.name for p in s.record} | set(self.desc.rollback.max_change)
         driven = {b.name for _, b in s.connections} | {p.name for p, _ in s.sources}
-        self.out_vars, self.in_vars = {}, {}
-        out_pos, in_pos = {}, {}
+        self.out_vars, self.in_vars, self.out_int_vars, self.in_int_vars = {}, {}, {}, {}
+        out_pos, in_pos, out_int_pos, in_int_pos = {}, {}, {}, {}
         self._out_slice, self._in_slice = {}, {}
-        n_out = n_in = 0
+        lanes = {}
+        counts = [0, 0, 0, 0]                               # float out, float in, int out, int in
         for name in self.sequence:
-            outs = _ordered([v for v in s.outputs(name) if f"{name}.{v.name}" in needed])
-            ins = _ordered([v for v in s.inputs(name) if f"{name}.{v.name}" in driven])
-            self.out_vars[name], self.in_vars[name] = outs, ins
-            self._out_slice[name] = slice(n_out, n_out + len(outs))
-            self._in_slice[name] = slice(n_in, n_in + len(ins))
-            for v in outs:
-                out_pos[f"{name}.{v.name}"] = n_out
-                n_out += 1
-            for v in ins:
-                in_pos[f"{name}.{v.name}"] = n_in
-                n_in += 1
-        self.out = np.zeros(n_out)
-        self.inp = np.zeros(n_in)
+            outs = [v for v in s.outputs(name) if f"{name}.{v.name}" in needed]
+            ins = [v for v in s.inputs(name) if f"{name}.{v.name}" in driven]
+            groups = (_float_lane(outs), _float_lane(ins), _int_lane(outs), _int_lane(ins))
+            self.out_vars[name], self.in_vars[name], self.out_int_vars[name], self.in_int_vars[name] = groups
+            starts = list(counts)
+            for j, (variables, pos) in enumerate(zip(groups, (out_pos, in_pos, out_int_pos, in_int_pos))):
+                for v in variables:
+                    pos[f"{name}.{v.name}"] = counts[j]
+                    counts[j] += 1
+            self._out_slice[name] = slice(starts[0], counts[0])
+            self._in_slice[name] = slice(starts[1], counts[1])
+            lanes[name] = starts
+        self.out, self.inp = np.zeros(counts[0]), np.zeros(counts[1])
+        self.out_int, self.inp_int = np.zeros(counts[2], dtype=object), np.zeros(counts[3], dtype=object)
+        self._lanes = {name: (Lane(self.in_vars[name], self.inp, st[1]), Lane(self.in_int_vars[name], self.inp_int, st[3]),
+                              Lane(self.out_vars[name], self.out, st[0]),
+                              Lane(self.out_int_vars[name], self.out_int, st[2])) for name, st in lanes.items()}
         self.out_names = {p: n for n, p in out_pos.items()}
-        # Real outputs checked for NaN/Inf: the fast-path ones lead each FMU's slice (then Float32 ones).
+        # Real outputs checked for NaN/Inf: Real/Float64, then Float32 lead each FMU's float slice.
         self._real_out = {name: slice(self._out_slice[name].start, self._out_slice[name].start + sum(
             type_category(v.type) == "real" for v in self.out_vars[name])) for name in self.sequence}
-        # Connections, per target FMU and for all (Jacobi).
-        self._gather = {}
-        for name in self.sequence:
-            pairs = [(in_pos[b.name], out_pos[a.name]) for a, b in s.connections if b.fmu == name]
-            self._gather[name] = (np.array([p[0] for p in pairs], dtype=int), np.array([p[1] for p in pairs],
-                                                                                        dtype=int))
-        self._gather_all = (np.concatenate([g[0] for g in self._gather.values()] + [np.zeros(0, int)]),
-                            np.concatenate([g[1] for g in self._gather.values()] + [np.zeros(0, int)]))
+        # Connections, per target FMU and for all (Jacobi), in each lane.
+        def pairs(name, integer):
+            src_pos, dst_pos = (out_int_pos, in_int_pos) if integer else (out_pos, in_pos)
+            chosen = [(dst_pos[b.name], src_pos[a.name]) for a, b in s.connections
+                      if b.fmu == name and (a.category == "integer") == integer]
+            return (np.array([p[0] for p in chosen], dtype=int), np.array([p[1] for p in chosen], dtype=int))
+        self._gather = {name: pairs(name, False) for name in self.sequence}
+        self._gather_int = {name: pairs(name, True) for name in self.sequence}
+        self._gather_all = tuple(np.concatenate([g[j] for g in self._gather.values()] + [np.zeros(0, int)])
+                                 for j in (0, 1))
+        self._gather_int_all = tuple(np.concatenate([g[j] for g in self._gather_int.values()] + [np.zeros(0, int)])
+                                     for j in (0, 1))
         # Scenario sources.
         self._disturbances = DisturbanceSet([src for _, src in s.sources])
         self._source_names = list(dict.fromkeys(p.name for p, _ in s.sources))
@@ -160,17 +204,27 @@ class Master:
         # One source per port (the usual case): evaluate each source straight into its input.
         self._direct_sources = [src for _, src in s.sources] if len(self._source_names) == len(s.sources) else None
         self._direct_idx = np.array([in_pos[p.name] for p, _ in s.sources], dtype=int)
-        # Recording: columns from the output and the input arrays.
-        rec_out = [(k, out_pos[p.name]) for k, p in enumerate(s.record) if p.variable.causality == "output"]
-        rec_in = [(k, in_pos[p.name]) for k, p in enumerate(s.record) if p.variable.causality == "input"
-                  and p.name in in_pos]
-        self._rec_out = (np.array([a for a, _ in rec_out], dtype=int), np.array([b for _, b in rec_out], dtype=int))
-        self._rec_in = (np.array([a for a, _ in rec_in], dtype=int), np.array([b for _, b in rec_in], dtype=int))
-        undriven = [(k, p) for k, p in enumerate(s.record) if p.variable.causality == "input" and p.name not in in_pos]
+        # Recording: columns from the output and the input arrays of each lane; the integer columns' exact
+        # values go to the recorder in column order.
         self._row = np.zeros(len(s.record))
-        for k, p in undriven:       # an input nobody drives holds its start value (or a parameter override)
-            spec = self.desc.fmus[p.fmu].parameters
-            self._row[k] = float(spec.get(p.variable.name, _start(p.variable)))
+        integer_columns = [k for k, p in enumerate(s.record) if p.category == "integer"]
+        self._row_int = np.zeros(len(integer_columns), dtype=object)
+        column = {k: j for j, k in enumerate(integer_columns)}
+
+        def taps(integer, causality, positions):
+            chosen = [((column[k] if integer else k), positions[p.name]) for k, p in enumerate(s.record)
+                      if (p.category == "integer") == integer and p.variable.causality == causality
+                      and p.name in positions]
+            return (np.array([a for a, _ in chosen], dtype=int), np.array([b for _, b in chosen], dtype=int))
+        self._rec_out, self._rec_in = taps(False, "output", out_pos), taps(False, "input", in_pos)
+        self._rec_int_out, self._rec_int_in = taps(True, "output", out_int_pos), taps(True, "input", in_int_pos)
+        for k, p in enumerate(s.record):     # an input nobody drives holds its start value (or a parameter override)
+            if p.variable.causality == "input" and p.name not in in_pos and p.name not in in_int_pos:
+                value = self.desc.fmus[p.fmu].parameters.get(p.variable.name)
+                if p.category == "integer":
+                    self._row_int[column[k]] = int(value) if value is not None else _start_int(p.variable)
+                else:
+                    self._row[k] = float(value) if value is not None else _start(p.variable)
         # Rollback bounds.
         self._change_idx = np.array([out_pos[n] for n in self.desc.rollback.max_change], dtype=int)
         self._change_bound = np.array(list(self.desc.rollback.max_change.values()), dtype=float)
@@ -180,7 +234,7 @@ class Master:
         d = self.desc
         n = d.n_steps
         t0 = wallclock.perf_counter()
-        t, k, status, failure = d.start_time, 0, "completed", None
+        t, k, status, failure, ended_by = d.start_time, 0, "completed", None, None
         self._rejections = 0
         try:
             self._initialize()
@@ -190,11 +244,11 @@ class Master:
             for k in range(1, n + 1):
                 try:
                     t = self._advance(step, t, d.step, 0) if rollback else self._attempt(step, t, d.step)
-                except _Terminated as exc:
-                    t = float(exc.args[0])
-                    self._record(t)
-                    status = "terminated"
-                    self.notes.append(f"FMU {exc.args[1]!r} asked to terminate at t = {t:.6g} s")
+                except _Terminated as end:
+                    if end.completed:
+                        self._record(end.time)
+                    ended_by = EndedBy(end.fmu, float(self.recorder.time[-1]), end.reached, end.reason)
+                    k = k if end.completed and math.isclose(end.time, t + d.step) else k - 1
                     break
                 self._record(t)
                 if self.progress is not None:
@@ -212,21 +266,26 @@ class Master:
                 slave.close()
         steps = k if status != "failed" else max(k - 1, 0)
         return RunResult(status, steps, float(self.recorder.time[-1]) if self.recorder.rows else d.start_time,
-                         wallclock.perf_counter() - t0, self._rejections, failure, self.notes)
+                         wallclock.perf_counter() - t0, self._rejections, failure, self.notes, ended_by)
 
     def _record(self, t: float) -> None:
-        row = self._row
+        row, row_int = self._row, self._row_int
         row[self._rec_out[0]] = self.out[self._rec_out[1]]
         row[self._rec_in[0]] = self.inp[self._rec_in[1]]
-        self.recorder.write(t, row)
+        if row_int.size:
+            row_int[self._rec_int_out[0]] = self.out_int[self._rec_int_out[1]]
+            row_int[self._rec_int_in[0]] = self.inp_int[self._rec_int_in[1]]
+        self.recorder.write(t, row, row_int.tolist())
 
     # --- initialisation ------------------------------------------------------------------------------------
     def _initialize(self) -> None:
         d, s = self.desc, self.system
         self._failed_at = d.start_time
         for name in self.sequence:
-            for v in self.out_vars[name]:
-                self.out[self._pos_out(name, v)] = _start(v)
+            sl = self._out_slice[name]
+            self.out[sl] = [_start(v) for v in self.out_vars[name]]
+            lane = self._lanes[name][3]
+            self.out_int[lane.offset:lane.offset + len(lane.variables)] = [_start_int(v) for v in lane.variables]
         for name in self.sequence:
             slave = self._call(name, "instantiate", lambda n=name: self._make_slave(n))
             params = d.fmus[name].parameters
@@ -238,9 +297,8 @@ class Master:
         self._apply_sources(d.start_time)
         for name in self.sequence:
             slave = self.slaves[name]
-            dst, src = self._gather[name]
-            self.inp[dst] = self.out[src]
-            self._call(name, "setting inputs", lambda: slave.set_inputs(self.inp))
+            self._gather_inputs(name)
+            self._call(name, "setting inputs", lambda: slave.set_inputs(self.inp, self.inp_int))
             self._call(name, "exiting initialisation", slave.exit_initialization)
             self._initial_outputs(name, slave)
 
@@ -248,20 +306,22 @@ class Master:
         s = self.system
         slave = Slave(name, s.paths[name], s.model_descriptions[name])
         self.slaves[name] = slave
-        slave.bind(self.in_vars[name], self.inp, self._in_slice[name].start,
-                   self.out_vars[name], self.out, self._out_slice[name].start)
+        slave.bind(*self._lanes[name])
         slave.instantiate()
         return slave
 
     def _initial_outputs(self, name: str, slave: Slave) -> None:
-        sl = self._out_slice[name]
-        before = self.out[sl].copy()
+        """Outputs after initialisation. An error from a get call stops the run naming the call; a discard or
+        a non-finite value leaves the start values (else 0) in row 0, with a note."""
+        sl, lane = self._out_slice[name], self._lanes[name][3]
+        isl = slice(lane.offset, lane.offset + len(lane.variables))
+        before, before_int = self.out[sl].copy(), self.out_int[isl].copy()
         try:
-            slave.get_outputs(self.out)
+            slave.get_outputs(self.out, self.out_int)
         except FMICallException as exc:
-            if exc.status >= 4:
-                raise _Failed(name, None, f"reading the initial outputs: {exc}") from exc
-            self.out[sl] = before
+            if exc.status >= ERROR:
+                raise _Failed(name, None, f"reading the outputs after initialisation: {exc}") from exc
+            self.out[sl], self.out_int[isl] = before, before_int
             self.notes.append(f"FMU {name!r} gives no outputs before its first step ({exc}); "
                               "using their start values (else 0)")
             return
@@ -272,14 +332,13 @@ class Master:
             self.notes.append(f"FMU {name!r} gives non-finite outputs before its first step {names}; using "
                               "their start values (else 0)")
 
-    def _pos_out(self, name: str, v) -> int:
-        return self._out_slice[name].start + self.out_vars[name].index(v)
-
     def _call(self, name: str, what: str, fn, variable: str | None = None):
         try:
             return fn()
         except FMICallException as exc:
             raise _Failed(name, variable, f"{what}: {exc}") from exc
+        except InputOutOfRange as exc:
+            raise _Failed(name, exc.variable, f"{what}: {exc}") from exc
         except Exception as exc:  # noqa: BLE001 - e.g. "Failed to instantiate model" from fmpy
             raise _Failed(name, variable, f"{what}: {type(exc).__name__}: {exc}") from exc
 
@@ -322,42 +381,59 @@ class Master:
 
     def _attempt(self, step, t: float, h: float) -> float:
         self._failed_at = t
+        self._ending = None
         self._apply_sources(t)
         step(t, h)
+        if self._ending is not None:        # an FMU completed the step and asked to end: every FMU completed it
+            fmu, result = self._ending
+            raise _Terminated(t + h, True, fmu, result.reached, result.reason)
         return t + h
+
+    def _gather_inputs(self, name: str) -> None:
+        dst, src = self._gather[name]
+        if dst.size:
+            self.inp[dst] = self.out[src]
+        dst, src = self._gather_int[name]
+        if dst.size:
+            self.inp_int[dst] = self.out_int[src]
 
     def _step_gauss_seidel(self, t: float, h: float) -> None:
         for name in self.sequence:
-            dst, src = self._gather[name]
-            if dst.size:
-                self.inp[dst] = self.out[src]
+            self._gather_inputs(name)
             self._step_one(name, t, h)
 
     def _step_jacobi(self, t: float, h: float) -> None:
         dst, src = self._gather_all
         if dst.size:
             self.inp[dst] = self.out[src]
+        dst, src = self._gather_int_all
+        if dst.size:
+            self.inp_int[dst] = self.out_int[src]
         for name in self.sequence:
             self._step_one(name, t, h)
 
     def _step_one(self, name: str, t: float, h: float) -> None:
         slave = self.slaves[name]
         try:
-            slave.set_inputs(self.inp)
+            slave.set_inputs(self.inp, self.inp_int)
             result = slave.do_step(t, h)
-            slave.get_outputs(self.out)
+            if result.terminate and not result.completed:
+                raise _Terminated(t, False, name, result.reached, result.reason)
+            slave.get_outputs(self.out, self.out_int)
         except StepDiscarded as exc:
             raise _Rejected(name, None, f"discarded the step from t = {t:.6g} s by {h:.4g} s ({exc})") from exc
         except FMICallException as exc:
             raise _Failed(name, None, str(exc)) from exc
+        except InputOutOfRange as exc:
+            raise _Failed(name, exc.variable, str(exc)) from exc
         real = self.out[self._real_out[name]]
         # One reduction finds any NaN/Inf (a sum of finite values is finite unless it overflows: then look closer).
         if not math.isfinite(np.add.reduce(real)) and not np.isfinite(real).all():
             j = int(np.argmin(np.isfinite(real)))
             full = self.out_names[self._real_out[name].start + j]
             raise _Rejected(name, full.split(".", 1)[1], f"output is {real[j]!r} at t = {t + h:.6g} s")
-        if result.terminate:
-            raise _Terminated(t + h, name)
+        if result.terminate and self._ending is None:
+            self._ending = (name, result)
 
 
 def _start(variable) -> float:
@@ -368,3 +444,8 @@ def _start(variable) -> float:
     if text in ("true", "false"):
         return float(text == "true")
     return float(text.split()[0])
+
+
+def _start_int(variable) -> int:
+    """An integer variable's start value exactly, 0 if it has none."""
+    return 0 if variable.start is None else int(str(variable.start).split()[0])

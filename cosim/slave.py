@@ -6,17 +6,23 @@ export is treated alike. The FMI call sequence is the one of the standard (and o
     instantiate -> [set parameter start values] -> enter initialisation (FMI 2: setupExperiment first)
     -> [set inputs] -> exit initialisation -> { set inputs, doStep(t, h), get outputs }* -> terminate -> free
 
-Real (FMI 2 Real, FMI 3 Float64) inputs and outputs go through preallocated ctypes buffers that are views of
-the master's signal arrays, so a communication step costs one fmiSet, one fmiDoStep and one fmiGet call per
-FMU without list conversions; on this path the C functions fmpy loaded are called directly and their status
-checked here, as fmpy does. Integer and Boolean ports take fmpy's typed calls (slower, rarely used).
+Ports go through two lanes of master arrays. The float lane (a float64 array) holds Real/Float64 ports, then
+Float32 and Boolean ports (0/1); its Real/Float64 part goes through preallocated ctypes buffers that are views of
+the master's arrays, so a communication step costs one fmiSet, one fmiDoStep and one fmiGet call per FMU without
+list conversions (on this path the C functions fmpy loaded are called directly and their status checked here, as
+fmpy does). The integer lane (an object array of Python ints) holds every integer type (FMI 2 Integer and
+Enumeration, FMI 3 Int8..UInt64 and Enumeration) exactly, never through float64; a value that does not fit the
+input's type (an Int64 output of 2^40 into an Int32 input) raises `InputOutOfRange` naming the input.
 
-Any status worse than warning raises `FMICallException` (fmpy's); `do_step` turns a *discard* into a
-`StepDiscarded` (the step may be redone after a rollback) and lets error and fatal propagate.
+Any status worse than warning raises `FMICallException` (fmpy's, naming the FMI function); `do_step` turns a
+*discard* into a `StepDiscarded` (the step may be redone after a rollback), unless the FMU asks to end the
+simulation (FMI 2: fmi2GetBooleanStatus(fmi2Terminated) true after the discard; FMI 3: terminateSimulation),
+which it reports in its `StepResult`; error and fatal propagate.
 """
 from __future__ import annotations
 
 import ctypes
+import math
 import shutil
 from dataclasses import dataclass
 
@@ -26,13 +32,27 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
+from .capabilities import interface_problem, signals_termination
+
 # Type categories: ports of the same category may be connected.
 REAL_TYPES = {"Real", "Float64", "Float32"}
 INTEGER_TYPES = {"Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64",
                  "UInt64"}
 BOOLEAN_TYPES = {"Boolean"}
 STRING_TYPES = {"String"}
-WARNING, DISCARD = 1, 2
+WARNING, DISCARD, ERROR = 1, 2, 3
+FMI2_LAST_SUCCESSFUL_TIME, FMI2_TERMINATED = 2, 3          # fmi2StatusKind
+# Ranges of the integer types (FMI 2 Integer and Enumeration are 32-bit; FMI 3 Enumeration is Int64).
+INTEGER_RANGES = {"Int8": 8, "Int16": 16, "Int32": 32, "Int64": 64, "Integer": 32}
+UNSIGNED_BITS = {"UInt8": 8, "UInt16": 16, "UInt32": 32, "UInt64": 64}
+
+
+def integer_range(type_name: str, fmi3: bool) -> tuple[int, int]:
+    """[lowest, highest] value of an integer type."""
+    if type_name in UNSIGNED_BITS:
+        return 0, 2 ** UNSIGNED_BITS[type_name] - 1
+    bits = 64 if type_name == "Enumeration" and fmi3 else INTEGER_RANGES.get(type_name, 32)
+    return -2 ** (bits - 1), 2 ** (bits - 1) - 1
 
 
 def type_category(type_name: str) -> str:
@@ -48,12 +68,33 @@ class StepDiscarded(Exception):
     """doStep returned fmiDiscard: the FMU could not complete the step (it may succeed after a rollback)."""
 
 
+class InputOutOfRange(ValueError):
+    """An integer value that the input's type cannot hold."""
+
+    def __init__(self, variable: str, type_name: str, value: int, bounds: tuple[int, int]):
+        super().__init__(f"input {variable} ({type_name}, {bounds[0]}..{bounds[1]}) cannot hold {value}")
+        self.variable = variable
+
+
 @dataclass(frozen=True)
 class StepResult:
-    terminate: bool = False          # FMI 3 terminateSimulation flag
+    """What doStep said beyond its status. `terminate`: the FMU asks to end the simulation; `completed`: it
+    reached t + h (False after a discard or an early end); `reached`: its last successful time [s] if it told."""
+    terminate: bool = False
+    completed: bool = True
+    reached: float | None = None
+    reason: str = ""
 
 
 _OK = StepResult()
+
+
+@dataclass
+class Lane:
+    """Ports bound to a slice of one of the master's arrays: `variables` occupy array[offset:offset + n]."""
+    variables: list
+    array: np.ndarray
+    offset: int
 
 
 def _typed_call(fmi3: bool, type_name: str, direction: str) -> str:
@@ -80,7 +121,7 @@ class Slave:
         self.md = model_description
         self.fmi3 = model_description.fmiVersion.startswith("3")
         if model_description.coSimulation is None:
-            raise ValueError(f"FMU {name!r} ({path}) has no co-simulation interface")
+            raise ValueError(f"FMU {name!r} ({path}) {interface_problem(model_description)}")
         self._owns_unzip_dir = unzip_dir is None
         self.unzip_dir = unzip_dir or extract(str(path))
         cls = FMU3Slave if self.fmi3 else FMU2Slave
@@ -89,9 +130,9 @@ class Slave:
         self._in_vr = self._out_vr = None
         self._in_ptr = self._out_ptr = None
         self._n_in = self._n_out = 0
-        self._other_in: list[tuple[str, list[int], np.ndarray]] = []
-        self._other_out: list[tuple[str, list[int], np.ndarray]] = []
+        self._other_in = self._other_out = self._int_in = self._int_out = []
         self._state = None
+        self._signals_termination = signals_termination(model_description)
         self.instantiated = False
 
     # --- life cycle -------------------------------------------------------------------------------------------
@@ -104,6 +145,10 @@ class Slave:
         names = ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep") if self.fmi3 else (
             "fmi2SetReal", "fmi2GetReal", "fmi2DoStep")
         self._c_set, self._c_get, self._c_step = (self.fmu._functions[n] for n in names)
+        if self.fmi3:       # fmi3DoStep's output arguments, allocated once
+            self._terminate, self._last_time = ctypes.c_bool(False), ctypes.c_double(0.0)
+            self._step_flags = (ctypes.byref(ctypes.c_bool(False)), ctypes.byref(self._terminate),
+                                ctypes.byref(ctypes.c_bool(False)), ctypes.byref(self._last_time))
 
     def enter_initialization(self, start_time: float, stop_time: float) -> None:
         if self.fmi3:
@@ -138,69 +183,107 @@ class Slave:
         getattr(self.fmu, _typed_call(self.fmi3, variable.type, "set"))([variable.valueReference], [value])
 
     # --- wiring the exchange buffers --------------------------------------------------------------------------
-    def bind(self, inputs, input_array: np.ndarray, input_offset: int,
-             outputs, output_array: np.ndarray, output_offset: int) -> None:
-        """Bind this FMU's exchanged ports to slices of the master's signal arrays.
+    def bind(self, float_in: Lane, int_in: Lane, float_out: Lane, int_out: Lane) -> None:
+        """Bind this FMU's exchanged ports to slices of the master's arrays.
 
-        inputs/outputs: model variables in the order they occupy input_array[input_offset:...] and
-        output_array[output_offset:...]; real ones must come first (the fast path), then integer/boolean.
+        Float lanes: Real/Float64 variables first (the fast path), then Float32 and Boolean. Integer lanes:
+        integer variables of any FMI type, held as Python ints.
         """
-        self._n_in, self._in_vr, self._in_ptr, self._other_in = self._bind(inputs, input_array, input_offset)
-        self._n_out, self._out_vr, self._out_ptr, self._other_out = self._bind(outputs, output_array,
-                                                                              output_offset)
+        self._n_in, self._in_vr, self._in_ptr, self._other_in = self._bind_float(float_in)
+        self._n_out, self._out_vr, self._out_ptr, self._other_out = self._bind_float(float_out)
+        self._int_in, self._int_out = self._groups(int_in, 0), self._groups(int_out, 0)
 
-    def _bind(self, variables, array: np.ndarray, offset: int):
-        real = [v for v in variables if type_category(v.type) == "real" and v.type != "Float32"]
-        others = variables[len(real):]
-        if any(type_category(v.type) == "real" and v.type != "Float32" for v in others):
-            raise ValueError(f"{self.name}: real ports must precede the other ports in the exchange order")
-        vr = (ctypes.c_uint * len(real))(*[v.valueReference for v in real])
-        ptr = array[offset:offset + len(real)].ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+    def _bind_float(self, lane: Lane):
+        fast = [v for v in lane.variables if v.type in ("Real", "Float64")]
+        if lane.variables[:len(fast)] != fast:
+            raise ValueError(f"{self.name}: Real/Float64 ports must precede the other ports in the exchange order")
+        vr = (ctypes.c_uint * len(fast))(*[v.valueReference for v in fast])
+        ptr = lane.array[lane.offset:lane.offset + len(fast)].ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        return len(fast), vr, ptr, self._groups(lane, len(fast))
+
+    @staticmethod
+    def _groups(lane: Lane, skip: int) -> list:
+        """[(type, value references, indices into lane.array, variables)] for the variables after `skip`."""
         grouped: dict[str, list] = {}
-        for k, v in enumerate(others, start=offset + len(real)):
-            grouped.setdefault(v.type, []).append((v.valueReference, k))
-        other = [(t, [r for r, _ in items], np.array([k for _, k in items])) for t, items in grouped.items()]
-        return len(real), vr, ptr, other
+        for k, v in enumerate(lane.variables[skip:], start=lane.offset + skip):
+            grouped.setdefault(v.type, []).append((v, k))
+        return [(t, [v.valueReference for v, _ in items], np.array([k for _, k in items], dtype=int),
+                 [v for v, _ in items]) for t, items in grouped.items()]
 
-    def set_inputs(self, input_array: np.ndarray) -> None:
-        """Push this FMU's slice of the master's input array into the FMU."""
+    def set_inputs(self, float_array: np.ndarray, int_array: np.ndarray | None = None) -> None:
+        """Push this FMU's slices of the master's input arrays into the FMU."""
         if self._n_in:
             status = self._c_set(self.fmu.component, self._in_vr, self._n_in, self._in_ptr, self._n_in) \
                 if self.fmi3 else self._c_set(self.fmu.component, self._in_vr, self._n_in, self._in_ptr)
             if status > WARNING:
                 raise FMICallException("fmi3SetFloat64" if self.fmi3 else "fmi2SetReal", status)
-        for type_name, vrs, index in self._other_in:
-            values = input_array[index]
-            values = [bool(v) for v in values] if type_name == "Boolean" else [int(round(v)) for v in values]
+        for type_name, vrs, index, _ in self._other_in:
+            values = float_array[index].tolist()
+            values = [bool(v) for v in values] if type_name == "Boolean" else values
+            getattr(self.fmu, _typed_call(self.fmi3, type_name, "set"))(vrs, values)
+        for type_name, vrs, index, variables in self._int_in:
+            values = int_array[index].tolist()
+            low, high = integer_range(type_name, self.fmi3)
+            for v, value in zip(variables, values):
+                if not low <= value <= high:
+                    raise InputOutOfRange(v.name, type_name, value, (low, high))
             getattr(self.fmu, _typed_call(self.fmi3, type_name, "set"))(vrs, values)
 
-    def get_outputs(self, output_array: np.ndarray) -> None:
-        """Read this FMU's outputs into its slice of the master's output array."""
+    def get_outputs(self, float_array: np.ndarray, int_array: np.ndarray | None = None) -> None:
+        """Read this FMU's outputs into its slices of the master's output arrays."""
         if self._n_out:
             status = self._c_get(self.fmu.component, self._out_vr, self._n_out, self._out_ptr, self._n_out) \
                 if self.fmi3 else self._c_get(self.fmu.component, self._out_vr, self._n_out, self._out_ptr)
             if status > WARNING:
                 raise FMICallException("fmi3GetFloat64" if self.fmi3 else "fmi2GetReal", status)
-        for type_name, vrs, index in self._other_out:
-            output_array[index] = getattr(self.fmu, _typed_call(self.fmi3, type_name, "get"))(vrs)
+        for type_name, vrs, index, _ in self._other_out:
+            float_array[index] = getattr(self.fmu, _typed_call(self.fmi3, type_name, "get"))(vrs)
+        for type_name, vrs, index, _ in self._int_out:
+            values = getattr(self.fmu, _typed_call(self.fmi3, type_name, "get"))(vrs)
+            for k, value in zip(index, values):
+                int_array[k] = int(value)
 
     # --- stepping ----------------------------------------------------------------------------------------------
     def do_step(self, t: float, h: float) -> StepResult:
-        """Advance from t to t + h. Raises StepDiscarded on fmiDiscard, FMICallException on error/fatal."""
-        try:
-            if self.fmi3:
-                _, terminate, _, _ = self.fmu.doStep(t, h)
-                return StepResult(terminate=bool(terminate))
-        except FMICallException as exc:
-            if exc.status == DISCARD:
-                raise StepDiscarded(str(exc)) from exc
-            raise
+        """Advance from t to t + h. Raises StepDiscarded on a discard (unless the FMU ends the simulation: then a
+        StepResult with terminate), FMICallException on error/fatal."""
+        if self.fmi3:
+            self._terminate.value = False
+            status = self._c_step(self.fmu.component, t, h, True, *self._step_flags)
+            terminate, reached = bool(self._terminate.value), float(self._last_time.value)
+            if status == DISCARD and terminate:
+                return StepResult(True, False, reached, "fmi3DoStep returned discard with terminateSimulation = "
+                                                        "true")
+            if status == DISCARD:
+                raise StepDiscarded("fmi3DoStep returned status 2 (discard)")
+            if status > WARNING:
+                raise FMICallException("fmi3DoStep", status)
+            if terminate:
+                completed = abs(reached - (t + h)) <= 1e-9 * max(abs(t + h), h)
+                return StepResult(True, completed, reached, "fmi3DoStep returned terminateSimulation = true")
+            return _OK
         status = self._c_step(self.fmu.component, t, h, 1)
         if status == DISCARD:
+            if self._signals_termination and self._fmi2_terminated():
+                return StepResult(True, False, self._fmi2_last_successful_time(),
+                                  "fmi2DoStep returned discard and fmi2GetBooleanStatus(fmi2Terminated) is true")
             raise StepDiscarded(f"fmi2DoStep returned status {status} (discard)")
         if status > WARNING:
             raise FMICallException("fmi2DoStep", status)
         return _OK
+
+    def _fmi2_terminated(self) -> bool:
+        """fmi2GetBooleanStatus(fmi2Terminated), false if the FMU does not answer it."""
+        value = ctypes.c_int(0)
+        status = self.fmu._functions["fmi2GetBooleanStatus"](self.fmu.component, FMI2_TERMINATED,
+                                                              ctypes.byref(value))
+        return status <= WARNING and bool(value.value)
+
+    def _fmi2_last_successful_time(self) -> float | None:
+        value = ctypes.c_double(math.nan)
+        status = self.fmu._functions["fmi2GetRealStatus"](self.fmu.component, FMI2_LAST_SUCCESSFUL_TIME,
+                                                           ctypes.byref(value))
+        return float(value.value) if status <= WARNING else None
 
     # --- state for rollback ------------------------------------------------------------------------------------
     def save_state(self) -> None:

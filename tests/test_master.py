@@ -672,3 +672,145 @@ def test_progress_bar_draws_only_on_a_terminal():
         bar(10, 10)
         bar.close()
     assert term.getvalue().endswith("\r" + "run [##########] 10/10\n") and pipe.getvalue() == ""
+
+
+# --- FMUs that end the simulation, 64-bit integers, get errors, fixed internal steps (tests/fmi3probe) ---------
+@pytest.fixture(scope="module")
+def probes(tmp_path_factory):
+    from tests.fmi3probe.build import build_probe
+    folder = tmp_path_factory.mktemp("probes")
+    return {"probe": build_probe(folder), "fixed": build_probe(folder, fixed_step=0.025)}
+
+
+INT64_MAX, UINT64_MAX = 2**63 - 1, 2**64 - 1
+
+
+def probe_system(probes, extra="", step=0.01, stop=0.1, parameters="", kind="probe"):
+    return f"""
+[system]
+step = {step}
+stop_time = {stop}
+[fmus.p]
+fmu = "{probes[kind]}"
+parameters = {{ {parameters} }}
+{extra}"""
+
+
+@pytest.mark.parametrize("rollback", [False, True])
+def test_an_fmi2_fmu_that_ends_the_simulation_ends_the_run_as_completed(tmp_path, c_fmu, rollback):
+    """fmi2DoStep returns discard from t = 0.05 and fmi2Terminated is true: the run is completed at 0.05 with
+    rows 0..5 (the filter's exact response), not failed, and with rollback not retried by halving."""
+    amp = c_fmu(terminate_at=0.055)
+    text = f"""
+[system]
+step = 0.01
+stop_time = 0.1
+[fmus.amp]
+fmu = "{amp}"
+[[scenario.sources]]
+kind = "sine"
+to = "amp.u"
+amplitude = 1.0
+frequency = 20.0
+[rollback]
+enabled = {str(rollback).lower()}
+"""
+    result, rec = run_text(tmp_path, text)
+    assert result.status == "completed" and result.ok and result.rejections == 0
+    assert result.steps == 5 and result.time == pytest.approx(0.05) and rec.rows == 6
+    end = result.ended_by
+    assert (end.fmu, end.time, end.reached) == ("amp", result.time, pytest.approx(0.05))
+    assert "fmi2Terminated" in end.reason and "ended the simulation at t = 0.05" in result.message
+    expected = amplifier_response(rec.signal("amp.u"), 0.01, 1.0, 314.15926535897932, 0.7, 100.0)
+    assert np.allclose(rec.signal("amp.y"), expected, atol=1e-6)
+
+
+def test_flexsat_run_writes_why_an_fmu_ended_the_run_in_summary_json(tmp_path, c_fmu):
+    amp = c_fmu(terminate_at=0.0301)
+    system = write(tmp_path, f'[system]\nstep = 0.01\nstop_time = 0.1\n[fmus.amp]\nfmu = "{amp}"\n')
+    assert main(["run", str(system), "--out", str(tmp_path / "out")]) == 0
+    result = json.loads((tmp_path / "out" / "summary.json").read_text())["result"]
+    assert result["status"] == "completed" and result["steps"] == 3
+    assert result["ended_by"]["fmu"] == "amp" and "fmi2Terminated" in result["ended_by"]["reason"]
+    assert len(load_results(tmp_path / "out")[0]) == 4
+
+
+def test_an_fmi3_fmu_that_completes_its_last_step_and_ends_the_simulation(tmp_path, probes, fmus):
+    """terminateSimulation with fmi3OK at the step 0.05 -> 0.06: the FMU after it in the sequence (the lag)
+    completes that step too, and the run ends with the row at 0.06 consistent (the lag's exact response)."""
+    text = probe_system(probes, f'[fmus.lag]\nfmu = "{fmus["mt_lag"]}"\n', parameters="end_time = 0.055")
+    result, rec = run_text(tmp_path, text)
+    assert result.status == "completed" and result.steps == 6 and rec.rows == 7
+    assert result.ended_by.fmu == "p" and "terminateSimulation" in result.ended_by.reason
+    assert rec.time[-1] == pytest.approx(0.06) and rec.signal("p.x")[-1] == pytest.approx(0.06)
+    assert np.allclose(rec.signal("lag.y"), np.exp(-2.0 * rec.time), rtol=1e-12)
+
+
+@pytest.mark.parametrize("rollback", [False, True])
+def test_an_fmi3_fmu_that_discards_and_ends_the_simulation_is_not_retried(tmp_path, probes, rollback):
+    text = probe_system(probes, f"[rollback]\nenabled = {str(rollback).lower()}\n",
+                        parameters="end_time = 0.055, end_mode = 1")
+    result, rec = run_text(tmp_path, text)
+    assert result.status == "completed" and result.rejections == 0
+    assert result.steps == 5 and rec.rows == 6 and result.ended_by.time == pytest.approx(0.05)
+    assert "discard with terminateSimulation" in result.ended_by.reason
+    assert rec.signal("p.steps").tolist() == [0, 1, 2, 3, 4, 5]
+
+
+def test_int64_and_uint64_pass_and_are_recorded_exactly(tmp_path, probes):
+    """a -> b by name (i_out -> i_in, u_out -> u_in), Gauss-Seidel: b.i_out(k) = a.i_out(k) - k =
+    i0 - 2k, exactly; INT64_MAX, UINT64_MAX and 2^53 + 1 would all be rounded through float64."""
+    for i0, parameters in ((INT64_MAX, ""), (2**53 + 1, "i_in = 9007199254740993")):
+        text = probe_system(probes, f"""[fmus.b]
+fmu = "{probes['probe']}"
+[[connections]]
+from = "p.i_out"
+to = "b.i_in"
+[[connections]]
+from = "p.u_out"
+to = "b.u_in"
+""", parameters=parameters)
+        result, rec = run_text(tmp_path / str(i0), text)
+        assert result.status == "completed", result.message
+        k = np.arange(11).tolist()
+        assert rec.signal("p.i_out").tolist() == [i0 - j for j in k]
+        assert rec.signal("b.i_in").tolist()[1:] == [i0 - j for j in k][1:]
+        assert rec.signal("b.i_out").tolist() == [i0 - 2 * j for j in k]
+        assert rec.signal("b.u_out").tolist() == [UINT64_MAX - 2 * j for j in k]
+        assert rec.signal("b.u_out").dtype == np.uint64
+        csv_row0 = (tmp_path / str(i0) / "out" / "results.csv").read_text().splitlines()[1].split(",")
+        assert str(i0) in csv_row0 and str(UINT64_MAX) in csv_row0
+        mat = loadmat(tmp_path / str(i0) / "out" / "results.mat")
+        assert mat["signals"]["p_i_out"][0, 0][0, 0] == i0 and mat["signals"]["b_u_out"][0, 0][0, 0] == UINT64_MAX
+
+
+def test_an_integer_that_does_not_fit_the_input_stops_the_run_naming_it(tmp_path, probes):
+    text = probe_system(probes, f'[fmus.b]\nfmu = "{probes["probe"]}"\n{conn("p.i_out", "b.narrow")}')
+    result, rec = run_text(tmp_path, text)
+    assert result.status == "failed" and rec.rows == 0
+    f = result.failure
+    assert (f.step, f.fmu, f.variable) == (0, "b", "narrow")
+    assert f"input narrow (Int32, -2147483648..2147483647) cannot hold {INT64_MAX}" in f.reason
+
+
+def test_an_error_from_a_get_call_at_initialisation_stops_the_run_naming_the_call(tmp_path, probes):
+    result, rec = run_text(tmp_path, probe_system(probes, parameters="get_error = 1"))
+    assert result.status == "failed" and rec.rows == 0 and result.steps == 0
+    assert result.failure.fmu == "p" and result.failure.step == 0
+    assert "fmi3GetInt64 failed with status 3 (error)" in result.failure.reason
+    assert result.message.startswith("initialisation: FMU 'p'")
+
+
+def test_halving_lands_on_the_fixed_internal_step_of_an_fmi3_fmu(tmp_path, probes):
+    """fixedInternalStepSize 0.025 s, steps longer than h_max = 0.03 s discarded: each 0.1 s step is redone as
+    2 x 0.05 s (discarded again) then 4 x 0.025 s; every internal step lands on the FMU's grid (it errors
+    otherwise). A third halving (0.0125 s) is refused at the check."""
+    text = probe_system(probes, "[rollback]\nenabled = true\nmax_refinements = 2\n", step=0.1, stop=0.5,
+                        parameters="h_max = 0.03", kind="fixed")
+    result, rec = run_text(tmp_path, text)
+    assert result.status == "completed", result.message
+    assert result.rejections == 5 * (1 + 2)
+    assert rec.signal("p.steps").tolist() == [0, 4, 8, 12, 16, 20]
+    assert np.allclose(rec.signal("p.x"), rec.time, atol=1e-12)
+    problems = problems_of(tmp_path, text.replace("max_refinements = 2", "max_refinements = 3"))
+    assert any("cannot help beyond 2 halving(s): FMU 'p'" in p for p in problems), problems

@@ -16,6 +16,8 @@
  *     CFMU_NO_STATE                fmi2Get/Set/Serialize FMU state return fmi2Error
  *                                  (modelDescription: canGetAndSetFMUstate="false")
  *     CFMU_OUTPUTS_AFTER_FIRST_STEP   y reads NaN with fmi2Warning until the first doStep has completed
+ *     CFMU_TERMINATE_AT=t_end      the step that would pass t_end [s] is not computed: fmi2Discard, after which
+ *                                  fmi2GetBooleanStatus(fmi2Terminated) is true (the FMU ends the simulation)
  * Always: doStep rejects (fmi2Error) a currentCommunicationPoint that is not the end of the previous step
  * (a time discontinuity), unless the FMU state was set to that time.
  */
@@ -45,6 +47,7 @@ typedef struct {
 typedef struct {
     State s;
     int initialized;
+    int terminated;            /* the FMU asked to end the simulation (CFMU_TERMINATE_AT) */
     fmi2CallbackFunctions cb;
     char name[128];
 } Instance;
@@ -307,6 +310,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         return fmi2Error;
     }
 #endif
+#ifdef CFMU_TERMINATE_AT
+    if (t + h > CFMU_TERMINATE_AT + 1e-12 * (1.0 + fabs(CFMU_TERMINATE_AT))) {
+        inst->terminated = 1;
+        logmsg(inst, fmi2Discard, "the simulation ends at the end of the previous step (CFMU_TERMINATE_AT)");
+        return fmi2Discard;
+    }
+#endif
     if (s->first_step == 0) s->first_step = h;
     integrate(s, h);
     s->time = t + h;
@@ -331,8 +341,9 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Int
     return fmi2Discard;
 }
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
-    (void)c; (void)k; (void)v;
-    return fmi2Discard;
+    if (k != fmi2Terminated) return fmi2Discard;
+    *v = ((Instance *)c)->terminated ? fmi2True : fmi2False;
+    return fmi2OK;
 }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) {
     (void)c; (void)k; (void)v;
