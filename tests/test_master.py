@@ -537,12 +537,12 @@ variables = ["plant.*", "ctrl.*", "amp.*"]
     assert np.array_equal(rec.signal("plant." + routed)[1:], rec.signal("amp.y")[1:])
 
 
-def test_c_fmu_with_fixed_step_no_state_and_late_outputs(tmp_path, c_fmu):
-    amp = c_fmu(fixed_step=True, state=False, outputs_after_first_step=True)
-    text = f"""
+def amp_system(amp, step: float, stop: float) -> str:
+    """The C amplifier alone, driven by a 1 V 20 Hz sine."""
+    return f"""
 [system]
-step = 0.001
-stop_time = 0.05
+step = {step}
+stop_time = {stop}
 [fmus.amp]
 fmu = "{amp}"
 [[scenario.sources]]
@@ -551,6 +551,11 @@ to = "amp.u"
 amplitude = 1.0
 frequency = 20.0
 """
+
+
+def test_c_fmu_with_fixed_step_no_state_and_late_outputs(tmp_path, c_fmu):
+    amp = c_fmu(fixed_step=True, state=False, outputs_after_first_step=True)
+    text = amp_system(amp, step=0.001, stop=0.05)
     result, rec = run_text(tmp_path, text)
     assert result.status == "completed", result.message
     assert any("amp" in n and "before its first step" in n for n in result.notes)
@@ -701,20 +706,7 @@ def test_an_fmi2_fmu_that_ends_the_simulation_ends_the_run_as_completed(tmp_path
     """fmi2DoStep returns discard from t = 0.05 and fmi2Terminated is true: the run is completed at 0.05 with
     rows 0..5 (the filter's exact response), not failed, and with rollback not retried by halving."""
     amp = c_fmu(terminate_at=0.055)
-    text = f"""
-[system]
-step = 0.01
-stop_time = 0.1
-[fmus.amp]
-fmu = "{amp}"
-[[scenario.sources]]
-kind = "sine"
-to = "amp.u"
-amplitude = 1.0
-frequency = 20.0
-[rollback]
-enabled = {str(rollback).lower()}
-"""
+    text = amp_system(amp, step=0.01, stop=0.1) + f"[rollback]\nenabled = {str(rollback).lower()}\n"
     result, rec = run_text(tmp_path, text)
     assert result.status == "completed" and result.ok and result.rejections == 0
     assert result.steps == 5 and result.time == pytest.approx(0.05) and rec.rows == 6
