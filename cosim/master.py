@@ -134,6 +134,12 @@ def _int_lane(variables) -> list:
     return [v for v in variables if type_category(v.type) == "integer"]
 
 
+def _index_pairs(pairs) -> tuple[np.ndarray, np.ndarray]:
+    """Two index arrays (firsts, seconds) from (a, b) pairs."""
+    pairs = list(pairs)
+    return np.array([a for a, _ in pairs], dtype=int), np.array([b for _, b in pairs], dtype=int)
+
+
 class Master:
     """Runs a checked system, writing every communication point to `recorder`.
 
@@ -156,47 +162,20 @@ class Master:
     # --- signal layout --------------------------------------------------------------------------------------
     def _layout(self) -> None:
         s = self.system
-        needed = {a.name for a, _ in s.connections} | {p.name for p in s.record} | set(self.desc.rollback.max_change)
-        driven = {b.name for _, b in s.connections} | {p.name for p, _ in s.sources}
-        self.out_vars, self.in_vars, self.out_int_vars, self.in_int_vars = {}, {}, {}, {}
-        out_pos, in_pos, out_int_pos, in_int_pos = {}, {}, {}, {}
-        self._out_slice, self._in_slice = {}, {}
-        lanes = {}
-        counts = [0, 0, 0, 0]                               # float out, float in, int out, int in
-        for name in self.sequence:
-            outs = [v for v in s.outputs(name) if f"{name}.{v.name}" in needed]
-            ins = [v for v in s.inputs(name) if f"{name}.{v.name}" in driven]
-            groups = (_float_lane(outs), _float_lane(ins), _int_lane(outs), _int_lane(ins))
-            self.out_vars[name], self.in_vars[name], self.out_int_vars[name], self.in_int_vars[name] = groups
-            starts = list(counts)
-            for j, (variables, pos) in enumerate(zip(groups, (out_pos, in_pos, out_int_pos, in_int_pos))):
-                for v in variables:
-                    pos[f"{name}.{v.name}"] = counts[j]
-                    counts[j] += 1
-            self._out_slice[name] = slice(starts[0], counts[0])
-            self._in_slice[name] = slice(starts[1], counts[1])
-            lanes[name] = starts
-        self.out, self.inp = np.zeros(counts[0]), np.zeros(counts[1])
-        self.out_int, self.inp_int = np.zeros(counts[2], dtype=object), np.zeros(counts[3], dtype=object)
-        self._lanes = {name: (Lane(self.in_vars[name], self.inp, st[1]), Lane(self.in_int_vars[name], self.inp_int, st[3]),
-                              Lane(self.out_vars[name], self.out, st[0]),
-                              Lane(self.out_int_vars[name], self.out_int, st[2])) for name, st in lanes.items()}
+        positions = self._allocate()
+        out_pos, in_pos, out_int_pos, in_int_pos = positions
         self.out_names = {p: n for n, p in out_pos.items()}
         # Real outputs checked for NaN/Inf: Real/Float64, then Float32 lead each FMU's float slice.
         self._real_out = {name: slice(self._out_slice[name].start, self._out_slice[name].start + sum(
             type_category(v.type) == "real" for v in self.out_vars[name])) for name in self.sequence}
-        # Connections, per target FMU and for all (Jacobi), in each lane.
-        def pairs(name, integer):
-            src_pos, dst_pos = (out_int_pos, in_int_pos) if integer else (out_pos, in_pos)
-            chosen = [(dst_pos[b.name], src_pos[a.name]) for a, b in s.connections
-                      if b.fmu == name and (a.category == "integer") == integer]
-            return (np.array([p[0] for p in chosen], dtype=int), np.array([p[1] for p in chosen], dtype=int))
-        self._gather = {name: pairs(name, False) for name in self.sequence}
-        self._gather_int = {name: pairs(name, True) for name in self.sequence}
-        self._gather_all = tuple(np.concatenate([g[j] for g in self._gather.values()] + [np.zeros(0, int)])
-                                 for j in (0, 1))
-        self._gather_int_all = tuple(np.concatenate([g[j] for g in self._gather_int.values()] + [np.zeros(0, int)])
-                                     for j in (0, 1))
+        # Connections (target index, source index) per target FMU and for all (Jacobi), in each lane.
+        self._gather, self._gather_int = (
+            {name: _index_pairs((dst[b.name], src[a.name]) for a, b in s.connections
+                                if b.fmu == name and (a.category == "integer") == integer) for name in self.sequence}
+            for integer, src, dst in ((False, out_pos, in_pos), (True, out_int_pos, in_int_pos)))
+        self._gather_all, self._gather_int_all = (
+            tuple(np.concatenate([g[j] for g in gather.values()] + [np.zeros(0, int)]) for j in (0, 1))
+            for gather in (self._gather, self._gather_int))
         # Scenario sources.
         self._disturbances = DisturbanceSet([src for _, src in s.sources])
         self._source_names = list(dict.fromkeys(p.name for p, _ in s.sources))
@@ -204,30 +183,62 @@ class Master:
         # One source per port (the usual case): evaluate each source straight into its input.
         self._direct_sources = [src for _, src in s.sources] if len(self._source_names) == len(s.sources) else None
         self._direct_idx = np.array([in_pos[p.name] for p, _ in s.sources], dtype=int)
-        # Recording: columns from the output and the input arrays of each lane; the integer columns' exact
-        # values go to the recorder in column order.
-        self._row = np.zeros(len(s.record))
-        integer_columns = [k for k, p in enumerate(s.record) if p.category == "integer"]
-        self._row_int = np.zeros(len(integer_columns), dtype=object)
-        column = {k: j for j, k in enumerate(integer_columns)}
+        self._recording(positions)
+        # Rollback bounds.
+        self._change_idx = np.array([out_pos[n] for n in self.desc.rollback.max_change], dtype=int)
+        self._change_bound = np.array(list(self.desc.rollback.max_change.values()), dtype=float)
 
-        def taps(integer, causality, positions):
-            chosen = [((column[k] if integer else k), positions[p.name]) for k, p in enumerate(s.record)
-                      if (p.category == "integer") == integer and p.variable.causality == causality
-                      and p.name in positions]
-            return (np.array([a for a, _ in chosen], dtype=int), np.array([b for _, b in chosen], dtype=int))
+    def _allocate(self) -> tuple[dict, dict, dict, dict]:
+        """The signal arrays (float and integer lanes, outputs and inputs), each FMU's slices of them bound as
+        `Lane`s; returns the positions {"fmu.var": index} in (float out, float in, int out, int in)."""
+        s = self.system
+        needed = {a.name for a, _ in s.connections} | {p.name for p in s.record} | set(self.desc.rollback.max_change)
+        driven = {b.name for _, b in s.connections} | {p.name for p, _ in s.sources}
+        positions = ({}, {}, {}, {})
+        counts = [0, 0, 0, 0]
+        self.out_vars, self.in_vars, self._out_slice, self._in_slice, groups, starts = {}, {}, {}, {}, {}, {}
+        for name in self.sequence:
+            outs = [v for v in s.outputs(name) if f"{name}.{v.name}" in needed]
+            ins = [v for v in s.inputs(name) if f"{name}.{v.name}" in driven]
+            groups[name] = (_float_lane(outs), _float_lane(ins), _int_lane(outs), _int_lane(ins))
+            starts[name] = list(counts)
+            for j, variables in enumerate(groups[name]):
+                for v in variables:
+                    positions[j][f"{name}.{v.name}"] = counts[j]
+                    counts[j] += 1
+            self.out_vars[name], self.in_vars[name] = groups[name][:2]
+            self._out_slice[name] = slice(starts[name][0], counts[0])
+            self._in_slice[name] = slice(starts[name][1], counts[1])
+        self.out, self.inp = np.zeros(counts[0]), np.zeros(counts[1])
+        self.out_int, self.inp_int = np.zeros(counts[2], dtype=object), np.zeros(counts[3], dtype=object)
+        arrays = (self.out, self.inp, self.out_int, self.inp_int)
+        # Lanes in Slave.bind's order: float in, int in, float out, int out.
+        self._lanes = {name: tuple(Lane(groups[name][j], arrays[j], starts[name][j]) for j in (1, 3, 0, 2))
+                       for name in self.sequence}
+        return positions
+
+    def _recording(self, positions) -> None:
+        """Where each recorded column comes from: the float columns fill `_row`, the integer ones (their exact
+        values, in column order) `_row_int`; an input nobody drives holds its start value or parameter override."""
+        s = self.system
+        integer_columns = [k for k, p in enumerate(s.record) if p.category == "integer"]
+        column = {k: j for j, k in enumerate(integer_columns)}
+        self._row, self._row_int = np.zeros(len(s.record)), np.zeros(len(integer_columns), dtype=object)
+
+        def taps(integer: bool, causality: str, pos: dict):
+            return _index_pairs(((column[k] if integer else k), pos[p.name]) for k, p in enumerate(s.record)
+                                if (p.category == "integer") == integer and p.variable.causality == causality
+                                and p.name in pos)
+        out_pos, in_pos, out_int_pos, in_int_pos = positions
         self._rec_out, self._rec_in = taps(False, "output", out_pos), taps(False, "input", in_pos)
         self._rec_int_out, self._rec_int_in = taps(True, "output", out_int_pos), taps(True, "input", in_int_pos)
-        for k, p in enumerate(s.record):     # an input nobody drives holds its start value (or a parameter override)
+        for k, p in enumerate(s.record):
             if p.variable.causality == "input" and p.name not in in_pos and p.name not in in_int_pos:
                 value = self.desc.fmus[p.fmu].parameters.get(p.variable.name)
                 if p.category == "integer":
                     self._row_int[column[k]] = int(value) if value is not None else _start_int(p.variable)
                 else:
                     self._row[k] = float(value) if value is not None else _start(p.variable)
-        # Rollback bounds.
-        self._change_idx = np.array([out_pos[n] for n in self.desc.rollback.max_change], dtype=int)
-        self._change_bound = np.array(list(self.desc.rollback.max_change.values()), dtype=float)
 
     # --- run ---------------------------------------------------------------------------------------------------
     def run(self) -> RunResult:
@@ -272,9 +283,11 @@ class Master:
         row, row_int = self._row, self._row_int
         row[self._rec_out[0]] = self.out[self._rec_out[1]]
         row[self._rec_in[0]] = self.inp[self._rec_in[1]]
-        if row_int.size:
-            row_int[self._rec_int_out[0]] = self.out_int[self._rec_int_out[1]]
-            row_int[self._rec_int_in[0]] = self.inp_int[self._rec_int_in[1]]
+        if not row_int.size:
+            self.recorder.write(t, row)
+            return
+        row_int[self._rec_int_out[0]] = self.out_int[self._rec_int_out[1]]
+        row_int[self._rec_int_in[0]] = self.inp_int[self._rec_int_in[1]]
         self.recorder.write(t, row, row_int.tolist())
 
     # --- initialisation ------------------------------------------------------------------------------------

@@ -97,14 +97,17 @@ class Recorder:
         row = self.data[self.rows]
         row[0] = t
         row[1:] = values
-        cells = list(map(repr, row.tolist()))
         if self.integer_columns:
+            cells = list(map(repr, row.tolist()))
             self.exact[self.rows] = integers
             for k, value in zip(self.integer_columns, integers):
                 row[1 + k] = float(value)
                 cells[1 + k] = str(int(value))
+            line = ",".join(cells)
+        else:
+            line = ",".join(map(repr, row.tolist()))
         self.rows += 1
-        self._file.write(",".join(cells) + "\n")
+        self._file.write(line + "\n")
         now = time.monotonic()
         if now - self._last_flush > self.flush_interval:
             self._file.flush()

@@ -2,6 +2,8 @@
 failure handling, awkward FMUs, the ROM + PD FMUs against the in-process closed loop, `flexsat run` end to end."""
 import json
 import math
+import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -660,6 +662,29 @@ def test_results_mat_has_columns_like_time_exact_integers_and_metadata_as_struct
     assert mat["metadata"].dtype.names == ("versions", "seeds", "warnings", "step", "status")
     assert (tmp_path / "results.csv").read_text().splitlines()[1:] == ["0.0,1.0,9007199254740993",
                                                                        f"0.1,2.0,{-(2**63)}"]
+
+
+@pytest.mark.skipif(shutil.which("octave-cli") is None, reason="Octave is not installed (apt-get install octave)")
+def test_results_mat_is_what_a_matlab_user_expects_in_octave(tmp_path):
+    """What a MATLAB user types works in Octave: [r.time, r.signals.x] concatenates, integers keep their class
+    and digits, metadata fields are structs reached with dots, jsondecode reads metadata_json."""
+    meta = {"versions": {"numpy": "2.0"}, "seeds": {"fmu_parameters": {"plant.seed": 3}}, "warnings": ["w1"]}
+    rec = Recorder(tmp_path, ["a.x", "b.n", "b.u"], ["m", "", ""], 3, meta, types=["Real", "Int64", "UInt64"])
+    rec.write(0.0, np.array([1.0, 0.0, 0.0]), [INT64_MAX, UINT64_MAX])
+    rec.write(0.1, np.array([2.0, 0.0, 0.0]), [2**53 + 1, 0])
+    rec.close({"status": "completed", "ended_by": {"fmu": "b", "reached": None}})
+    script = f"""
+r = load('{tmp_path / "results.mat"}');
+m = [r.time, r.signals.a_x]; printf('%d %d %g\\n', size(m), m(2, 2));
+printf('%s %s %d %u %d\\n', class(r.signals.b_n), class(r.signals.b_u), r.signals.b_n(1), r.signals.b_u(1), r.signals.b_n(2));
+printf('%s %d %s %s %s %d\\n', r.metadata.versions.numpy, r.metadata.seeds.fmu_parameters.plant_seed, r.metadata.warnings{{1}}, r.metadata.status.status, r.metadata.status.ended_by.fmu, isempty(r.metadata.status.ended_by.reached));
+j = jsondecode(r.metadata_json); printf('%d\\n', j.seeds.fmu_parameters.plant_seed);
+"""
+    done = subprocess.run(["octave-cli", "--no-gui", "-q", "--eval", script], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split("\n")[:4] == ["2 2 2", f"int64 uint64 {INT64_MAX} {UINT64_MAX} {2**53 + 1}",
+                                           "2.0 3 w1 completed b 1", "3"]
 
 
 def test_progress_bar_draws_only_on_a_terminal():
