@@ -3,6 +3,7 @@ FMU and on what the run asks of them (docs/cosim.md, "FMUs from other tools").
 
     interface_problem(md)              no co-simulation interface (says which interfaces it has instead)
     binary_problem(path, md)           no binary for this platform (lists the platforms it has)
+    integer_range(type, fmi3)          [lowest, highest] of an integer type; integer_value_problem for a value
     signals_termination(md)            whether a discard with fmi2Terminated true means "end the simulation"
     is_array(variable), array_problem  an FMI 3 variable with <Dimension> elements, refused where it is used
     refinement_limit(step, mds)        how many times the master may halve `step` (rollback), and why no more
@@ -39,6 +40,27 @@ def signals_termination(md) -> bool:
     on every discard (a slave's do_step returning False) and never clears it, so a step the FMU merely rejects
     would read as the end of the simulation; their discards stay rejections (rollback can redo them)."""
     return md.fmiVersion.startswith("3") or not (md.generationTool or "").startswith("PythonFMU")
+
+
+# Bits of the integer types (FMI 2 Integer and Enumeration are 32-bit signed; FMI 3 Enumeration is Int64).
+SIGNED_BITS = {"Int8": 8, "Int16": 16, "Int32": 32, "Int64": 64, "Integer": 32}
+UNSIGNED_BITS = {"UInt8": 8, "UInt16": 16, "UInt32": 32, "UInt64": 64}
+
+
+def integer_range(type_name: str, fmi3: bool) -> tuple[int, int]:
+    """[lowest, highest] value of an integer type."""
+    if type_name in UNSIGNED_BITS:
+        return 0, 2 ** UNSIGNED_BITS[type_name] - 1
+    bits = 64 if type_name == "Enumeration" and fmi3 else SIGNED_BITS.get(type_name, 32)
+    return -2 ** (bits - 1), 2 ** (bits - 1) - 1
+
+
+def integer_value_problem(variable, value, md) -> str | None:
+    """Why an integer start value does not fit its variable's type (ctypes would wrap it silently), or None."""
+    low, high = integer_range(variable.type, md.fmiVersion.startswith("3"))
+    if low <= value <= high:
+        return None
+    return f"{variable.name} is {variable.type} ({low}..{high}), {value} does not fit"
 
 
 def platform_folder(md) -> str:

@@ -32,7 +32,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-from .capabilities import interface_problem, signals_termination
+from .capabilities import integer_range, interface_problem, signals_termination
 
 # Type categories: ports of the same category may be connected.
 REAL_TYPES = {"Real", "Float64", "Float32"}
@@ -42,19 +42,6 @@ BOOLEAN_TYPES = {"Boolean"}
 STRING_TYPES = {"String"}
 WARNING, DISCARD, ERROR = 1, 2, 3
 FMI2_LAST_SUCCESSFUL_TIME, FMI2_TERMINATED = 2, 3          # fmi2StatusKind
-# Ranges of the integer types (FMI 2 Integer and Enumeration are 32-bit; FMI 3 Enumeration is Int64).
-INTEGER_RANGES = {"Int8": 8, "Int16": 16, "Int32": 32, "Int64": 64, "Integer": 32}
-UNSIGNED_BITS = {"UInt8": 8, "UInt16": 16, "UInt32": 32, "UInt64": 64}
-
-
-def integer_range(type_name: str, fmi3: bool) -> tuple[int, int]:
-    """[lowest, highest] value of an integer type."""
-    if type_name in UNSIGNED_BITS:
-        return 0, 2 ** UNSIGNED_BITS[type_name] - 1
-    bits = 64 if type_name == "Enumeration" and fmi3 else INTEGER_RANGES.get(type_name, 32)
-    return -2 ** (bits - 1), 2 ** (bits - 1) - 1
-
-
 def type_category(type_name: str) -> str:
     """'real', 'integer', 'boolean', 'string' or 'other' (FMI 3 Binary, Clock: not exchanged by the master)."""
     for category, names in (("real", REAL_TYPES), ("integer", INTEGER_TYPES), ("boolean", BOOLEAN_TYPES),

@@ -17,7 +17,9 @@ checks the coupling: unknown FMU or port, causality or type mismatch, an input d
 unconnected without a start value, an algebraic loop (a cycle of connections and direct feedthrough, from the
 outputs' `dependencies` in the model structure; an output without that attribute depends on every input, as FMI
 defines it; `feedthrough = "none"` declares an FMU whose outputs change only in doStep), rollback on an FMU
-that cannot get/set its state. All problems are collected and raised together in one SystemDescriptionError.
+that cannot get/set its state; what the FMUs themselves allow (cosim/capabilities.py: a co-simulation
+interface, a binary for this platform, scalar ports, integer ranges, step halving). All problems are collected
+and raised together in one SystemDescriptionError.
 """
 from __future__ import annotations
 
@@ -358,6 +360,9 @@ def check_system(desc: SystemDescription, fmu_dir=None) -> CheckedSystem:
             port = lookup(f"{name}.{var}", f"fmus.{name}.parameters")
             if port is not None:
                 problems += _start_value_problems(port, value)
+                if port.category == "integer" and isinstance(value, int) and not isinstance(value, bool):
+                    problem = capabilities.integer_value_problem(port.variable, value, mds[name])
+                    problems += [f"fmus.{name}.parameters: {problem}"] if problem else []
 
     # Connections.
     connections, driven = [], {}

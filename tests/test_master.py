@@ -831,3 +831,14 @@ def test_halving_lands_on_the_fixed_internal_step_of_an_fmi3_fmu(tmp_path, probe
     assert np.allclose(rec.signal("p.x"), rec.time, atol=1e-12)
     problems = problems_of(tmp_path, text.replace("max_refinements = 2", "max_refinements = 3"))
     assert any("cannot help beyond 2 halving(s): FMU 'p'" in p for p in problems), problems
+
+
+@pytest.mark.parametrize("parameters, expected", [
+    ("end_mode = 4294967296", "end_mode is Int32 (-2147483648..2147483647), 4294967296 does not fit"),
+    ("u_in = -1", "u_in is UInt64 (0..18446744073709551615), -1 does not fit"),
+])
+def test_an_integer_start_value_that_does_not_fit_its_type_is_refused_at_the_check(tmp_path, probes, parameters,
+                                                                                   expected):
+    """ctypes would wrap it silently (u_in = -1 would become UINT64_MAX)."""
+    problems = problems_of(tmp_path, probe_system(probes, parameters=parameters))
+    assert any(p == f"fmus.p.parameters: {expected}" for p in problems), problems
