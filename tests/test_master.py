@@ -752,10 +752,12 @@ def test_flexsat_run_writes_why_an_fmu_ended_the_run_in_summary_json(tmp_path, c
     assert len(load_results(tmp_path / "out")[0]) == 4
 
 
-def test_an_fmi3_fmu_that_completes_its_last_step_and_ends_the_simulation(tmp_path, probes, fmus):
+@pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
+def test_an_fmi3_fmu_that_completes_its_last_step_and_ends_the_simulation(tmp_path, probes, fmus, order):
     """terminateSimulation with fmi3OK at the step 0.05 -> 0.06: the FMU after it in the sequence (the lag)
     completes that step too, and the run ends with the row at 0.06 consistent (the lag's exact response)."""
     text = probe_system(probes, f'[fmus.lag]\nfmu = "{fmus["mt_lag"]}"\n', parameters="end_time = 0.055")
+    text = text.replace("[system]\n", f'[system]\norder = "{order}"\n')
     result, rec = run_text(tmp_path, text)
     assert result.status == "completed" and result.steps == 6 and rec.rows == 7
     assert result.ended_by.fmu == "p" and "terminateSimulation" in result.ended_by.reason
