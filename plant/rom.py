@@ -282,10 +282,6 @@ class CoupledROM:
             x[L.rate] = rate
         return x
 
-    def split_inputs(self, u) -> tuple[np.ndarray, np.ndarray]:
-        u = np.asarray(u, dtype=float)
-        return u[: self.n_pzt], u[self.n_pzt:]
-
     # --- mechanics -------------------------------------------------------------------------------------------
     def _points(self, eta):
         """Deformed positions of the quadrature points in body components (invariants, an independent check)."""

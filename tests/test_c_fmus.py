@@ -3,6 +3,7 @@
 The FMUs are built once per session (and cached by source hash across sessions, fmus/c/build.py)."""
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import shutil
@@ -34,6 +35,9 @@ WINE = shutil.which("wine64") or shutil.which("wine") or next(
 NO_MINGW = ("x86_64-w64-mingw32-gcc is not installed (.ci/run installs gcc-mingw-w64-x86-64 with apt-get; "
             "that install failed here)")
 NO_WINE = "wine64 is not installed (.ci/run installs wine64 with apt-get; that install failed here)"
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None,
+                                reason="gcc is not installed: the C FMUs cannot be built (apt-get install gcc)")
 
 # The paper's three disturbances (section V.A) on beam 1's tip force port, 10 s.
 PAPER_DISTURBANCES = {
@@ -134,6 +138,26 @@ def test_c_rom_with_c_pd_matches_the_python_closed_loop(c_fmus, kind):
     assert _relative_error(c.commands, python.commands) < 1e-9
 
 
+def test_a_c_rom_built_for_another_satellite_matches_its_python_rom(tmp_path):
+    """--config: other dimensions (2 modes per beam) and data (hub mass, beam length) are built into the FMU."""
+    p = default_params(n_modes=2)
+    p.hub.mass = 50.0
+    for b in p.beams:
+        b.length = 0.8
+        b.force_stations = [0.8]
+        b.patches = [dataclasses.replace(pz, start=0.1 * k, end=0.1 * k + 0.1) for k, pz in enumerate(b.patches)]
+    dist = DisturbanceSet([PAPER_DISTURBANCES["impulse"]])
+    python = simulate(ROMPlant(p, noise=False), None, 2.0, 0.01, dist)
+    fmu = FMUBlock(build_c("rom_plant", tmp_path, p), {"noise": False})
+    try:
+        assert float(fmu.by_name["params.hub.mass"].start) == 50.0
+        assert "beam1.mode3" not in fmu.by_name and "beam1.mode2" in fmu.by_name
+        c = simulate(fmu, None, 2.0, 0.01, dist)
+    finally:
+        fmu.close()
+    assert _relative_error(c.outputs, python.outputs) < 1e-9
+
+
 def test_c_rom_noise_has_the_python_plants_statistics(c_fmus):
     p = default_params()
     fmu = FMUBlock(c_fmus["rom_plant"], {"seed": 7})
@@ -192,25 +216,32 @@ def _fmpy_run(path: Path, starts: dict, steps: int) -> np.ndarray:
 @pytest.fixture(scope="session")
 def host(tmp_path_factory) -> Path:
     exe = tmp_path_factory.mktemp("host") / "host"
-    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", f"-I{FMI_HEADERS}", "-o", str(exe), str(HOST),
-                    "-ldl"], check=True)
+    subprocess.run(["gcc", "-std=c99", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", "-o", str(exe), str(HOST), "-ldl"],
+                   check=True)
     return exe
+
+
+HOST_STEPS = 50
+
+
+def _unpack_for_host(path: Path, folder: Path, name: str) -> list[str]:
+    """Unzip the FMU into `folder`; the host's arguments after the library: GUID, steps, step size, variables."""
+    md = read_model_description(str(path))
+    with zipfile.ZipFile(path) as z:
+        z.extractall(folder)
+    return [md.guid, str(HOST_STEPS), "0.01", *_host_arguments(md, HOST_RUNS[name])]
 
 
 @pytest.mark.parametrize("name", list(HOST_RUNS))
 def test_a_plain_c_host_runs_each_c_fmu(c_fmus, host, tmp_path, name):
     """dlopen in a C program (no Python in that process) gives fmpy's outputs."""
     path = c_fmus[name]
-    md = read_model_description(str(path))
-    with zipfile.ZipFile(path) as z:
-        z.extractall(tmp_path)
-    steps = 50
-    done = subprocess.run([str(host), str(tmp_path / "binaries" / "linux64" / f"{name}.so"), md.guid, str(steps),
-                           "0.01", *_host_arguments(md, HOST_RUNS[name])], capture_output=True, text=True,
-                          env={"PATH": "/usr/bin:/bin"})
+    args = _unpack_for_host(path, tmp_path, name)
+    done = subprocess.run([str(host), str(tmp_path / "binaries" / "linux64" / f"{name}.so"), *args],
+                          capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})
     assert done.returncode == 0, done.stderr
     from_host = np.loadtxt(done.stdout.splitlines())
-    from_fmpy = _fmpy_run(path, HOST_RUNS[name], steps)
+    from_fmpy = _fmpy_run(path, HOST_RUNS[name], HOST_STEPS)
     assert from_host.shape == from_fmpy.shape
     assert np.abs(from_host - from_fmpy).max() <= 1e-12 * np.abs(from_fmpy).max()
     assert np.abs(from_fmpy[-1]).max() > 0.0
@@ -243,14 +274,9 @@ def test_the_win64_dlls_import_only_kernel32_and_msvcrt(c_fmus, tmp_path):
 @pytest.mark.skipif(WINE is None, reason=NO_WINE)
 @pytest.mark.parametrize("name", list(HOST_RUNS))
 def test_the_win64_build_under_wine_gives_the_linux64_outputs(c_fmus, host, tmp_path, name):
-    path = c_fmus[name]
-    md = read_model_description(str(path))
-    with zipfile.ZipFile(path) as z:
-        z.extractall(tmp_path)
+    args = _unpack_for_host(c_fmus[name], tmp_path, name)
     exe = tmp_path / "host.exe"
-    subprocess.run([MINGW, "-std=c99", "-Wall", "-Wextra", "-Werror", f"-I{FMI_HEADERS}", "-o", str(exe), str(HOST)],
-                   check=True)
-    args = [md.guid, "50", "0.01", *_host_arguments(md, HOST_RUNS[name])]
+    subprocess.run([MINGW, "-std=c99", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", "-o", str(exe), str(HOST)], check=True)
     linux = subprocess.run([str(host), str(tmp_path / "binaries" / "linux64" / f"{name}.so"), *args],
                            capture_output=True, text=True, check=True).stdout
     env = dict(os.environ, WINEDEBUG="-all", WINEPREFIX=str(Path.home() / ".cache" / "flexsat" / "wine"))

@@ -1,0 +1,43 @@
+"""plant/rom_core.py: the compiled core and CasADi's evaluator run the same equations (plant/rom_equations.py)."""
+import shutil
+
+import numpy as np
+import pytest
+
+from flexsat.core.params import default_params
+from flexsat.plant.rom import CoupledROM
+from flexsat.plant.rom_core import RomCore
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed: no compiled core to compare")
+def test_compiled_core_and_evaluator_agree():
+    p = default_params()
+    fast, slow = CoupledROM(p, compiled=True), CoupledROM(p, compiled=False)
+    assert fast.core.compiled and not slow.core.compiled
+    rng = np.random.default_rng(1)
+    x = fast.initial_state(modal=0.01 * rng.standard_normal(fast.n_q), rate=0.1 * rng.standard_normal(3))
+    x[fast.layout.modal_rate] = 0.2 * rng.standard_normal(fast.n_q)
+    u, d = rng.standard_normal(fast.n_u), rng.standard_normal(fast.n_d)
+    for a, b in zip(fast.linearize(x, u, d), slow.linearize(x, u, d)):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+    np.testing.assert_allclose(fast.outputs(x, u[:6]), slow.outputs(x, u[:6]), rtol=1e-13, atol=1e-15)
+    xf, xs = fast.integrate(x, u, d, 0.5), slow.integrate(x, u, d, 0.5)
+    np.testing.assert_allclose(xf, xs, rtol=1e-11, atol=1e-13)
+    assert np.abs(xf - x).max() > 1e-3
+
+
+def test_without_a_compiler_the_rom_runs_on_the_evaluator(monkeypatch):
+    from flexsat.plant import rom_core
+    monkeypatch.setattr(rom_core.shutil, "which", lambda name: None)
+    rom = CoupledROM(default_params())
+    assert not rom.core.compiled
+    x = rom.integrate(rom.initial_state(modal=[0.01, 0, 0, 0, 0, 0]), np.zeros(rom.n_u), np.zeros(rom.n_d), 0.2)
+    assert np.all(np.isfinite(x)) and abs(x[rom.layout.modal][0]) < 0.01
+    with pytest.raises(rom_core.CoreBuildError, match="gcc"):
+        RomCore(rom.dims, rom.core.p, compiled=True)
+
+
+def test_step_without_operators_is_refused():
+    rom = CoupledROM(default_params())
+    with pytest.raises(RuntimeError, match="operators"):
+        rom.core.step(rom.initial_state(), np.zeros(rom.n_u), np.zeros(rom.n_d))
