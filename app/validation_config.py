@@ -1,8 +1,11 @@
 """Configuration of `flexsat validate`: which runs, how long, and the pass/fail tolerances (defaults below).
 
-A TOML file may override any field; unknown keys are rejected by name:
+A TOML file may override any field. The dataclasses below are its schema (core/schema.py): `load_config`
+checks the whole file, and the parameter set it names, before the first run starts, and reports every
+problem (unknown or missing keys, wrong types, out-of-range numbers) with its field path in one ConfigError
+naming the file:
 
-    params = "sat.toml"              # satellite parameter set (default: Table I, plant/params.py)
+    params = "sat.toml"              # satellite parameter set (default: Table I, core/params.py; relative to this file)
     rom_stiffness_factor = 1.0       # E of the ROM's beams x factor: a deliberately wrong ROM fails the checks
     truth_elements = 10              # ANCF elements per beam of the truth plant
     step = 0.01                      # communication step = controller sample time [s]
@@ -25,39 +28,72 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
 
-from flexsat.core.params import read_toml
+from flexsat.core import params as parameters
+from flexsat.core import schema
+from flexsat.core.schema import POSITIVE, Checked, Choice, Length, Range
+
+KNOWN_CONTROLLERS = ("pd", "nmpc", "narx")
+KNOWN_SCENARIOS = ("impulse", "sine", "random")
 
 
-class ConfigError(ValueError):
-    """A validation configuration is malformed; the message names the key."""
+class ConfigError(schema.ConfigError):
+    """A validation configuration is malformed; the message names the file and the key."""
+
+    what = "validation configuration"
+
+
+class _Config(Checked):
+    error = ConfigError
+    source = "<validation configuration>"
+
+
+Positive = Annotated[float, POSITIVE]
+Percent = Annotated[float, POSITIVE]
 
 
 @dataclass
-class Tolerances:
-    rom_clamped_frequency_error_percent: float = 0.05    # ROM vs Euler-Bernoulli (modes kept)
-    truth_clamped_frequency_error_percent: float = 0.1   # truth vs Euler-Bernoulli, first three modes
-    free_frequency_gap_percent: float = 1.0             # ROM vs truth, free-floating hub, first four modes
-    open_loop_tip_nrmse_small: float = 0.1              # ROM vs truth tip deflection at small amplitude
-    closed_loop_rms_gap_percent: float = 10.0           # |RMS tip (truth) / RMS tip (ROM) - 1| per controller
-    closed_loop_min_reduction_percent: float = 10.0     # RMS tip reduction vs open loop, on the truth plant
+class Tolerances(_Config):
+    rom_clamped_frequency_error_percent: Percent = 0.05    # ROM vs Euler-Bernoulli (modes kept)
+    truth_clamped_frequency_error_percent: Percent = 0.1   # truth vs Euler-Bernoulli, first three modes
+    free_frequency_gap_percent: Percent = 1.0             # ROM vs truth, free-floating hub, first four modes
+    open_loop_tip_nrmse_small: Positive = 0.1             # ROM vs truth tip deflection at small amplitude
+    closed_loop_rms_gap_percent: Percent = 10.0           # |RMS tip (truth) / RMS tip (ROM) - 1| per controller
+    closed_loop_min_reduction_percent: Annotated[float, Range(0.0, 100.0)] = 10.0   # RMS tip reduction vs
+                                                          # open loop, on the truth plant
 
 
 @dataclass
-class ValidationConfig:
+class ValidationConfig(_Config):
     params: str | None = None
-    rom_stiffness_factor: float = 1.0
-    truth_elements: int = 10
-    step: float = 0.01
-    open_loop_duration: float = 4.0
-    closed_loop_duration: float = 4.0
-    controllers: list[str] = field(default_factory=lambda: ["pd", "nmpc", "narx"])
-    seed: int = 1
-    amplitudes: dict[str, list[float]] = field(default_factory=lambda: {
+    rom_stiffness_factor: Positive = 1.0
+    truth_elements: Annotated[int, Range(1, 200)] = 10
+    step: Positive = 0.01
+    open_loop_duration: Positive = 4.0
+    closed_loop_duration: Positive = 4.0
+    controllers: list[Annotated[str, Choice(KNOWN_CONTROLLERS)]] = field(
+        default_factory=lambda: ["pd", "nmpc", "narx"])
+    seed: Annotated[int, Range(0)] = 1
+    amplitudes: dict[str, Annotated[list[Positive], Length(2)]] = field(default_factory=lambda: {
         "impulse": [5.0, 20.0], "sine": [0.2, 1.0], "random": [0.1, 1.0]})
-    validity_amplitudes: list[float] = field(default_factory=lambda: [5.0, 20.0, 50.0, 100.0, 200.0, 400.0])  # [N]
-    settling_fraction: float = 0.1   # settling band: this fraction of the open-loop peak tip deflection
+    validity_amplitudes: Annotated[list[Positive], Length(minimum=1)] = field(
+        default_factory=lambda: [5.0, 20.0, 50.0, 100.0, 200.0, 400.0])  # [N]
+    settling_fraction: Annotated[float, Range(0.0, 1.0, open_low=True)] = 0.1   # settling band: this fraction
+                                                          # of the open-loop peak tip deflection
     tolerances: Tolerances = field(default_factory=Tolerances)
+
+    def rules(self):
+        if not self.amplitudes:
+            yield schema.Problem("amplitudes", "a table of scenario = [small, large]", "an empty table")
+        for key, (small, large) in self.amplitudes.items():
+            if key not in KNOWN_SCENARIOS:
+                yield schema.problem(f"amplitudes.{key}", "a scenario, " + schema.one_of(KNOWN_SCENARIOS, key),
+                                     found="an unknown key")
+            elif not small <= large:
+                yield schema.problem(f"amplitudes.{key}", "[small, large] with small <= large", [small, large])
+        if self.step > min(self.open_loop_duration, self.closed_loop_duration):
+            yield schema.problem("step", "a step shorter than the runs", self.step)
 
     def reduced(self) -> "ValidationConfig":
         """A shorter run of the same checks (CI): 2 s runs, small amplitudes only where that suffices."""
@@ -65,48 +101,20 @@ class ValidationConfig:
                                    closed_loop_duration=min(self.closed_loop_duration, 2.0))
 
 
-KNOWN_CONTROLLERS = ("pd", "nmpc", "narx")
-KNOWN_SCENARIOS = ("impulse", "sine", "random")
-
-
 def load_config(path: str | Path | None) -> ValidationConfig:
+    """The configuration of TOML file `path` (None: the defaults), its parameter set checked too."""
     if path is None:
         return ValidationConfig()
-    data = read_toml(path, ConfigError, "validation configuration")
-    return config_from_dict(data, base=Path(path).parent)
+    data = schema.read_toml(path, ConfigError, "validation configuration")
+    return config_from_dict(data, base=Path(path).parent, source=path)
 
 
-def config_from_dict(data: dict, base: Path = Path(".")) -> ValidationConfig:
-    names = {f.name for f in dataclasses.fields(ValidationConfig)}
-    for key in data:
-        if key not in names:
-            raise ConfigError(f"{key}: unknown key (known: {sorted(names)})")
-    data = dict(data)
-    tol = data.pop("tolerances", {})
-    tol_names = {f.name for f in dataclasses.fields(Tolerances)}
-    for key in tol:
-        if key not in tol_names:
-            raise ConfigError(f"tolerances.{key}: unknown key (known: {sorted(tol_names)})")
-    amplitudes = data.pop("amplitudes", ValidationConfig().amplitudes)   # a table replaces the default set
-    if not isinstance(amplitudes, dict) or not amplitudes:
-        raise ConfigError("amplitudes: expected a table of scenario = [small, large]")
-    for key, value in amplitudes.items():
-        if key not in KNOWN_SCENARIOS:
-            raise ConfigError(f"amplitudes.{key}: unknown scenario (known: {list(KNOWN_SCENARIOS)})")
-        if not (isinstance(value, list) and len(value) == 2 and all(isinstance(v, (int, float)) for v in value)):
-            raise ConfigError(f"amplitudes.{key}: expected [small, large], got {value!r}")
-        amplitudes[key] = [float(v) for v in value]
-    for key in data.get("controllers", []):
-        if key not in KNOWN_CONTROLLERS:
-            raise ConfigError(f"controllers: unknown controller {key!r} (known: {list(KNOWN_CONTROLLERS)})")
-    if data.get("params") is not None:
-        data["params"] = str((base / data["params"]).resolve())
-    try:
-        cfg = ValidationConfig(**data, amplitudes=amplitudes, tolerances=Tolerances(**tol))
-    except TypeError as exc:
-        raise ConfigError(str(exc)) from None
-    for name in ("step", "open_loop_duration", "closed_loop_duration", "rom_stiffness_factor", "settling_fraction"):
-        value = getattr(cfg, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or value <= 0:
-            raise ConfigError(f"{name}: must be a positive number, got {value!r}")
+def config_from_dict(data: dict, base: Path = Path("."), source: str | Path = "<validation configuration>"
+                     ) -> ValidationConfig:
+    """The configuration of plain data (a table given for `amplitudes` replaces the whole default set);
+    the parameter file it names is resolved against `base` and loaded, so that its problems show now."""
+    cfg = schema.build(ValidationConfig, data, source)
+    if cfg.params is not None:
+        cfg.params = str((Path(base) / cfg.params).resolve())
+        parameters.load(cfg.params)              # ParameterError naming that file, before any run
     return cfg

@@ -3,48 +3,70 @@
 Defaults are the paper's Table I; every value the paper leaves open is an assumption documented here and in
 docs/model.md (section "Assumptions"). All quantities are SI: m, kg, s, N, V, Pa, F/m, rad.
 
-A parameter set is loaded from / saved to TOML (`load`, `save`), validated on construction, and rejected with a
-`ParameterError` that names the offending field (e.g. ``beams[0].patches[1].thickness``).
+A parameter set is loaded from / saved to TOML (`load`, `save`) by the schema loader (core/schema.py): the
+field types and ranges below are the schema, checked on every construction, and every problem is reported
+in one `ParameterError` that names the file and the field (``sat.toml: beams[0].patches[1].thickness:
+expected a number > 0, found -0.0005``). Where the beams sit is said once, by each beam's `root`: the hub
+has no radius of its own. A file without `[[beams]]` gets `default_params()`'s two beams; it may place
+their roots with `[hub] radius` (the distance from the hub centre, default 0.25 m), which is not stored.
 """
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, get_args, get_origin, get_type_hints
+from typing import Annotated, Literal
 
 import numpy as np
 import tomli_w
 
+from .schema import NON_NEGATIVE, POSITIVE, Checked, ConfigError, Length, Problem, Range, Shape, build, problem
+from .schema import read_toml as _read_toml
 
-class ParameterError(ValueError):
-    """A parameter set is malformed; the message names the field."""
+class ParameterError(ConfigError):
+    """A parameter set is malformed; the message names the file and the field."""
 
+    what = "parameter set"
+
+
+class _Params(Checked):
+    error = ParameterError
+
+
+Positive = Annotated[float, POSITIVE]
+NonNegative = Annotated[float, NON_NEGATIVE]
+Vector3 = Annotated[list[float], Length(3)]
 
 # Table I: "moments of inertia of satellite" [kg m^2]. Not a physical rigid body (see `consistent_inertia`).
 PAPER_INERTIA = ((1.2, -0.05, -0.03), (-0.05, 3.02, -0.02), (-0.03, -0.02, 8.02))
 # A physically consistent alternative: Table I with J_zz lowered to 4.0 so that the principal moments satisfy
 # the triangle inequality; J_xx (the axis the beams' bending couples with) is unchanged.
 CONSISTENT_INERTIA = ((1.2, -0.05, -0.03), (-0.05, 3.02, -0.02), (-0.03, -0.02, 4.0))
+DEFAULT_RADIUS = 0.25                 # hub centre -> beam root of the default beams [m], assumption
 
 
 @dataclass
-class PatchParams:
+class PatchParams(_Params):
     """One PZT patch bonded on the +deflection face of a beam, used as actuator and collocated sensor.
 
     Table I gives 0.1 m x 0.1 m x 0.5 mm patches at "(0.1, 0.1), (0.5, 0.1), (0.9, 0.1)"; read as patches whose
     spans along the beam start at 0.1, 0.5 and 0.9 m (see docs/model.md).
     """
-    start: float                      # y1, span start along the beam [m]
-    end: float                        # y2, span end along the beam [m]
-    width: float = 0.1                # b_p [m]
-    thickness: float = 0.5e-3         # t_p [m]
-    youngs_modulus: float = 6.9e10    # E_p [Pa] (Table I uses the beam's modulus)
+    start: NonNegative                # y1, span start along the beam [m]
+    end: Positive                     # y2, span end along the beam [m]
+    width: Positive = 0.1             # b_p [m]
+    thickness: Positive = 0.5e-3      # t_p [m]
+    youngs_modulus: Positive = 6.9e10  # E_p [Pa] (Table I uses the beam's modulus)
     d31: float = -1.75e-10            # [m/V] (Table I prints V^-1: a unit error)
-    permittivity: float = 1.5e-8      # eps33^T [F/m], PZT-5A (~1700 eps0); not in the paper
+    permittivity: Positive = 1.5e-8   # eps33^T [F/m], PZT-5A (~1700 eps0); not in the paper
     voltage_min: float = -100.0       # [V], assumption: below the depolarisation field of a 0.5 mm patch
     voltage_max: float = 100.0        # [V]
+
+    def rules(self):
+        if not self.start < self.end:
+            yield problem("end", f"a span end > start = {self.start:g} m", self.end)
+        if not self.voltage_min < self.voltage_max:
+            yield problem("voltage_max", f"a voltage > voltage_min = {self.voltage_min:g} V", self.voltage_max)
 
     @property
     def length(self) -> float:
@@ -57,31 +79,56 @@ class PatchParams:
 
 
 @dataclass
-class BeamParams:
+class BeamParams(_Params):
     """One flexible appendage, clamped to the hub at `root`, along `axis`, bending along `deflection`.
 
     Vectors are in the hub (body) frame. The bending plane is spanned by `axis` and `deflection`.
     """
     name: str
-    root: list[float]                 # clamp point on the hub [m]
-    axis: list[float]                 # unit vector along the undeformed beam
-    deflection: list[float]           # unit vector of transverse deflection (perpendicular to axis)
-    length: float = 1.0               # b_io [m]
-    width: float = 0.3                # a_io [m]
-    thickness: float = 2.0e-3         # h_io [m]
-    youngs_modulus: float = 6.9e10    # E [Pa]
-    density: float = 2700.0           # rho [kg/m^3]
-    poisson: float = 0.33             # nu
-    rigidity_model: str = "beam"      # "beam": EI = E w h^3/12; "plate": D w = E w h^3/(12 (1 - nu^2))
-    n_modes: int = 3                  # cantilever modes kept in the ROM
-    damping_ratio: float = 0.005      # damping ratio zeta of the first mode (assumption: 0.5 %, bare aluminium)
-    damping_model: str = "stiffness"  # "stiffness": zeta_s = zeta omega_s / omega_1 (Kelvin-Voigt bending damping,
-                                      # what the truth plant's ANCF element has); "modal": zeta_s = zeta
+    root: Vector3                     # clamp point on the hub [m]: the one place that says where the beam is
+    axis: Vector3                     # unit vector along the undeformed beam
+    deflection: Vector3               # unit vector of transverse deflection (perpendicular to axis)
+    length: Positive = 1.0            # b_io [m]
+    width: Positive = 0.3             # a_io [m]
+    thickness: Positive = 2.0e-3      # h_io [m]
+    youngs_modulus: Positive = 6.9e10  # E [Pa]
+    density: Positive = 2700.0        # rho [kg/m^3]
+    poisson: Annotated[float, Range(0.0, 0.5, open_high=True)] = 0.33   # nu
+    rigidity_model: Literal["beam", "plate"] = "beam"   # "beam": EI = E w h^3/12; "plate": D w = E w h^3/(12 (1 - nu^2))
+    n_modes: Annotated[int, Range(1, 30)] = 3          # cantilever modes kept in the ROM
+    damping_ratio: Annotated[float, Range(0.0, 1.0, open_high=True)] = 0.005   # damping ratio zeta of the
+                                      # first mode (assumption: 0.5 %, bare aluminium)
+    damping_model: Literal["stiffness", "modal"] = "stiffness"   # "stiffness": zeta_s = zeta omega_s / omega_1
+                                      # (Kelvin-Voigt bending damping, what the truth plant's ANCF element has);
+                                      # "modal": zeta_s = zeta
     force_stations: list[float] = field(default_factory=lambda: [1.0])  # where point forces act [m]
-    load_profile: list[float] = field(default_factory=lambda: [1.0])   # distributed load p(y, t) = p(t) s(y),
-                                      # s(y) = sum_k c_k (y/L)^k (dimensionless; [1.0]: uniform); p(t) is the
-                                      # port beam{i}.distributed_load [N/m]
+    load_profile: Annotated[list[float], Length(minimum=1)] = field(default_factory=lambda: [1.0])
+                                      # distributed load p(y, t) = p(t) s(y), s(y) = sum_k c_k (y/L)^k
+                                      # (dimensionless; [1.0]: uniform); p(t) is the port beam{i}.distributed_load
+                                      # [N/m]
     patches: list[PatchParams] = field(default_factory=list)
+
+    def rules(self):
+        for name in ("axis", "deflection"):
+            norm = float(np.linalg.norm(getattr(self, name)))
+            if abs(norm - 1.0) > 1e-9:
+                yield problem(name, "a unit vector", found=f"{getattr(self, name)} of length {norm:.6g}")
+        if abs(np.dot(self.axis, self.deflection)) > 1e-9:
+            yield problem("deflection", f"a vector perpendicular to axis {self.axis}", self.deflection)
+        for k, s in enumerate(self.force_stations):
+            if not 0 <= s <= self.length:
+                yield problem(f"force_stations[{k}]", f"a station on the beam [0, {self.length:g}] m", s)
+        for j, pz in enumerate(self.patches):
+            if pz.end > self.length + 1e-12:
+                yield problem(f"patches[{j}].end", f"an end that lets the patch lie on the beam [0, {self.length:g}] m", pz.end)
+            if pz.width > self.width:
+                yield problem(f"patches[{j}].width", f"a patch no wider than the beam ({self.width:g} m)",
+                              pz.width)
+        order = sorted(range(len(self.patches)), key=lambda j: self.patches[j].start)
+        for a, b in zip(order, order[1:]):
+            if self.patches[b].start < self.patches[a].end - 1e-12:
+                yield problem(f"patches[{b}].start", f"a span that does not overlap patches[{a}] "
+                              f"[{self.patches[a].start:g}, {self.patches[a].end:g}] m", self.patches[b].start)
 
     def load_shape(self, y) -> np.ndarray:
         """s(y) of the distributed load p(y, t) = p(t) s(y): the polynomial `load_profile` in y / L."""
@@ -109,46 +156,60 @@ class BeamParams:
 
 
 @dataclass
-class HubParams:
-    """Rigid central body; its centre of mass is the origin of the body frame."""
-    inertia: list[list[float]] = field(default_factory=lambda: [list(r) for r in PAPER_INERTIA])  # [kg m^2]
-    mass: float = 30.0                # [kg], assumption (not in the paper)
-    radius: float = 0.25              # distance centre -> beam roots [m], assumption
+class HubParams(_Params):
+    """Rigid central body; its centre of mass is the origin of the body frame. The beams' roots say where the
+    beams are clamped (BeamParams.root): the hub has no radius of its own."""
+    inertia: Annotated[list[list[float]], Shape(3, 3)] = field(
+        default_factory=lambda: [list(r) for r in PAPER_INERTIA])   # [kg m^2]
+    mass: Positive = 30.0             # [kg], assumption (not in the paper)
+
+    def rules(self):
+        J = np.asarray(self.inertia, dtype=float)
+        if not np.allclose(J, J.T, atol=1e-12):
+            yield problem("inertia", "a symmetric matrix", self.inertia)
+        elif np.linalg.eigvalsh(J).min() <= 0:
+            yield problem("inertia", "a positive definite matrix",
+                          found=f"eigenvalues {np.round(np.linalg.eigvalsh(J), 6).tolist()}")
 
 
 @dataclass
-class WheelParams:
+class WheelParams(_Params):
     """Reaction wheels, modelled as a torque source on the hub with a stored momentum."""
-    torque_max: float = 0.2           # per axis [N m], assumption (small-satellite wheel class)
+    torque_max: Positive = 0.2        # per axis [N m], assumption (small-satellite wheel class)
 
 
 @dataclass
-class SensorParams:
-    pzt_noise_std: float = 0.05       # [V], paper section V.A
-    attitude_noise_std: float = 1e-4  # [rad], star-tracker class, assumption
-    rate_noise_std: float = 1e-4      # [rad/s], gyro class, assumption
+class SensorParams(_Params):
+    pzt_noise_std: NonNegative = 0.05       # [V], paper section V.A
+    attitude_noise_std: NonNegative = 1e-4  # [rad], star-tracker class, assumption
+    rate_noise_std: NonNegative = 1e-4      # [rad/s], gyro class, assumption
 
 
 @dataclass
-class DisturbanceParams:
+class DisturbanceParams(_Params):
     """Defaults for the paper's disturbance scenarios (section V.A) where it leaves values open."""
-    impulse_duration: float = 0.01    # [s]: a 5-20 N force must be a short pulse (see docs/model.md)
-    random_std: float = 0.1           # [N], white noise std
-    random_bandwidth: float = 5.0     # [Hz]
-    sine_frequency: float = 1.0       # [Hz], paper range 0.5-2
-    sine_amplitude: float = 0.5       # [N], paper range 0.2-1
+    impulse_duration: Positive = 0.01       # [s]: a 5-20 N force must be a short pulse (see docs/model.md)
+    random_std: NonNegative = 0.1           # [N], white noise std
+    random_bandwidth: Positive = 5.0        # [Hz]
+    sine_frequency: Positive = 1.0          # [Hz], paper range 0.5-2
+    sine_amplitude: float = 0.5             # [N], paper range 0.2-1
 
 
 @dataclass
-class SatelliteParams:
+class SatelliteParams(_Params):
     hub: HubParams = field(default_factory=HubParams)
     beams: list[BeamParams] = field(default_factory=list)
     wheels: WheelParams = field(default_factory=WheelParams)
     sensors: SensorParams = field(default_factory=SensorParams)
     disturbances: DisturbanceParams = field(default_factory=DisturbanceParams)
 
-    def __post_init__(self):
-        validate(self)
+    def rules(self):
+        if not self.beams:
+            yield Problem("beams", "at least one beam", "none")
+        names = [b.name for b in self.beams]
+        for k, name in enumerate(names):
+            if name in names[:k]:
+                yield problem(f"beams[{k}].name", f"a name no other beam has (names: {names})", name)
 
     # --- derived views -------------------------------------------------------------------------------------
     @property
@@ -187,165 +248,58 @@ def paper_patches() -> list[PatchParams]:
     return [PatchParams(start=s, end=s + 0.1) for s in (0.1, 0.5, 0.9)]
 
 
-def default_params(inertia: str = "paper", n_modes: int = 3, radius: float = 0.25) -> SatelliteParams:
+def default_params(inertia: str = "paper", n_modes: int = 3, radius: float = DEFAULT_RADIUS) -> SatelliteParams:
     """Table I satellite: two beams along +-y of the body frame, bending along z (couple with rotation about x).
 
     Args:
         inertia: "paper" (Table I, not a physical rigid body) or "consistent" (J_zz = 4.0).
+        radius: distance from the hub centre to each beam's root [m] (the roots are where it is kept).
     """
     tensors = {"paper": PAPER_INERTIA, "consistent": CONSISTENT_INERTIA}
     if inertia not in tensors:
-        raise ParameterError(f"inertia: unknown preset {inertia!r}, use one of {sorted(tensors)}")
+        raise ParameterError("<default_params>", [problem("inertia", f"a preset out of {sorted(tensors)}",
+                                                          inertia)])
     beams = [BeamParams(name=f"beam{k + 1}", root=[0.0, sgn * radius, 0.0], axis=[0.0, sgn, 0.0],
                         deflection=[0.0, 0.0, 1.0], n_modes=n_modes, patches=paper_patches())
              for k, sgn in enumerate((1.0, -1.0))]
-    hub = HubParams(inertia=[list(r) for r in tensors[inertia]], radius=radius)
-    return SatelliteParams(hub=hub, beams=beams)
-
-
-# --- validation --------------------------------------------------------------------------------------------
-def _positive(value: float, name: str):
-    if not np.isfinite(value) or value <= 0:
-        raise ParameterError(f"{name}: must be a positive finite number, got {value}")
-
-
-def _unit_vector(v, name: str) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ParameterError(f"{name}: must be a 3-vector, got {v}")
-    if abs(np.linalg.norm(a) - 1.0) > 1e-9:
-        raise ParameterError(f"{name}: must be a unit vector, |{v}| = {np.linalg.norm(a):.6g}")
-    return a
+    return SatelliteParams(hub=HubParams(inertia=[list(r) for r in tensors[inertia]]), beams=beams)
 
 
 def validate(p: SatelliteParams) -> None:
-    """Raise ParameterError naming the first invalid field."""
-    J = np.asarray(p.hub.inertia, dtype=float)
-    if J.shape != (3, 3) or not np.all(np.isfinite(J)):
-        raise ParameterError("hub.inertia: must be a finite 3x3 matrix")
-    if not np.allclose(J, J.T, atol=1e-12):
-        raise ParameterError("hub.inertia: must be symmetric")
-    if np.linalg.eigvalsh(J).min() <= 0:
-        raise ParameterError(f"hub.inertia: must be positive definite, eigenvalues {np.linalg.eigvalsh(J)}")
-    _positive(p.hub.mass, "hub.mass")
-    if p.hub.radius < 0:
-        raise ParameterError(f"hub.radius: must be >= 0, got {p.hub.radius}")
-    _positive(p.wheels.torque_max, "wheels.torque_max")
-    for name in ("pzt_noise_std", "attitude_noise_std", "rate_noise_std"):
-        if getattr(p.sensors, name) < 0:
-            raise ParameterError(f"sensors.{name}: must be >= 0")
-    for name in ("impulse_duration", "random_bandwidth", "sine_frequency"):
-        _positive(getattr(p.disturbances, name), f"disturbances.{name}")
-    if not p.beams:
-        raise ParameterError("beams: at least one beam is needed")
-    names = [b.name for b in p.beams]
-    if len(set(names)) != len(names):
-        raise ParameterError(f"beams: names must be unique, got {names}")
-    for i, b in enumerate(p.beams):
-        where = f"beams[{i}]"
-        for name in ("length", "width", "thickness", "youngs_modulus", "density"):
-            _positive(getattr(b, name), f"{where}.{name}")
-        if not 0 <= b.poisson < 0.5:
-            raise ParameterError(f"{where}.poisson: must be in [0, 0.5), got {b.poisson}")
-        if b.rigidity_model not in ("beam", "plate"):
-            raise ParameterError(f"{where}.rigidity_model: 'beam' or 'plate', got {b.rigidity_model!r}")
-        if not 1 <= b.n_modes <= 30:
-            raise ParameterError(f"{where}.n_modes: must be 1..30, got {b.n_modes}")
-        if not 0 <= b.damping_ratio < 1:
-            raise ParameterError(f"{where}.damping_ratio: must be in [0, 1), got {b.damping_ratio}")
-        if b.damping_model not in ("stiffness", "modal"):
-            raise ParameterError(f"{where}.damping_model: 'stiffness' or 'modal', got {b.damping_model!r}")
-        if len(b.root) != 3:
-            raise ParameterError(f"{where}.root: must be a 3-vector")
-        axis = _unit_vector(b.axis, f"{where}.axis")
-        defl = _unit_vector(b.deflection, f"{where}.deflection")
-        if abs(axis @ defl) > 1e-9:
-            raise ParameterError(f"{where}.deflection: must be perpendicular to axis")
-        if not b.load_profile or not np.all(np.isfinite(b.load_profile)):
-            raise ParameterError(f"{where}.load_profile: needs at least one finite coefficient")
-        for k, s in enumerate(b.force_stations):
-            if not 0 <= s <= b.length:
-                raise ParameterError(f"{where}.force_stations[{k}]: {s} m is off the beam [0, {b.length}]")
-        for j, pz in enumerate(b.patches):
-            pw = f"{where}.patches[{j}]"
-            for name in ("width", "thickness", "youngs_modulus", "permittivity"):
-                _positive(getattr(pz, name), f"{pw}.{name}")
-            if not (0 <= pz.start < pz.end <= b.length + 1e-12):
-                raise ParameterError(f"{pw}: span [{pz.start}, {pz.end}] m must lie on the beam [0, {b.length}]")
-            if pz.width > b.width:
-                raise ParameterError(f"{pw}.width: {pz.width} m is wider than the beam ({b.width} m)")
-            if not pz.voltage_min < pz.voltage_max:
-                raise ParameterError(f"{pw}: voltage_min must be < voltage_max")
-        spans = sorted((pz.start, pz.end) for pz in b.patches)
-        for (a0, a1), (b0, _) in zip(spans, spans[1:]):
-            if b0 < a1 - 1e-12:
-                raise ParameterError(f"{where}.patches: spans [{a0}, {a1}] and [{b0}, ...] overlap")
+    """Raise ParameterError naming every invalid field of `p` (e.g. after changing a field in place)."""
+    SatelliteParams(**{f.name: getattr(p, f.name) for f in dataclasses.fields(p)})
 
 
 # --- TOML ----------------------------------------------------------------------------------------------------
-def _build(cls, data: Any, where: str):
-    """Construct dataclass `cls` from plain data, rejecting unknown keys and wrong types by field name."""
+_Radius = Annotated[float, NON_NEGATIVE]
+
+
+def from_dict(data: dict, source: str | Path = "<parameters>") -> SatelliteParams:
+    """Parameters from plain data; missing sections take defaults, missing beams take `default_params()`'s
+    (with their roots at `[hub] radius`, if given). Raises ParameterError naming `source` and every field."""
     if not isinstance(data, dict):
-        raise ParameterError(f"{where or 'parameters'}: expected a table, got {type(data).__name__}")
-    hints = get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise ParameterError(f"{where + '.' if where else ''}{unknown[0]}: unknown key (known: {sorted(names)})")
-    kwargs = {}
-    for key, value in data.items():
-        kwargs[key] = _convert(hints[key], value, f"{where + '.' if where else ''}{key}")
-    try:
-        return cls(**kwargs)
-    except TypeError as exc:
-        raise ParameterError(f"{where or 'parameters'}: {exc}") from None
-
-
-def _convert(tp, value, where: str):
-    if dataclasses.is_dataclass(tp):
-        return _build(tp, value, where)
-    origin = get_origin(tp)
-    if origin is list:
-        if not isinstance(value, list):
-            raise ParameterError(f"{where}: expected a list, got {value!r}")
-        (item,) = get_args(tp)
-        return [_convert(item, v, f"{where}[{k}]") for k, v in enumerate(value)]
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(f"{where}: expected a number, got {value!r}")
-        return float(value)
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ParameterError(f"{where}: expected an integer, got {value!r}")
-        return value
-    if tp is str:
-        if not isinstance(value, str):
-            raise ParameterError(f"{where}: expected a string, got {value!r}")
-        return value
-    raise ParameterError(f"{where}: unsupported type {tp}")
-
-
-def from_dict(data: dict) -> SatelliteParams:
-    """Parameters from plain data; missing sections take defaults, missing beams take `default_params()`'s."""
+        raise ParameterError(source, [problem("", "a table of parameter sections", data)])
     data = dict(data)
-    if "beams" not in data:
+    hub = data.get("hub")
+    if isinstance(hub, dict) and "radius" in hub:
+        data["hub"] = {k: v for k, v in hub.items() if k != "radius"}
+        if "beams" in data:
+            raise ParameterError(source, [problem(
+                "hub.radius", "no radius beside [[beams]]: each beams[i].root places its beam", hub["radius"])])
+        radius = build(_Radius, hub["radius"], source, "hub.radius", ParameterError)
+        data["beams"] = [dataclasses.asdict(b) for b in default_params(radius=radius).beams]
+    elif "beams" not in data:
         data["beams"] = [dataclasses.asdict(b) for b in default_params().beams]
-    return _build(SatelliteParams, data, "")
+    return build(SatelliteParams, data, source)
 
 
-def read_toml(path: str | Path, error: type[Exception] = ParameterError, what: str = "parameter file") -> dict:
+def read_toml(path: str | Path, error: type[ConfigError] = ParameterError, what: str = "parameter file") -> dict:
     """The table of a TOML file; a missing or malformed file raises `error` naming the file."""
-    path = Path(path)
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise error(f"{path}: no such {what}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{path}: not valid TOML: {exc}") from None
+    return _read_toml(path, error, what)
 
 
 def load(path: str | Path) -> SatelliteParams:
-    return from_dict(read_toml(path))
+    return from_dict(read_toml(path), path)
 
 
 def save(params: SatelliteParams, path: str | Path) -> None:

@@ -1,279 +1,31 @@
-"""The system description file (TOML) and every check made on it before anything runs (docs/cosim.md).
+"""The coupling checks of a system description (cosim/system_file.py parses it), made before anything runs.
 
-    [system]        name, start_time (0), stop_time, step (communication step), order ("gauss-seidel" |
-                    "jacobi"), sequence (Gauss-Seidel order of the FMUs; default: the order of [fmus])
-    [fmus.NAME]     fmu = "path/to/x.fmu" (relative to the file) or the name of one of ours ("rom_plant");
-                    parameters = { var = value } (start values); feedthrough = "model" | "none"
-    [[connections]] from = "plant.beam1.pzt1.sensor", to = "ctrl.beam1.pzt1.sensor"; or from = "plant",
-                    to = "ctrl": every output of plant to the input of ctrl with the same name
-    [scenario]      seed, [[scenario.sources]] (cosim/scenarios.py)
-    [record]        variables = ["plant.*", ...] (fnmatch patterns over "fmu.variable"; default: every
-                    output and every input the master drives)
-    [rollback]      enabled, max_refinements, max_change = { "fmu.output" = bound }
-    [metrics]       tip, commands, command_limits, settling_band, attitude, open_loop (cosim/metrics.py)
-
-`load_system` parses and checks the structure; `check_system` reads every FMU's model description (fmpy) and
-checks the coupling: unknown FMU or port, causality or type mismatch, an input driven twice, an input left
-unconnected without a start value, an algebraic loop (a cycle of connections and direct feedthrough, from the
-outputs' `dependencies` in the model structure; an output without that attribute depends on every input, as FMI
-defines it; `feedthrough = "none"` declares an FMU whose outputs change only in doStep), rollback on an FMU
-that cannot get/set its state. All problems are collected and raised together in one SystemDescriptionError.
+`check_system` resolves every FMU (cosim/resolve.py), reads its model description (fmpy) and checks the
+coupling: unknown FMU or port, causality or type mismatch, an input driven twice, an input left unconnected
+without a start value, an algebraic loop (a cycle of connections and direct feedthrough, from the outputs'
+`dependencies` in the model structure; an output without that attribute depends on every input, as FMI defines
+it; `feedthrough = "none"` declares an FMU whose outputs change only in doStep), rollback on an FMU that cannot
+get/set its state, and, for our FMUs, parameter overrides that the parameter set rejects (a negative beam
+thickness is named with its rule here, before the first step). All problems are collected and raised together
+in one SystemDescriptionError.
 """
 from __future__ import annotations
 
 import difflib
 import fnmatch
-import math
-import tomllib
-from dataclasses import dataclass, field
-from pathlib import Path
+import zipfile
+from dataclasses import dataclass
 
 from fmpy import read_model_description
 
-from . import scenarios
+from flexsat.core import params as parameters
+from flexsat.core.schema import parse_toml
 from .resolve import resolve_fmu
 from .slave import type_category
+from .system_file import SystemDescription, SystemDescriptionError, load_system, parse_system
 
-ORDERS = ("gauss-seidel", "jacobi")
-SECTIONS = {
-    "system": {"name", "start_time", "stop_time", "step", "order", "sequence"},
-    "fmus": None,
-    "connections": None,
-    "scenario": {"seed", "sources"},
-    "record": {"variables"},
-    "rollback": {"enabled", "max_refinements", "max_change"},
-    "metrics": {"tip", "commands", "command_limits", "settling_band", "attitude", "open_loop"},
-}
-FMU_KEYS = {"fmu", "parameters", "feedthrough"}
-
-
-class SystemDescriptionError(ValueError):
-    """The system description is wrong; `problems` lists every problem found, each naming its culprit."""
-
-    def __init__(self, source: str, problems: list[str]):
-        self.problems = list(problems)
-        lines = "\n".join(f"  - {p}" for p in self.problems)
-        super().__init__(f"{source}: {len(self.problems)} problem(s) in the system description:\n{lines}")
-
-
-@dataclass
-class FmuSpec:
-    name: str
-    ref: str                                  # path or name of one of ours, as written
-    parameters: dict = field(default_factory=dict)
-    feedthrough: str = "model"
-
-
-@dataclass
-class RollbackOptions:
-    enabled: bool = False
-    max_refinements: int = 3                  # a rejected step is redone as up to 2^max_refinements substeps
-    max_change: dict = field(default_factory=dict)   # "fmu.output" -> largest accepted change per step
-
-
-@dataclass
-class MetricsOptions:
-    tip: list | None = None                   # tip-deflection outputs [m]; default: recorded *.tip_deflection
-    commands: list | None = None              # command outputs; default: recorded *.voltage outputs
-    command_limits: list | None = None        # [lower, upper]; default: the variables' min/max
-    settling_band: float = 1e-3               # [m]
-    attitude: str | None = None               # quaternion prefix, e.g. "plant.hub.q" (q0..q3)
-    open_loop: str | None = None              # the open-loop twin system file (relative to this file)
-
-
-@dataclass
-class SystemDescription:
-    path: Path | None
-    text: str                                 # the file as written (stored in the results' metadata)
-    name: str
-    start_time: float
-    stop_time: float
-    step: float
-    order: str
-    sequence: list[str]
-    fmus: dict[str, FmuSpec]
-    connections: list[tuple[str, str]]
-    scenario_seed: int
-    sources: list                             # plant.disturbances source objects, port = "fmu.variable"
-    record: list[str] | None
-    rollback: RollbackOptions
-    metrics: MetricsOptions
-    warnings: list[str] = field(default_factory=list)
-
-    @property
-    def n_steps(self) -> int:
-        return int(round((self.stop_time - self.start_time) / self.step))
-
-    @property
-    def base_dir(self) -> Path:
-        return self.path.parent if self.path else Path.cwd()
-
-
-# --- parsing ----------------------------------------------------------------------------------------------------
-def load_system(path) -> SystemDescription:
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SystemDescriptionError(str(path), [f"cannot read the file: {exc.strerror}"]) from exc
-    return parse_system(text, path)
-
-
-def parse_system(text: str, path: Path | None = None) -> SystemDescription:
-    where = str(path) if path else "<system>"
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SystemDescriptionError(where, [f"not valid TOML: {exc}"]) from exc
-    problems: list[str] = []
-    for key in sorted(set(data) - set(SECTIONS)):
-        problems.append(f"unknown section [{key}]; sections are {sorted(SECTIONS)}")
-    for section, keys in SECTIONS.items():
-        if keys is not None and section in data:
-            if not isinstance(data[section], dict):
-                problems.append(f"[{section}] must be a table")
-                continue
-            for key in sorted(set(data[section]) - keys):
-                problems.append(f"[{section}]: unknown key {key!r}; allowed: {sorted(keys)}")
-
-    system = data.get("system", {}) if isinstance(data.get("system"), dict) else {}
-    start = _number(system, "start_time", 0.0, "system", problems)
-    stop = _number(system, "stop_time", None, "system", problems)
-    step = _number(system, "step", None, "system", problems)
-    if step is not None and step <= 0:
-        problems.append(f"system.step: must be positive, got {step}")
-    if stop is not None and start is not None and stop <= start:
-        problems.append(f"system.stop_time: must exceed start_time {start}, got {stop}")
-    elif None not in (stop, start, step) and step > 0:
-        n = (stop - start) / step
-        if abs(n - round(n)) > 1e-9 * max(1.0, n):
-            problems.append(f"system.stop_time: the run {stop - start} s is not a whole number of steps of "
-                            f"{step} s (fixed-step master)")
-    order = system.get("order", "gauss-seidel")
-    if order not in ORDERS:
-        problems.append(f"system.order: {order!r} is unknown; use one of {list(ORDERS)}")
-
-    fmus = _parse_fmus(data.get("fmus"), problems)
-    sequence = system.get("sequence", list(fmus))
-    if not isinstance(sequence, list) or sorted(sequence) != sorted(fmus):
-        problems.append(f"system.sequence: must list every FMU once, {sorted(fmus)}; got {sequence!r}")
-        sequence = list(fmus)
-
-    connections = []
-    raw_connections = data.get("connections", [])
-    if not isinstance(raw_connections, list):
-        problems.append("connections: must be an array of tables [[connections]]")
-        raw_connections = []
-    for k, c in enumerate(raw_connections):
-        if not isinstance(c, dict) or set(c) != {"from", "to"} or not all(isinstance(v, str) for v in c.values()):
-            problems.append(f"connections[{k}]: needs exactly the string keys 'from' and 'to', got {c!r}")
-            continue
-        connections.append((c["from"], c["to"]))
-
-    scenario = data.get("scenario", {}) if isinstance(data.get("scenario"), dict) else {}
-    seed = scenario.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        problems.append(f"scenario.seed: must be an integer, got {seed!r}")
-        seed = 0
-    sources, warnings = [], []
-    for k, spec in enumerate(scenario.get("sources", [])):
-        spec_problems = scenarios.check_source(k, spec) if isinstance(spec, dict) else [
-            f"scenario.sources[{k}]: must be a table"]
-        if spec_problems or None in (stop, step):
-            problems += spec_problems
-            continue
-        try:
-            source = scenarios.build_source(k, spec, stop, step, seed)
-        except ValueError as exc:
-            problems.append(str(exc))
-            continue
-        sources.append(source)
-        warnings += scenarios.paper_range_warnings(k, source)
-
-    record = data.get("record", {}).get("variables") if isinstance(data.get("record"), dict) else None
-    if record is not None and not (isinstance(record, list) and all(isinstance(r, str) for r in record)):
-        problems.append(f"record.variables: must be a list of names or patterns, got {record!r}")
-        record = None
-
-    rollback = _parse_rollback(data.get("rollback", {}), problems)
-    metrics = _parse_metrics(data.get("metrics", {}), problems)
-    if problems:
-        raise SystemDescriptionError(where, problems)
-    return SystemDescription(path=path, text=text, name=system.get("name", path.stem if path else "system"),
-                             start_time=start, stop_time=stop, step=step, order=order, sequence=sequence,
-                             fmus=fmus, connections=connections, scenario_seed=seed, sources=sources,
-                             record=record, rollback=rollback, metrics=metrics, warnings=warnings)
-
-
-def _number(table: dict, key: str, default, section: str, problems: list) -> float | None:
-    value = table.get(key, default)
-    if value is None:
-        problems.append(f"{section}.{key}: missing (a number)")
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        problems.append(f"{section}.{key}: must be a finite number, got {value!r}")
-        return None
-    return float(value)
-
-
-def _parse_fmus(raw, problems: list) -> dict[str, FmuSpec]:
-    if not isinstance(raw, dict) or not raw:
-        problems.append("[fmus]: at least one FMU is needed, e.g. [fmus.plant] fmu = \"plant.fmu\"")
-        return {}
-    fmus = {}
-    for name, spec in raw.items():
-        if not name.isidentifier():
-            problems.append(f"fmus.{name}: an FMU instance name must be an identifier (no dots or spaces)")
-            continue
-        if not isinstance(spec, dict) or not isinstance(spec.get("fmu"), str):
-            problems.append(f"fmus.{name}: needs fmu = \"path/to/file.fmu\" or the name of one of ours")
-            continue
-        for key in sorted(set(spec) - FMU_KEYS):
-            problems.append(f"fmus.{name}: unknown key {key!r}; allowed: {sorted(FMU_KEYS)}")
-        parameters = spec.get("parameters", {})
-        if not isinstance(parameters, dict):
-            problems.append(f"fmus.{name}.parameters: must be a table of start values")
-            parameters = {}
-        feedthrough = spec.get("feedthrough", "model")
-        if feedthrough not in ("model", "none"):
-            problems.append(f"fmus.{name}.feedthrough: {feedthrough!r} is unknown; use \"model\" or \"none\"")
-        fmus[name] = FmuSpec(name, spec["fmu"], parameters, feedthrough)
-    return fmus
-
-
-def _parse_rollback(raw, problems: list) -> RollbackOptions:
-    if not isinstance(raw, dict):
-        return RollbackOptions()
-    options = RollbackOptions(enabled=raw.get("enabled", False), max_refinements=raw.get("max_refinements", 3),
-                              max_change=raw.get("max_change", {}))
-    if not isinstance(options.enabled, bool):
-        problems.append(f"rollback.enabled: must be true or false, got {options.enabled!r}")
-    if isinstance(options.max_refinements, bool) or not isinstance(options.max_refinements, int) \
-            or not 0 <= options.max_refinements <= 20:
-        problems.append(f"rollback.max_refinements: must be an integer 0..20, got {options.max_refinements!r}")
-    if not isinstance(options.max_change, dict) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in options.max_change.values()):
-        problems.append(f"rollback.max_change: must map outputs to positive bounds, got {options.max_change!r}")
-        options.max_change = {}
-    return options
-
-
-def _parse_metrics(raw, problems: list) -> MetricsOptions:
-    if not isinstance(raw, dict):
-        return MetricsOptions()
-    options = MetricsOptions(**{k: v for k, v in raw.items() if k in SECTIONS["metrics"]})
-    for key in ("tip", "commands"):
-        value = getattr(options, key)
-        if value is not None and not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
-            problems.append(f"metrics.{key}: must be a list of \"fmu.variable\" names, got {value!r}")
-    limits = options.command_limits
-    if limits is not None and not (isinstance(limits, list) and len(limits) == 2 and limits[0] < limits[1]):
-        problems.append(f"metrics.command_limits: must be [lower, upper], got {limits!r}")
-    if isinstance(options.settling_band, bool) or not isinstance(options.settling_band, (int, float)) \
-            or options.settling_band <= 0:
-        problems.append(f"metrics.settling_band: must be a positive number [m], got {options.settling_band!r}")
-    return options
-
+__all__ = ["CheckedSystem", "Port", "SystemDescription", "SystemDescriptionError", "check_system",
+           "feedthrough_inputs", "load_system", "parse_system"]
 
 # --- the checked, resolved system -------------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -319,7 +71,24 @@ def check_system(desc: SystemDescription, fmu_dir=None) -> CheckedSystem:
     """Resolve every FMU (building ours into `fmu_dir` if needed) and check the coupling; see the module doc."""
     where = str(desc.path) if desc.path else "<system>"
     problems: list[str] = []
-    warnings = list(desc.warnings)
+    paths, mds = _open_fmus(desc, fmu_dir, problems)
+    if problems:
+        raise SystemDescriptionError(where, problems)
+    c = _Coupling(desc, mds, paths)
+    c.check_parameters()
+    c.check_connections()
+    c.check_sources()
+    c.check_undriven()
+    c.problems += _algebraic_loops(desc, mds, c.connections)
+    record = _record_ports(desc, mds, c.connections, c.sources, c.problems)
+    c.problems += _capability_problems(desc, mds, paths, c.warnings)
+    c.check_options()
+    if c.problems:
+        raise SystemDescriptionError(where, c.problems)
+    return CheckedSystem(desc, paths, mds, c.connections, c.sources, record, c.warnings)
+
+
+def _open_fmus(desc: SystemDescription, fmu_dir, problems: list) -> tuple[dict, dict]:
     paths, mds = {}, {}
     for name, spec in desc.fmus.items():
         try:
@@ -331,105 +100,135 @@ def check_system(desc: SystemDescription, fmu_dir=None) -> CheckedSystem:
         if mds[name].coSimulation is None:
             problems.append(f"fmus.{name}: {paths[name].name} has no co-simulation interface "
                             "(model exchange only)")
-    if problems:
-        raise SystemDescriptionError(where, problems)
+    return paths, mds
 
-    variables = {name: _variables(md) for name, md in mds.items()}
 
-    def lookup(full: str, what: str) -> Port | None:
+class _Coupling:
+    """The checks between FMUs, collecting problems, the accepted connections and sources."""
+
+    def __init__(self, desc: SystemDescription, mds: dict, paths: dict):
+        self.desc, self.mds, self.paths = desc, mds, paths
+        self.variables = {name: _variables(md) for name, md in mds.items()}
+        self.problems: list[str] = []
+        self.warnings = list(desc.warnings)
+        self.connections: list = []
+        self.sources: list = []
+        self.driven: dict[str, str] = {}
+
+    def lookup(self, full: str, what: str) -> Port | None:
         fmu, _, var = full.partition(".")
-        if fmu not in variables:
-            problems.append(f"{what}: unknown FMU {fmu!r} in {full!r}; FMUs are {sorted(variables)}")
+        if fmu not in self.variables:
+            self.problems.append(f"{what}: unknown FMU {fmu!r} in {full!r}; FMUs are {sorted(self.variables)}")
             return None
-        if var not in variables[fmu]:
-            close = difflib.get_close_matches(var, list(variables[fmu]), n=3)
+        if var not in self.variables[fmu]:
+            close = difflib.get_close_matches(var, list(self.variables[fmu]), n=3)
             hint = f"; did you mean {', '.join(close)}?" if close else ""
-            problems.append(f"{what}: FMU {fmu!r} has no variable {var!r}{hint}")
+            self.problems.append(f"{what}: FMU {fmu!r} has no variable {var!r}{hint}")
             return None
-        return Port(fmu, variables[fmu][var])
+        return Port(fmu, self.variables[fmu][var])
 
-    # Parameters (start values).
-    for name, spec in desc.fmus.items():
-        for var, value in spec.parameters.items():
-            port = lookup(f"{name}.{var}", f"fmus.{name}.parameters")
-            if port is not None:
-                problems += _start_value_problems(port, value)
+    def check_parameters(self) -> None:
+        """Start values: settable, of the variable's type, and (our FMUs) accepted by the parameter set."""
+        for name, spec in self.desc.fmus.items():
+            ports = [(var, value, self.lookup(f"{name}.{var}", f"fmus.{name}.parameters"))
+                     for var, value in spec.parameters.items()]
+            found = [p for _, value, port in ports if port is not None for p in _start_value_problems(port, value)]
+            self.problems += found
+            flat = {var: value for var, value, port in ports if port is not None and var.startswith("params.")}
+            if flat and not found:
+                self.problems += _parameter_set_problems(name, self.paths[name], flat)
 
-    # Connections.
-    connections, driven = [], {}
-    for k, (src, dst) in enumerate(desc.connections):
-        what = f"connections[{k}] ({src} -> {dst})"
-        if "." not in src and "." not in dst:
-            pairs = _match_by_name(src, dst, mds, variables, what, problems)
+    def check_connections(self) -> None:
+        for k, (src, dst) in enumerate(self.desc.connections):
+            what = f"connections[{k}] ({src} -> {dst})"
+            if "." not in src and "." not in dst:
+                pairs = _match_by_name(src, dst, self.mds, self.variables, what, self.problems)
+            else:
+                pairs = [(self.lookup(src, what), self.lookup(dst, what))]
+            for a, b in pairs:
+                if a is not None and b is not None:
+                    self._connect(a, b, what)
+
+    def _connect(self, a: Port, b: Port, what: str) -> None:
+        if a.variable.causality != "output":
+            self.problems.append(f"{what}: causality mismatch: {a.name} is {a.variable.causality!r}, a "
+                                 "connection must start at an output")
+        elif b.variable.causality != "input":
+            self.problems.append(f"{what}: causality mismatch: {b.name} is {b.variable.causality!r}, a "
+                                 "connection must end at an input")
+        elif a.category != b.category or a.category in ("string", "other"):
+            note = " (the master exchanges Real, Integer and Boolean ports)" \
+                if a.category in ("string", "other") else ""
+            self.problems.append(f"{what}: type mismatch: {a.name} is {a.variable.type}, {b.name} is "
+                                 f"{b.variable.type}{note}")
+        elif b.name in self.driven:
+            self.problems.append(f"{what}: input {b.name} is already driven by {self.driven[b.name]}")
         else:
-            pairs = [(lookup(src, what), lookup(dst, what))]
-        for a, b in pairs:
-            if a is None or b is None:
-                continue
-            if a.variable.causality != "output":
-                problems.append(f"{what}: causality mismatch: {a.name} is {a.variable.causality!r}, a "
-                                "connection must start at an output")
-                continue
-            if b.variable.causality != "input":
-                problems.append(f"{what}: causality mismatch: {b.name} is {b.variable.causality!r}, a "
-                                "connection must end at an input")
-                continue
-            if a.category != b.category or a.category in ("string", "other"):
-                note = " (the master exchanges Real, Integer and Boolean ports)" \
-                    if a.category in ("string", "other") else ""
-                problems.append(f"{what}: type mismatch: {a.name} is {a.variable.type}, {b.name} is "
-                                f"{b.variable.type}{note}")
-                continue
-            if b.name in driven:
-                problems.append(f"{what}: input {b.name} is already driven by {driven[b.name]}")
-                continue
             if a.fmu == b.fmu:
-                warnings.append(f"{what}: connects FMU {a.fmu!r} to itself")
+                self.warnings.append(f"{what}: connects FMU {a.fmu!r} to itself")
             ua, ub = a.variable.unit, b.variable.unit
             if ua and ub and ua != ub:
-                warnings.append(f"{what}: unit {ua!r} of {a.name} differs from {ub!r} of {b.name}")
-            driven[b.name] = a.name
-            connections.append((a, b))
+                self.warnings.append(f"{what}: unit {ua!r} of {a.name} differs from {ub!r} of {b.name}")
+            self.driven[b.name] = a.name
+            self.connections.append((a, b))
 
-    # Scenario sources.
-    sources = []
-    for k, source in enumerate(desc.sources):
-        what = f"scenario.sources[{k}]"
-        port = lookup(source.port, what)
-        if port is None:
-            continue
-        if port.variable.causality != "input" or port.category != "real":
-            problems.append(f"{what}: {port.name} must be a real input, it is a {port.variable.type} "
-                            f"{port.variable.causality}")
-        elif port.name in driven and not driven[port.name].startswith("scenario"):
-            problems.append(f"{what}: input {port.name} is already driven by {driven[port.name]}")
-        else:                               # several sources on one input add up
-            driven[port.name] = f"scenario.sources[{k}]"
-            sources.append((port, source))
+    def check_sources(self) -> None:
+        for k, source in enumerate(self.desc.sources):
+            what = f"scenario.sources[{k}]"
+            port = self.lookup(source.port, f"{what}.to")
+            if port is None:
+                continue
+            if port.variable.causality != "input" or port.category != "real":
+                self.problems.append(f"{what}.to: {port.name} must be a real input, it is a {port.variable.type} "
+                                     f"{port.variable.causality}")
+            elif port.name in self.driven and not self.driven[port.name].startswith("scenario"):
+                self.problems.append(f"{what}: input {port.name} is already driven by {self.driven[port.name]}")
+            else:                               # several sources on one input add up
+                self.driven[port.name] = what
+                self.sources.append((port, source))
 
-    # Inputs nobody drives need a start value.
-    for name, spec in desc.fmus.items():
-        for v in mds[name].modelVariables:
-            full = f"{name}.{v.name}"
-            if v.causality == "input" and full not in driven and v.start is None and v.name not in spec.parameters:
-                problems.append(f"input {full} is not connected and has no start value")
+    def check_undriven(self) -> None:
+        """Inputs nobody drives need a start value."""
+        for name, spec in self.desc.fmus.items():
+            for v in self.mds[name].modelVariables:
+                full = f"{name}.{v.name}"
+                if v.causality == "input" and full not in self.driven and v.start is None \
+                        and v.name not in spec.parameters:
+                    self.problems.append(f"input {full} is not connected and has no start value")
 
-    problems += _algebraic_loops(desc, mds, connections)
-    record = _record_ports(desc, mds, connections, sources, problems)
-    problems += _capability_problems(desc, mds, paths, warnings)
-    for full in desc.rollback.max_change:
-        port = lookup(full, "rollback.max_change")
-        if port is not None and (port.variable.causality != "output" or port.category != "real"):
-            problems.append(f"rollback.max_change: {full} must be a real output")
-    m = desc.metrics
-    for full in (m.tip or []) + (m.commands or []):
-        lookup(full, "metrics")
-    if m.attitude is not None:
-        for k in range(4):
-            lookup(f"{m.attitude}{k}", "metrics.attitude")
-    if problems:
-        raise SystemDescriptionError(where, problems)
-    return CheckedSystem(desc, paths, mds, connections, sources, record, warnings)
+    def check_options(self) -> None:
+        for full in self.desc.rollback.max_change:
+            port = self.lookup(full, "rollback.max_change")
+            if port is not None and (port.variable.causality != "output" or port.category != "real"):
+                self.problems.append(f"rollback.max_change: {full} must be a real output")
+        m = self.desc.metrics
+        for key in ("tip", "commands"):
+            for full in getattr(m, key) or []:
+                self.lookup(full, f"metrics.{key}")
+        if m.attitude is not None:
+            for k in range(4):
+                self.lookup(f"{m.attitude}{k}", "metrics.attitude")
+
+
+PARAMS_RESOURCE = "resources/flexsat_params.toml"     # the parameter set inside our FMUs (fmus/adapter.py)
+
+
+def _parameter_set_problems(name: str, path, values: dict) -> list[str]:
+    """The overrides `values` of the flat parameters "params.*" of our FMU `name` at `path`, applied to the
+    parameter set it embeds: the rules they break, named (empty for another tool's FMU)."""
+    from flexsat.fmus import parameters as flat_parameters
+    try:
+        with zipfile.ZipFile(path) as z:
+            text = z.read(PARAMS_RESOURCE).decode()
+    except (KeyError, OSError, zipfile.BadZipFile):
+        return []
+    try:
+        base = parameters.from_dict(parse_toml(text, f"{path.name}:{PARAMS_RESOURCE}",
+                                                          parameters.ParameterError))
+        flat_parameters.apply(base, values)
+    except parameters.ParameterError as exc:
+        return [f"fmus.{name}.parameters: FMU {name!r} ({path.name}) rejects its parameter set: {exc}"]
+    return []
 
 
 def _start_value_problems(port: Port, value) -> list[str]:

@@ -299,13 +299,13 @@ fmu = "{b}"
 
 
 @pytest.mark.parametrize("text, expected", [
-    ("[system]\nstep = 0.03\nstop_time = 1.0\n[fmus.a]\nfmu = 'x.fmu'", "not a whole number of steps"),
-    ("[system]\nstep = 0.1\nstop_time = 1.0\nordr = 'jacobi'\n[fmus.a]\nfmu = 'x.fmu'", "unknown key 'ordr'"),
-    ("[system]\nstep = 0.1\nstop_time = 1.0\norder = 'newton'\n[fmus.a]\nfmu = 'x.fmu'", "'newton' is unknown"),
+    ("[system]\nstep = 0.03\nstop_time = 1.0\n[fmus.a]\nfmu = 'x.fmu'", "system.stop_time: expected a whole number of steps of 0.03 s"),
+    ("[system]\nstep = 0.1\nstop_time = 1.0\nordr = 'jacobi'\n[fmus.a]\nfmu = 'x.fmu'", "system.ordr: expected one of the keys"),
+    ("[system]\nstep = 0.1\nstop_time = 1.0\norder = 'newton'\n[fmus.a]\nfmu = 'x.fmu'", "system.order: expected one of 'gauss-seidel', 'jacobi', found 'newton'"),
     ("[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.a]\nfmu = 'missing.fmu'", "no FMU file"),
     ("[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.a]\nfmu = 'not_ours'", "neither a .fmu file nor one of our"),
     ("[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.a]\nfmu = 'x.fmu'\n[[scenario.sources]]\nkind = 'step'\n"
-     "to = 'a.u'", "kind 'step' is unknown"),
+     "to = 'a.u'", "scenario.sources[0].kind: expected one of 'impulse', 'random', 'sine', found 'step'"),
 ])
 def test_file_level_errors(tmp_path, text, expected):
     problems = problems_of(tmp_path, text)
@@ -387,7 +387,7 @@ def test_flexsat_run_end_to_end_with_open_loop_twin(tmp_path, fmu_cache, capsys)
 def test_flexsat_run_exit_codes(tmp_path, fmus, capsys):
     bad_file = write(tmp_path, "[system]\nstep = 0.1\n", "bad.toml")
     assert main(["run", str(bad_file), "--out", str(tmp_path / "o1")]) == 2
-    assert "stop_time: missing" in capsys.readouterr().err
+    assert "system.stop_time: expected a finite number, found nothing" in capsys.readouterr().err
     failing = write(tmp_path, f"[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.bad]\nfmu = \"{fmus['mt_nan']}\"\n"
                               "parameters = { n_bad = 3 }\n", "nan.toml")
     assert main(["run", str(failing), "--out", str(tmp_path / "o2")]) == 1

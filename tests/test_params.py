@@ -45,7 +45,7 @@ def test_partial_file_takes_defaults(tmp_path):
     path = tmp_path / "sat.toml"
     path.write_text("[hub]\nmass = 50.0\n")
     p = P.load(path)
-    assert p.hub.mass == 50.0 and len(p.beams) == 2 and p.hub.radius == 0.25
+    assert p.hub.mass == 50.0 and len(p.beams) == 2 and p.beams[1].root == [0.0, -0.25, 0.0]
 
 
 @pytest.mark.parametrize("text, field", [
