@@ -216,7 +216,7 @@ def type_text(tp) -> str:
     if origin is list:
         return f"a list of {_plural(get_args(tp)[0])}"
     if origin is dict:
-        return f"a table of {_plural(get_args(tp)[1])}"
+        return "a table" if get_args(tp)[1] is Any else f"a table of {_plural(get_args(tp)[1])}"
     if dataclasses.is_dataclass(tp):
         return "a table"
     return {bool: "true or false", int: "an integer", float: "a finite number", str: "a string",
@@ -316,7 +316,10 @@ def _convert_base(tp, value, path: str, problems: list[Problem], expected: str |
             return value
     else:
         raise TypeError(f"schema: unsupported field type {tp!r} at {path}")
-    problems.append(problem(path, expected or type_text(tp), value))
+    expected = expected or type_text(tp)
+    if isinstance(value, float) and not math.isfinite(value) and expected.startswith("a number"):
+        expected = "a finite number" + expected[len("a number"):]
+    problems.append(problem(path, expected, value))
     return _INVALID
 
 

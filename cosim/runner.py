@@ -15,6 +15,7 @@ time of the `commands`, RMS and peak attitude error from the quaternion `attitud
 from __future__ import annotations
 
 import csv
+import dataclasses
 import fnmatch
 import json
 import math
@@ -27,9 +28,10 @@ from flexsat.core.params import PatchParams
 
 from flexsat.core import metrics
 from . import scenarios
+from .interrupt import InterruptGuard
 from .master import Master, RunResult
 from .recorder import Recorder, package_versions
-from .system import CheckedSystem, check_system, load_system
+from .system import CheckedSystem, SystemDescriptionError, check_system, load_system
 
 
 @dataclass
@@ -38,33 +40,62 @@ class RunOutcome:
     summary: dict
     out_dir: Path
     reference: "RunOutcome | None" = None
+    interrupted: bool = False                 # Ctrl-C: stopped after the last recorded step
 
     @property
     def ok(self) -> bool:
-        return self.result.ok and (self.reference is None or self.reference.ok)
+        return self.result.ok and not self.interrupted and (self.reference is None or self.reference.ok)
 
 
 def run_system(path, out_dir, fmu_dir=None, progress=None, reference_dir=None, twin: bool = True) -> RunOutcome:
-    """Run system file `path` into `out_dir` (see the module doc). SystemDescriptionError before anything runs."""
-    desc = load_system(path)
-    checked = check_system(desc, fmu_dir)
+    """Run system file `path` into `out_dir` (see the module doc). SystemDescriptionError before anything runs
+    (summary.json then holds status "invalid" and the problems); Ctrl-C stops after the current step."""
     out_dir = Path(out_dir)
+    try:
+        desc = load_system(path)
+        checked = check_system(desc, fmu_dir)
+    except SystemDescriptionError as exc:
+        _write_invalid_summary(out_dir, path, exc)
+        raise
     reference = None
     if twin and desc.metrics.open_loop and reference_dir is None:
         reference = run_system(desc.base_dir / desc.metrics.open_loop, out_dir / "open_loop", fmu_dir, progress,
                                twin=False)
+        if reference.interrupted:
+            raise KeyboardInterrupt
         reference_dir = reference.out_dir
     recorder = Recorder.for_ports(out_dir, checked.record, desc.n_steps + 1, run_metadata(checked))
-    result = Master(checked, recorder, progress).run()
+    with InterruptGuard() as guard:
+        result = Master(checked, recorder, guard.between_steps(progress)).run()
+    if guard.requested:
+        result = _interrupted(result, recorder)
     recorder.close(result.to_dict())
     ref_signals = load_results(reference_dir)[1] if reference_dir else None
     summary = {"system": desc.name, "file": str(desc.path), "result": result.to_dict(),
-               "metrics": run_metrics(checked, recorder, ref_signals),
+               "metrics": run_metrics(checked, recorder, ref_signals) if recorder.rows else {},
                "reference": reference.summary["result"] if reference else (
                    {"folder": str(reference_dir)} if reference_dir else None),
                "warnings": checked.warnings}
     (out_dir / "summary.json").write_text(json.dumps(json_safe(summary), indent=2))
-    return RunOutcome(result, summary, out_dir, reference)
+    return RunOutcome(result, summary, out_dir, reference, interrupted=guard.requested)
+
+
+def _interrupted(result: RunResult, recorder: Recorder) -> RunResult:
+    """The result of a run stopped by Ctrl-C after its last recorded step."""
+    t = float(recorder.time[-1]) if recorder.rows else result.time
+    return dataclasses.replace(result, status="interrupted", steps=max(recorder.rows - 1, 0), time=t, failure=None,
+                               notes=result.notes + [f"interrupted at t = {t:.6g} s"])
+
+
+def _write_invalid_summary(out_dir: Path, path, exc: SystemDescriptionError) -> None:
+    """summary.json of a system that failed its checks: why nothing ran (if `out_dir` can be written)."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "summary.json").write_text(json.dumps({
+            "system": Path(path).stem, "file": str(path),
+            "result": {"status": "invalid", "steps": 0, "message": str(exc), "problems": exc.problems}}, indent=2))
+    except OSError:
+        pass
 
 
 def run_metadata(checked: CheckedSystem) -> dict:

@@ -49,7 +49,7 @@ def build_source(index: int, spec, run: RunContext):
     if not isinstance(spec, dict):
         raise ConfigError("", [problem(where, "a table", spec)])
     kind = spec.get("kind")
-    if kind not in KINDS:
+    if not isinstance(kind, str) or kind not in KINDS:
         raise ConfigError("", [problem(f"{where}.kind", one_of(sorted(KINDS), kind),
                                        kind if "kind" in spec else None, None if "kind" in spec else "nothing")])
     cls = KINDS[kind]

@@ -478,7 +478,7 @@ def test_flexsat_run_exit_codes(tmp_path, fmus, capsys):
     assert "system.stop_time: expected a finite number, found nothing" in capsys.readouterr().err
     failing = write(tmp_path, f"[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.bad]\nfmu = \"{fmus['mt_nan']}\"\n"
                               "parameters = { n_bad = 3 }\n", "nan.toml")
-    assert main(["run", str(failing), "--out", str(tmp_path / "o2")]) == 1
+    assert main(["run", str(failing), "--out", str(tmp_path / "o2")]) == 3     # could not complete
     err = capsys.readouterr().err
     assert "step 3" in err and "'bad'" in err and "'y'" in err
     assert json.loads((tmp_path / "o2" / "summary.json").read_text())["result"]["steps"] == 2

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from flexsat.app import exit_codes
 from flexsat.fmus.build import FMUBuildError, build_fmu, fmu_names
 
 from .common import add_config_argument, load_params
@@ -21,13 +22,14 @@ def run(args) -> int:
     names = args.only or fmu_names()
     unknown = [n for n in names if n not in fmu_names()]
     if unknown:
-        raise ValueError(f"unknown FMU {unknown[0]!r}; known: {', '.join(fmu_names())}")
+        raise exit_codes.UsageError(f"--only {unknown[0]}: unknown FMU; known: {', '.join(fmu_names())}")
     params = load_params(args.config)
+    out = exit_codes.output_dir(args.out)
     failed = 0
     for name in names:
         try:
-            print(f"{name}: {build_fmu(name, args.out, params)}")
+            print(f"{name}: {build_fmu(name, out, params)}")
         except FMUBuildError as exc:
             print(f"{name}: error: {exc}", file=sys.stderr)
             failed += 1
-    return 1 if failed else 0
+    return exit_codes.INCOMPLETE if failed else exit_codes.OK

@@ -2,8 +2,7 @@
 (cosim/validation.py) into DIR, prints the headline table, the verdict and where the report is."""
 from __future__ import annotations
 
-from pathlib import Path
-
+from flexsat.app import exit_codes
 from flexsat.app.validation import Validation
 from flexsat.app.validation_config import ValidationConfig
 from .validate import summary_lines
@@ -16,7 +15,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    out = Path(args.out)
+    out = exit_codes.output_dir(args.out)
     print("flexsat demo: the paper's satellite (Table I), ROM and Exudyn truth plant as FMUs, PD, NMPC and "
           "NARX-NND designed (NARX: trained) on the ROM, the paper's disturbances, through the co-simulation "
           "master ...", flush=True)

@@ -17,6 +17,8 @@ from flexsat.controllers.narx.lm import LMSettings
 from flexsat.controllers.narx.model import NARXConfig, NARXModel
 from flexsat.controllers.narx.training import TrainSettings, train
 
+from flexsat.app import exit_codes
+
 from .common import ProgressBar, add_config_argument, format_table, load_params
 
 
@@ -57,6 +59,7 @@ def register(sub) -> None:
 
 
 def run_collect(args) -> int:
+    exit_codes.output_file(args.out)
     params = load_params(args.config)
     values = {f.name: getattr(args, f.name) for f in fields(CollectSettings) if hasattr(args, f.name)}
     settings = CollectSettings(**values, sensor_noise=not args.no_noise)
@@ -67,6 +70,7 @@ def run_collect(args) -> int:
 
 
 def run_train(args) -> int:
+    exit_codes.output_file(args.out)
     data = load_dataset(args.data)
     tr, va, _ = split(data)
     config = NARXConfig(output_lags=args.output_lags, input_lags=args.input_lags, hidden=args.hidden,

@@ -1,13 +1,16 @@
 """`flexsat run SYSTEM.toml --out DIR`: co-simulate a system file (docs/cosim.md).
 
-Checks the system before anything runs (exit 2 with every problem listed), runs it with a progress bar on a
-terminal, prints a summary table and writes DIR/results.csv, DIR/results.mat and DIR/summary.json. Exit code
-0 when the run (and its open-loop twin) completed, 1 when it failed (results up to the failing step are kept).
+Checks the options and the system before anything runs (exit 2 with every problem listed), runs it with a
+progress bar on a terminal, prints a summary table and writes DIR/results.csv, DIR/results.mat and
+DIR/summary.json. Exit code (app/exit_codes.py) 0 when the run (and its open-loop twin) completed, 3 when it
+could not complete (results up to the failing step are kept), 130 when interrupted (Ctrl-C: stops after the
+current step, rows so far kept).
 """
 from __future__ import annotations
 
 import sys
 
+from flexsat.app import exit_codes
 from flexsat.cosim.runner import run_system
 from .common import ProgressBar, format_table
 
@@ -45,9 +48,12 @@ def summary_rows(summary: dict) -> list[list]:
 
 
 def run(args) -> int:
+    out = exit_codes.output_dir(args.out)
+    if args.reference is not None:
+        exit_codes.input_folder(args.reference, "--reference", "results.csv")
     bar = ProgressBar(f"flexsat run {args.system}")
     try:
-        outcome = run_system(args.system, args.out, fmu_dir=args.fmu_cache, progress=bar,
+        outcome = run_system(args.system, out, fmu_dir=args.fmu_cache, progress=bar,
                              reference_dir=args.reference)
     finally:
         bar.close()
@@ -65,6 +71,10 @@ def run(args) -> int:
         print(format_table(["metric", "value"], rows))
     print(f"results: {outcome.out_dir / 'results.csv'}, {outcome.out_dir / 'results.mat'}, "
           f"{outcome.out_dir / 'summary.json'}")
+    if outcome.interrupted:
+        print(f"flexsat run: interrupted at t = {result.time:.6g} s; {result.steps + 1} rows kept in "
+              f"{outcome.out_dir / 'results.csv'}", file=sys.stderr)
+        return exit_codes.INTERRUPTED
     if not result.ok:
         print(f"flexsat run: failed at {result.message}", file=sys.stderr)
-    return 0 if outcome.ok else 1
+    return exit_codes.OK if outcome.ok else exit_codes.INCOMPLETE

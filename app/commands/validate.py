@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from flexsat.app import exit_codes
 from flexsat.app.validation import Validation
 from flexsat.app.validation_config import load_config
 from .common import format_table
@@ -37,8 +38,8 @@ def summary_lines(report, metrics: dict, out: Path) -> str:
 
 
 def run(args) -> int:
-    config = load_config(args.config)
-    out = Path(args.out)
+    config = load_config(args.config)         # the whole configuration, before the first run
+    out = exit_codes.output_dir(args.out)
     report, metrics = Validation(config.reduced() if args.reduced else config, out).execute()
     print(summary_lines(report, metrics, out))
-    return 0 if report.passed else 1
+    return exit_codes.OK if report.passed else exit_codes.CHECK_FAILED
