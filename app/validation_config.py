@@ -11,7 +11,8 @@ naming the file:
     step = 0.01                      # communication step = controller sample time [s]
     open_loop_duration = 4.0         # [s]
     closed_loop_duration = 4.0       # [s]
-    controllers = ["pd", "nmpc", "narx"]   # of "pd", "nmpc", "narx" (NARX-NND: trained on the ROM first)
+    controllers = ["pd", "nmpc", "narx"]   # registered controllers (flexsat.fmus.registry; NARX-NND: trained on
+                                           # the ROM first)
     seed = 1                         # sensor noise and random disturbances
     validity_amplitudes = [5.0, 20.0, 50.0, 100.0, 200.0, 400.0]   # [N] impulses for the ROM's validity limit
     settling_fraction = 0.1          # settling band as a fraction of the open-loop peak tip deflection
@@ -33,8 +34,8 @@ from typing import Annotated
 from flexsat.core import params as parameters
 from flexsat.core import schema
 from flexsat.core.schema import POSITIVE, Checked, Choice, Length, Range
+from flexsat.fmus import registry
 
-KNOWN_CONTROLLERS = ("pd", "nmpc", "narx")
 KNOWN_SCENARIOS = ("impulse", "sine", "random")
 
 
@@ -72,7 +73,7 @@ class ValidationConfig(_Config):
     step: Positive = 0.01
     open_loop_duration: Positive = 4.0
     closed_loop_duration: Positive = 4.0
-    controllers: list[Annotated[str, Choice(KNOWN_CONTROLLERS)]] = field(
+    controllers: list[Annotated[str, Choice(lambda: list(registry.controllers()))]] = field(
         default_factory=lambda: ["pd", "nmpc", "narx"])
     seed: Annotated[int, Range(0)] = 1
     amplitudes: dict[str, Annotated[list[Positive], Length(2)]] = field(default_factory=lambda: {

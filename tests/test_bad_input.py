@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from flexsat.app import exit_codes
-from flexsat.app.cli import build_parser, main
+from flexsat.app.cli import COMMANDS, build_parser, main
 from flexsat.app.validation_config import ConfigError, load_config
 from flexsat.core import params as P
 from flexsat.cosim.system import SystemDescriptionError, check_system, parse_system
@@ -158,10 +158,13 @@ def test_exit_codes_failed_run_and_help(tmp_path, fmus, capsys):
                               "parameters = { n_bad = 3 }\n", "nan.toml")
     assert main(["run", str(failing), "--out", str(tmp_path / "o")]) == exit_codes.INCOMPLETE
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["result"]["status"] == "failed"
-    parser = build_parser()
-    commands = parser._subparsers._group_actions[0].choices
-    for name, sub in [("flexsat", parser)] + list(commands.items()):
-        assert exit_codes.EPILOG in " ".join(sub.format_help().split()), name
+    epilog = " ".join(exit_codes.EPILOG.split())
+    assert epilog in " ".join(build_parser([]).format_help().split())
+    for name in COMMANDS:
+        sub = build_parser([name])._subparsers._group_actions[0].choices[name]
+        assert epilog in " ".join(sub.format_help().split()), name
+    narx = build_parser(["narx"])._subparsers._group_actions[0].choices["narx"]
+    assert epilog in " ".join(narx._subparsers._group_actions[0].choices["train"].format_help().split())
 
 
 def test_sigint_during_a_run_stops_between_steps_and_keeps_the_rows(tmp_path, fmus):

@@ -192,8 +192,8 @@ class _NoRun:
 @fuzz(12)
 @given(data=st.one_of(mutated("validation"), broken_toml("validation")))
 def test_cli_validate_with_mutated_configurations_exits_0_or_2(tmp_path_factory, capsys, monkeypatch, data):
-    import flexsat.app.commands.validate as validate
-    monkeypatch.setattr(validate, "Validation", _NoRun)
+    import flexsat.app.validation as validation
+    monkeypatch.setattr(validation, "Validation", _NoRun)
     folder = tmp_path_factory.mktemp("cliv", numbered=True)
     path = _write(folder, data, "v.toml")
     try:
