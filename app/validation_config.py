@@ -39,6 +39,10 @@ from flexsat.fmus import registry
 KNOWN_SCENARIOS = ("impulse", "sine", "random")
 
 
+def _registered_controllers() -> list[str]:
+    return list(registry.controllers())
+
+
 class ConfigError(schema.ConfigError):
     """A validation configuration is malformed; the message names the file and the key."""
 
@@ -73,7 +77,7 @@ class ValidationConfig(_Config):
     step: Positive = 0.01
     open_loop_duration: Positive = 4.0
     closed_loop_duration: Positive = 4.0
-    controllers: list[Annotated[str, Choice(lambda: list(registry.controllers()))]] = field(
+    controllers: list[Annotated[str, Choice(_registered_controllers)]] = field(
         default_factory=lambda: ["pd", "nmpc", "narx"])
     seed: Annotated[int, Range(0)] = 1
     amplitudes: dict[str, Annotated[list[Positive], Length(2)]] = field(default_factory=lambda: {

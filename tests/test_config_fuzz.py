@@ -185,7 +185,7 @@ def test_cli_modes_with_mutated_parameter_files_exits_0_or_2(tmp_path_factory, c
 class _NoRun:
     """Stands in for the validation runs: the CLI path up to the first run is what is tested here."""
 
-    def __init__(self, config, out):
+    def __init__(self, config, out, **options):
         raise SystemExit(exit_codes.OK)
 
 
