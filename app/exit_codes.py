@@ -54,6 +54,14 @@ def output_file(path: str | Path, option: str = "--out") -> Path:
     return path
 
 
+def input_file(path: str | Path, option: str) -> Path:
+    """An existing file; UsageError naming `option` if not."""
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"{option} {path}: no such file")
+    return path
+
+
 def input_folder(path: str | Path, option: str, needs: str) -> Path:
     """An existing folder holding file `needs`; UsageError naming `option` if not."""
     path = Path(path)

@@ -100,4 +100,4 @@ def apply(p: parameters.SatelliteParams, values: dict[str, float]) -> parameters
         return parameters.from_dict(data)
     except parameters.ParameterError as exc:
         changed = ", ".join(f"{n} = {v!r}" for n, v in values.items())
-        raise parameters.ParameterError(f"{exc} (after setting {changed})") from None
+        raise parameters.ParameterError(f"after setting {changed}", exc.items) from None

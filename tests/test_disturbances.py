@@ -32,3 +32,48 @@ def test_unknown_port_is_named():
 def test_bandwidth_above_nyquist_is_rejected():
     with pytest.raises(ValueError, match="Nyquist"):
         RandomVibration("beam1.force1", bandwidth=80.0, sample_time=0.01)
+
+
+def test_random_vibration_blocks_join_and_any_block_can_be_made_alone():
+    """Sequential and random access give the same samples, across a block boundary, and the band limit holds
+    across it (no step at the join)."""
+    a = RandomVibration("beam1.force1", std=0.1, bandwidth=5.0, seed=9)
+    b = RandomVibration("beam1.force1", std=0.1, bandwidth=5.0, seed=9)
+    n = a.block_size
+    ks = range(n - 2000, n + 2000)
+    x = np.array([a.value(k * 0.01) for k in ks])
+    assert [b.value(k * 0.01) for k in reversed(ks)] == list(x[::-1])
+    f, psd = welch(x, fs=100.0, nperseg=1024)
+    assert psd[f > 6].max() < 1e-4 * psd[f < 4].mean()
+    assert RandomVibration("p", seed=9, duration=1.0).value(1.5) == 0.0
+
+
+def test_a_kind_is_declared_once_and_a_system_file_finds_it():
+    """A toy kind registered here is a scenario kind with its schema, with no other edit."""
+    from dataclasses import dataclass
+    from typing import Annotated
+
+    from flexsat.core.schema import POSITIVE
+    from flexsat.cosim.system import SystemDescriptionError, parse_system
+    from flexsat.plant import disturbances as D
+
+    @D.register
+    @dataclass
+    class Ramp(D.Disturbance):
+        kind = "ramp"
+        slope: Annotated[float, POSITIVE] = 1.0            # [N/s]
+
+        def value(self, t: float) -> float:
+            return self.slope * t
+
+    try:
+        text = "[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.a]\nfmu = 'x.fmu'\n[[scenario.sources]]\n" \
+               "kind = 'ramp'\nto = 'a.u'\nslope = {}\n"
+        (source,) = parse_system(text.format(2.0)).sources
+        assert isinstance(source, Ramp) and source.port == "a.u" and source.value(0.5) == 1.0
+        with pytest.raises(SystemDescriptionError, match=r"scenario\.sources\[0\]\.slope: expected a number > 0"):
+            parse_system(text.format(-2.0))
+        with pytest.raises(ValueError, match="declared twice"):
+            D.register(Ramp)
+    finally:
+        del D.KINDS["ramp"]
