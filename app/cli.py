@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{name}: interrupted", file=sys.stderr)
         return exit_codes.INTERRUPTED
-    except (ConfigError, exit_codes.UsageError) as exc:
+    except (ConfigError, exit_codes.UsageError, FileNotFoundError) as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
         return exit_codes.USAGE
     except (ValueError, KeyError, OSError, RuntimeError) as exc:

@@ -3,8 +3,9 @@
     0    success: the command did what it was asked, every check passed
     1    a check failed: the command ran to its end, but a verdict is negative (`validate`: a fidelity check)
     2    usage or configuration error, found before anything ran: a bad option (`--out` an existing file,
-         `--reference` a folder without results), a configuration, parameter or system file that breaks its
-         schema or the coupling checks; the message names the file, the field or the option
+         `--reference` a folder without results), an input file that does not exist, a configuration,
+         parameter or system file that breaks its schema or the coupling checks; the message names the
+         file, the field or the option
     3    a run that could not complete: an FMU failed or refused a step, a build failed; the results up to
          the failure are kept and summary.json (for `run`) says why
     130  interrupted (SIGINT, Ctrl-C): the rows so far are kept, the message says at which time
@@ -51,14 +52,6 @@ def output_file(path: str | Path, option: str = "--out") -> Path:
     output_dir(path.parent if str(path.parent) else ".", f"{option} {path}: its folder")
     if path.exists() and not os.access(path, os.W_OK):
         raise UsageError(f"{option} {path}: the file is not writable")
-    return path
-
-
-def input_file(path: str | Path, option: str) -> Path:
-    """An existing file; UsageError naming `option` if not."""
-    path = Path(path)
-    if not path.is_file():
-        raise UsageError(f"{option} {path}: no such file")
     return path
 
 

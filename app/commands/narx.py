@@ -80,7 +80,7 @@ def run_train(args) -> int:
     from flexsat.controllers.narx.training import TrainSettings, train
 
     exit_codes.output_file(args.out)
-    data = load_dataset(exit_codes.input_file(args.data, "--data"))
+    data = load_dataset(args.data)
     tr, va, _ = split(data)
     config = NARXConfig(output_lags=args.output_lags, input_lags=args.input_lags, hidden=args.hidden,
                         activation=args.activation, seed=args.seed)
@@ -102,8 +102,8 @@ def run_evaluate(args) -> int:
     from flexsat.controllers.narx.data import load_dataset, split
     from flexsat.controllers.narx.model import NARXModel
 
-    model = NARXModel.load(exit_codes.input_file(args.model, "--model"))
-    _, _, test = split(load_dataset(exit_codes.input_file(args.data, "--data")))
+    model = NARXModel.load(args.model)
+    _, _, test = split(load_dataset(args.data))
     result = model.evaluate(test)
     if args.json:
         print(json.dumps(result, indent=2))
