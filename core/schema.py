@@ -98,10 +98,6 @@ class ConfigError(ValueError):
             text = f"{self.source}: {len(self.problems)} problems in the {self.what}:\n{lines}"
         super().__init__(text)
 
-    def within(self, source: str | Path, prefix: str = "") -> "ConfigError":
-        """The same problems, re-rooted at field `prefix` of file `source`, as this error's class."""
-        return type(self)(source, [p.under(prefix) for p in self.items])
-
 
 # --- constraints ------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -242,11 +238,6 @@ def _fields(cls) -> list[tuple[str, str, Any, bool]]:
             required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
             out.append((f.name, f.metadata.get("key", f.name), hints[f.name], required))
     return out
-
-
-def keys(cls) -> list[str]:
-    """The TOML keys of schema `cls`."""
-    return [key for _, key, _, _ in _fields(cls)]
 
 
 # --- conversion -------------------------------------------------------------------------------------------
@@ -435,9 +426,3 @@ def parse_toml(text: str, source: str | Path, error: type[ConfigError] = ConfigE
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise error(source, [Problem("", f"not valid TOML: {exc}")]) from None
-
-
-def load(cls, path: str | Path, what: str = "file"):
-    """Schema `cls` from a TOML file (see `build`)."""
-    error = getattr(cls, "error", ConfigError)
-    return build(cls, read_toml(path, error, what), path)

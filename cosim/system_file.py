@@ -29,9 +29,6 @@ from flexsat.core.schema import POSITIVE, Checked, ConfigError, Length, Problem,
 
 from . import scenarios
 
-ORDERS = ("gauss-seidel", "jacobi")
-
-
 class SystemDescriptionError(ConfigError):
     """The system description is wrong; `problems` lists every problem found, each naming its culprit."""
 

@@ -1,7 +1,6 @@
 """Bad input gets a clear error naming the culprit and the documented exit code (docs/cosim.md, "Bad input"):
 one test per row of that table."""
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -16,7 +15,7 @@ from flexsat.app import exit_codes
 from flexsat.app.cli import COMMANDS, build_parser, main
 from flexsat.app.validation_config import ConfigError, load_config
 from flexsat.core import params as P
-from flexsat.cosim.system import SystemDescriptionError, check_system, parse_system
+from flexsat.cosim.system import SystemDescriptionError, parse_system
 from master_fmus import build_test_fmus
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -105,7 +105,7 @@ def test_a_toy_controller_is_found_by_build_fmus_run_and_validate(toy, tmp_path,
 
 
 def test_an_unregistered_controller_is_refused_by_name():
-    with pytest.raises(ConfigError, match="unknown controller 'toy'"):
+    with pytest.raises(ConfigError, match=r"controllers\[0\]: expected one of 'pd', .*found 'toy'"):
         config_from_dict({"controllers": ["toy"]})
 
 
