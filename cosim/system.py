@@ -5,9 +5,10 @@ coupling: unknown FMU or port, causality or type mismatch, an input driven twice
 without a start value, an algebraic loop (a cycle of connections and direct feedthrough, from the outputs'
 `dependencies` in the model structure; an output without that attribute depends on every input, as FMI defines
 it; `feedthrough = "none"` declares an FMU whose outputs change only in doStep), rollback on an FMU that cannot
-get/set its state, and, for our FMUs, parameter overrides that the parameter set rejects (a negative beam
-thickness is named with its rule here, before the first step). All problems are collected and raised together
-in one SystemDescriptionError.
+get/set its state; what the FMUs themselves allow (cosim/capabilities.py: a co-simulation interface, a binary
+for this platform, scalar ports, integer ranges, step halving); and, for our FMUs, parameter overrides that the
+parameter set rejects (a negative beam thickness is named with its rule here, before the first step). All
+problems are collected and raised together in one SystemDescriptionError.
 """
 from __future__ import annotations
 
@@ -137,11 +138,19 @@ class _Coupling:
         for name, spec in self.desc.fmus.items():
             ports = [(var, value, self.lookup(f"{name}.{var}", f"fmus.{name}.parameters"))
                      for var, value in spec.parameters.items()]
-            found = [p for _, value, port in ports if port is not None for p in _start_value_problems(port, value)]
+            found = [p for _, value, port in ports if port is not None
+                     for p in _start_value_problems(port, value) + self._integer_problems(name, port, value)]
             self.problems += found
             flat = {var: value for var, value, port in ports if port is not None and var.startswith("params.")}
             if flat and not found:
                 self.problems += _parameter_set_problems(name, self.paths[name], flat)
+
+    def _integer_problems(self, name: str, port: Port, value) -> list[str]:
+        """An integer start value that does not fit the variable's FMI type (Int32, UInt64, ...)."""
+        if port.category != "integer" or not isinstance(value, int) or isinstance(value, bool):
+            return []
+        problem = capabilities.integer_value_problem(port.variable, value, self.mds[name])
+        return [f"fmus.{name}.parameters: {problem}"] if problem else []
 
     def check_connections(self) -> None:
         for k, (src, dst) in enumerate(self.desc.connections):
