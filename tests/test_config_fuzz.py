@@ -81,8 +81,10 @@ def mutated(draw, kind: str):
         elif op == "unknown" and isinstance(value, dict):
             value[draw(st.text(min_size=1, max_size=8))] = draw(ODD_VALUES)
         elif op == "number" and isinstance(value, (int, float)) and not isinstance(value, bool):
-            factor = draw(st.sampled_from([-1.0, 0.0, 1e-12, 1e9, -1e300, 0.5]))
-            parent[key] = value * factor if isinstance(value, float) else int(value * factor) - 1
+            if isinstance(value, float):
+                parent[key] = value * draw(st.sampled_from([-1.0, 0.0, 1e-12, 1e9, -1e300, 0.5]))
+            else:
+                parent[key] = value * draw(st.sampled_from([-1, 0, 10**9, -10**18])) - 1
         else:
             parent[key] = draw(ODD_VALUES)
     return data
