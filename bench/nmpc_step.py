@@ -76,8 +76,8 @@ def main(duration: float = 1.0) -> None:
     z = np.ones(m.n_z)
     dm = m.discrete(z, np.zeros(3))
     y0 = np.r_[np.zeros(m.n_pzt), 1.0, np.zeros(6)]
-    for label, fun in (("CoupledROM.linearize (closed form)", lambda: m.rom.linearize(m.full_state(z), np.zeros(9))),
-                       ("CoupledROM.jacobians (central diff.)", lambda: m.rom.jacobians(m.full_state(z), np.zeros(9))),
+    for label, fun in (("CoupledROM.linearize (closed form)", lambda: m.design.linearize(m.full_state(z), np.zeros(9))),
+                       ("CoupledROM.jacobians (central diff.)", lambda: m.design.jacobians(m.full_state(z), np.zeros(9))),
                        ("ControlModel.discrete (lin. + ZOH)", lambda: m.discrete(z, np.zeros(3))),
                        ("NMPCController.condense (LTI)", lambda: ctrl.condense([dm] * ctrl.settings.prediction_horizon)),
                        ("KalmanEstimator.update", lambda: ctrl.estimator.update(y0))):

@@ -1,4 +1,5 @@
-"""Kalman filter on the coupled ROM: the controller's view of the satellite from its measurements only.
+"""Kalman filter on a design model (the coupled ROM by default): the controller's view of the satellite from its
+measurements only. Uses only the design-model interface (flexsat.core.design_model), through ControlModel.
 
 Estimator state: the scaled control state of controllers/control_model.py,
 z = S^-1 [theta (3), W (n_q), omega (3), dW/dt (n_q)] (minimal attitude error instead of the quaternion; hub
@@ -6,7 +7,7 @@ position and velocity dropped, wheel momentum known from the commands: h_w(k+1) 
 
 Measurements (never the modal coordinates): y = [PZT sensor voltages (n_pzt), theta_m (3), omega_m (3)] with
 theta_m = 2 sign(q0) q_vec of the measured quaternion, so y = C z + D u_held + noise, C exact and constant, D the
-PZT sensors' quasi-static feedthrough of the truncated modes (the ROM's residual flexibility; without it the
+PZT sensors' quasi-static feedthrough of the truncated modes (the design model's residual flexibility; without it the
 collocated patches' own voltage reads as modal motion and the loop chatters on the truth plant, docs/nmpc.md),
 u_held the command of the previous sample, R = diag(sigma_pzt^2, sigma_att^2, sigma_rate^2) from params.sensors.
 
@@ -15,7 +16,7 @@ Time-varying (extended) Kalman filter, discrete time, one sample dt:
     update    K = P C^T (C P C^T + R)^-1,  z+ = z- + K (y - C z- - D u_held),  P+ = (I - K C) P- (I - K C)^T + K R K^T
     predict   z- = Ad z+ + Bd u + cd,      P- = Ad P+ Ad^T + Q
 
-with (Ad, Bd, cd) the ZOH discretisation of the ROM linearised at the posterior estimate z+ (the same model the
+with (Ad, Bd, cd) the ZOH discretisation of the design model linearised at the posterior estimate z+ (the same model the
 NMPC uses at that sample, so one linearisation serves both). Process noise, the tuning parameters:
 
     Q = G diag(sigma_force^2 (point-force ports), sigma_load^2 (distributed loads), sigma_torque^2 (hub)) G^T
@@ -31,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexsat.plant.rom import discretize
+from flexsat.core.design_model import zero_order_hold
 
 from .control_model import ControlModel, DiscreteModel
 
@@ -54,18 +55,18 @@ class KalmanEstimator:
         self.model = model
         self.tuning = tuning or EstimatorTuning()
         t, m = self.tuning, model
-        rom = m.rom
+        design = m.design
         for name in ("force_std", "load_std", "torque_std", "accel_std", "initial_std"):
             if not getattr(t, name) >= 0:
                 raise ValueError(f"EstimatorTuning.{name}: must be >= 0, got {getattr(t, name)}")
         A, _, _ = m.continuous(np.zeros(m.n_z), np.zeros(3))
-        _, E = rom.input_matrices(rom.initial_state())
-        E_z = E[m._rom_rows] / m.state_scale[3:, None]
-        E_s = np.vstack([np.zeros((3, rom.n_d)), E_z])
-        _, G = discretize(A, E_s, m.dt)
-        sig = np.full(rom.n_d, t.torque_std)              # disturbance-port order (plant/ports.py)
-        sig[rom.force_ports] = t.force_std
-        sig[rom.load_ports] = t.load_std
+        E = design.linearize(m.full_state(np.zeros(m.n_z)), np.zeros(m.n_u))[3]     # df/dd at rest
+        E_z = E[m._design_rows] / m.state_scale[3:, None]
+        E_s = np.vstack([np.zeros((3, design.n_d)), E_z])
+        _, G = zero_order_hold(A, E_s, m.dt)
+        sig = np.full(design.n_d, t.torque_std)           # disturbance-port order (core/ports.py)
+        sig[design.force_ports] = t.force_std
+        sig[design.load_ports] = t.load_std
         accel = np.zeros(m.n_z)
         accel[m.rate] = t.accel_std * m.dt / m.state_scale[m.rate]
         accel[m.modal_rate] = t.accel_std * m.dt / m.state_scale[m.modal_rate]

@@ -2,8 +2,8 @@
 
 At each sample k (dt = 0.01 s):
 1. Kalman update with the measurements (controllers/estimator.py) -> scaled state estimate z_k.
-2. Linearise the nonlinear coupled ROM at z_k and discretise with a ZOH (controllers/control_model.py,
-   plant.rom.CoupledROM.linearize): z(j+1) = Ad z(j) + Bd u(j) + cd (Eq. 22-24, with the affine term of a
+2. Linearise the design model (the nonlinear coupled ROM unless another DesignModel is given) at z_k and
+   discretise with a ZOH (controllers/control_model.py, DesignModel.linearize): z(j+1) = Ad z(j) + Bd u(j) + cd (Eq. 22-24, with the affine term of a
    linearisation away from equilibrium). The linearisation and its condensed QP (H, F, g0) are reused while
    the estimate stays within `relinearize_tol` (scaled units, max norm; default 2) of the last linearisation
    point: the affine model's error there is second order in the distance (0: every sample, the paper's scheme).
@@ -35,7 +35,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
+from flexsat.core.design_model import DesignModel
 from flexsat.core.params import SatelliteParams
+from flexsat.plant.rom import CoupledROM
 
 from .base import Controller
 from .control_model import ControlModel, DiscreteModel
@@ -71,18 +73,27 @@ class NMPCSettings:
 
 
 class NMPCController(Controller):
-    """LTV-MPC with a Kalman filter, on the measurement ports only (see module docstring)."""
+    """LTV-MPC with a Kalman filter, on the measurement ports only (see module docstring).
+
+    Args:
+        params: the satellite (ports, input limits, sensor noise).
+        settings: horizons, weights, solver, linearisation policy.
+        sample_time: dt [s].
+        design_model: the model it is designed on (flexsat.core.design_model.DesignModel); default the coupled
+            ROM of `params` (plant/rom.py).
+    """
 
     _state_attributes = ("_command", "_plan", "_multipliers", "_shifted", "_model", "_qp", "stats",
                          "estimator")
 
-    def __init__(self, params: SatelliteParams, settings: NMPCSettings | None = None, sample_time: float = 0.01):
+    def __init__(self, params: SatelliteParams, settings: NMPCSettings | None = None, sample_time: float = 0.01,
+                 design_model: DesignModel | None = None):
         super().__init__(params, sample_time)
         self.settings = s = settings or NMPCSettings()
         if not 1 <= s.control_horizon <= s.prediction_horizon:
             raise ValueError(f"NMPCSettings: need 1 <= control_horizon ({s.control_horizon}) <= "
                              f"prediction_horizon ({s.prediction_horizon})")
-        self.model = m = ControlModel(params, sample_time)
+        self.model = m = ControlModel(design_model or CoupledROM(params), params, sample_time)
         self.n_u = m.n_u
         self.n_x = s.control_horizon * m.n_u
         self.lb = np.tile(m.input_min / m.input_scale, s.control_horizon)

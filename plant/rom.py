@@ -44,6 +44,7 @@ from scipy.linalg import eigh, expm
 from . import pzt
 from .kinematics import quaternion_rate, rotation_matrix, skew
 from .modes import CantileverModes, modal_damping_ratios
+from flexsat.core.design_model import DesignModel
 from flexsat.core.params import SatelliteParams
 
 
@@ -113,8 +114,9 @@ class StateLayout:
         return slice(7 + self.n_q, 13 + 2 * self.n_q)
 
 
-class CoupledROM:
-    """Nonlinear coupled hub-beam model built from a `SatelliteParams`.
+class CoupledROM(DesignModel):
+    """Nonlinear coupled hub-beam model built from a `SatelliteParams`; the controllers' design model
+    (flexsat.core.design_model.DesignModel).
 
     Main methods: `dynamics(x, u, d)` (dx/dt), `linearize` (f and its exact Jacobians), `jacobians` (the same
     by central differences, an independent check), `integrate`, `sensor_voltages`, `tip_deflections`, `energy`,
@@ -565,12 +567,3 @@ def _phi_functions(Z: np.ndarray):
     e = expm(aug)
     return tuple(e[:n, k * n:(k + 1) * n] for k in range(4))
 
-
-def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation: Ad = exp(A dt), Bd = int_0^dt exp(A s) ds B."""
-    n, m = B.shape
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n] = A
-    aug[:n, n:] = B
-    e = expm(aug * dt)
-    return e[:n, :n], e[:n, n:]

@@ -1,4 +1,6 @@
 """Kalman estimator, QP solver paths and the LTV-MPC ("NMPC") controller on the coupled ROM."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
@@ -9,18 +11,50 @@ from flexsat.controllers.estimator import KalmanEstimator
 from flexsat.controllers.nmpc import NMPCController, NMPCSettings, NMPCWeights
 from flexsat.controllers.pd import PDController
 from flexsat.controllers.qp import QPResult, kkt_residual, make_solver
+from flexsat.core.design_model import DesignModel, DesignStateLayout
 from flexsat.controllers.tuning import SWEPT_BEST_PD as BEST_PD
 from flexsat.controllers.tuning import pd_gain_sweep, run_impulse, tip_rms
 from flexsat.core import metrics
+from flexsat.plant.rom import CoupledROM
 from flexsat.plant.rom_plant import ROMPlant
 
+
+
+# --- design-model interface ------------------------------------------------------------------------------
+class _InterfaceOnly:
+    """Exposes exactly the members of DesignModel of a wrapped model and nothing else."""
+
+    def __init__(self, model):
+        for name in DesignModel.__annotations__:
+            setattr(self, name, getattr(model, name))
+        self.linearize = model.linearize
+
+
+def test_the_rom_implements_the_design_model_interface(params):
+    assert isinstance(CoupledROM(params), DesignModel)
+    assert isinstance(CoupledROM(params).layout, DesignStateLayout)
+    assert not isinstance(object(), DesignModel)
+
+
+def test_controllers_use_only_the_design_model_interface(params):
+    """The NMPC (with its Kalman filter) designed on a model that has the interface's members only gives the same
+    commands, bit for bit, as the one designed on the ROM itself: nothing else of CoupledROM is used."""
+    runs = []
+    for design in (None, _InterfaceOnly(CoupledROM(params))):
+        ctrl = NMPCController(params, design_model=design)
+        runs.append(run_impulse(params, ctrl, 0.2).commands)
+    assert np.abs(runs[0]).max() > 1.0
+    np.testing.assert_array_equal(runs[0], runs[1])
+    for module in ("control_model", "estimator"):
+        source = (Path(__file__).parent.parent / "controllers" / f"{module}.py").read_text()
+        assert "flexsat.plant.rom" not in source and "CoupledROM" not in source, module
 
 
 # --- estimator -------------------------------------------------------------------------------------------
 def test_estimator_converges_from_a_wrong_initial_state(params):
     """Plant deflected (tip ~2 cm, all modes), filter starts at rest; PZT excitation keeps all modes moving."""
-    model = ControlModel(params)
-    rom = model.rom
+    model = ControlModel(CoupledROM(params), params)
+    rom = model.design
     x0 = rom.initial_state(modal=[0.012, 0.002, 4e-4, -0.01, 1e-3, -3e-4], rate=[0.01, 0.0, 0.0])
     x0[rom.layout.modal_rate] = [0.15, -0.05, 0.02, 0.1, 0.04, -0.02]
     plant = ROMPlant(params, initial_state=x0, seed=3)
@@ -52,7 +86,7 @@ def test_estimator_converges_from_a_wrong_initial_state(params):
 
 def test_estimator_covariance_converges_to_steady_state_kalman_filter(params):
     """With the model frozen at rest the time-varying filter's prior covariance tends to the DARE solution."""
-    model = ControlModel(params)
+    model = ControlModel(CoupledROM(params), params)
     est = KalmanEstimator(model)
     dm = model.discrete(np.zeros(model.n_z), np.zeros(3))
     y0 = np.r_[np.zeros(model.n_pzt), 1.0, np.zeros(6)]
@@ -143,7 +177,7 @@ class _FailingSolver:
 
 def test_failed_solves_fall_back_and_never_stop_the_loop(params):
     ctrl = NMPCController(params)
-    plant = ROMPlant(params, initial_state=ctrl.model.rom.initial_state(modal=[0.02, 0, 0, 0.01, 0, 0]), seed=0)
+    plant = ROMPlant(params, initial_state=ctrl.model.design.initial_state(modal=[0.02, 0, 0, 0.01, 0, 0]), seed=0)
     nm = len(ctrl.input_names)
     for k in range(5):                                   # good solves build a plan
         ctrl.step(0.01 * k, 0.01, plant.step(0.01 * k, 0.01, np.r_[ctrl.outputs(), np.zeros(7)])[:nm])
@@ -163,7 +197,7 @@ def test_failed_solves_fall_back_and_never_stop_the_loop(params):
 
 def test_get_set_state_reproduces_the_next_commands(params):
     ctrl = NMPCController(params)
-    plant = ROMPlant(params, initial_state=ctrl.model.rom.initial_state(modal=[0.02, 0, 0, 0, 0, 0]), seed=0)
+    plant = ROMPlant(params, initial_state=ctrl.model.design.initial_state(modal=[0.02, 0, 0, 0, 0, 0]), seed=0)
     nm = len(ctrl.input_names)
     ys = [plant.step(0.01 * k, 0.01, np.zeros(len(plant.input_names)))[:nm] for k in range(8)]
     for y in ys[:4]:
@@ -305,7 +339,6 @@ def test_rom_sensor_feedthrough_matches_the_truth_plant_statically(params):
     """Static PZT sensor readings under held voltages: the 3-mode ROM plus its residual feedthrough equals the
     closed form (pzt.static_sensor_response) and the Exudyn truth plant's static solution; the kept modes alone
     read 1.10 instead of 3.73 V (collocated, 100 V) and -0.03 instead of -1.87 V (tip patch, -50 V)."""
-    from flexsat.plant.rom import CoupledROM
     from flexsat.plant.truth import TruthPlant
 
     rom = CoupledROM(params)
@@ -355,8 +388,8 @@ def test_estimator_converges_on_truth_plant_data(params):
     10 N impulse it is not told about: its tip-deflection estimate follows the truth's exact tip."""
     from flexsat.plant.disturbances import DisturbanceSet, Impulse
     from flexsat.plant.truth import TruthPlant
-    model = ControlModel(params)
-    rom = model.rom
+    model = ControlModel(CoupledROM(params), params)
+    rom = model.design
     plant = TruthPlant(params, seed=5)
     est = KalmanEstimator(model)
     nm = len(plant.output_names) - len(params.beams) - rom.n_q          # the measurement ports come first

@@ -6,7 +6,8 @@ from scipy.linalg import eigh
 
 from flexsat.plant import pzt
 from flexsat.core.params import default_params
-from flexsat.plant.rom import CoupledROM, discretize
+from flexsat.core.design_model import zero_order_hold as discretize
+from flexsat.plant.rom import CoupledROM
 
 
 def undamped(p):
