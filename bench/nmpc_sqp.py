@@ -46,7 +46,7 @@ def main(duration: float = 2.0, hub_rate: float = 0.3) -> None:
             within = np.all(c >= ctrl.command_min - 1e-12) and np.all(c <= ctrl.command_max + 1e-12)
             print(f"{label:30s} sqp_iterations {iterations}: tip RMS {tip_rms(tr, params) * 1e3:8.4f} mm   "
                   f"cost {closed_loop_cost(tr, ctrl, params):10.4f}   step median "
-                  f"{np.median(ctrl.stats['step_time']) * 1e3:6.2f} ms   failures {ctrl.stats['solver_failures']}"
+                  f"{np.median(ctrl.timings['step_time']) * 1e3:6.2f} ms   failures {ctrl.stats['solver_failures']}"
                   f"   bounds {'ok' if within else 'VIOLATED'}")
 
 

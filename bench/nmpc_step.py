@@ -68,7 +68,7 @@ def main(duration: float = 1.0) -> None:
                             ("daqp, default tol 2", NMPCSettings())):
         c = NMPCController(params, settings)
         run_impulse(params, c, duration)
-        med, p95 = stats(c.stats["step_time"])
+        med, p95 = stats(c.timings["step_time"])
         base = base or med
         print(f"controller step ({label:22s}) median {med:8.1f} us   p95 {p95:8.1f} us   "
               f"linearisations {c.stats['linearizations']}/{c.stats['steps']}   ratio vs clarabel {base / med:5.1f}x")

@@ -48,12 +48,15 @@ MODAL_RATE_SCALE = 0.1    # [kg^0.5 m/s]
 
 @dataclass
 class DiscreteModel:
-    """z(k+1) = Ad z(k) + Bd u(k) + cd in scaled units, linearised at `point` (scaled) with wheel momentum h_w."""
+    """z(k+1) = Ad z(k) + Bd u(k) + cd in scaled units over one step dt [s], the ZOH of the linearisation
+    dz/dt ~= A z + B u + c (`continuous` = (A, B, c)) at `point` (scaled) with wheel momentum h_w."""
     Ad: np.ndarray
     Bd: np.ndarray
     cd: np.ndarray
     point: np.ndarray
     h_w: np.ndarray
+    dt: float
+    continuous: tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 class ControlModel:
@@ -165,11 +168,20 @@ class ControlModel:
         f_s = fz / self.state_scale
         return A_s, B_s, f_s - A_s @ z
 
-    def discrete(self, z, h_w) -> DiscreteModel:
-        """ZOH discretisation over dt of the linearisation at z (scaled)."""
-        A, B, c = self.continuous(z, h_w)
-        Ad, BCd = zero_order_hold(A, np.column_stack([B, c]), self.dt)
-        return DiscreteModel(Ad, BCd[:, :-1], BCd[:, -1], np.array(z, float), np.array(h_w, float))
+    def discrete(self, z, h_w, dt: float | None = None) -> DiscreteModel:
+        """ZOH discretisation over dt (default: the sample time) of the linearisation at z (scaled)."""
+        return self._hold(self.continuous(z, h_w), np.array(z, float), np.array(h_w, float),
+                          self.dt if dt is None else dt)
+
+    def resample(self, model: DiscreteModel, dt: float) -> DiscreteModel:
+        """The same linearisation held over another step dt [s] (no new linearisation)."""
+        return self._hold(model.continuous, model.point, model.h_w, dt)
+
+    @staticmethod
+    def _hold(continuous, point, h_w, dt: float) -> DiscreteModel:
+        A, B, c = continuous
+        Ad, BCd = zero_order_hold(A, np.column_stack([B, c]), dt)
+        return DiscreteModel(Ad, BCd[:, :-1], BCd[:, -1], point, h_w, dt, continuous)
 
     def scale_input(self, u) -> np.ndarray:
         return np.asarray(u, float) / self.input_scale

@@ -14,15 +14,17 @@ u_held the command of the previous sample, R = diag(sigma_pzt^2, sigma_att^2, si
 Time-varying (extended) Kalman filter, discrete time, one sample dt:
 
     update    K = P C^T (C P C^T + R)^-1,  z+ = z- + K (y - C z- - D u_held),  P+ = (I - K C) P- (I - K C)^T + K R K^T
-    predict   z- = Ad z+ + Bd u + cd,      P- = Ad P+ Ad^T + Q
+    predict   z- = Ad z+ + Bd u + cd,      P- = Ad P+ Ad^T + Q,      h_w- = h_w+ - tau_w dt
 
-with (Ad, Bd, cd) the ZOH discretisation of the design model linearised at the posterior estimate z+ (the same model the
-NMPC uses at that sample, so one linearisation serves both). Process noise, the tuning parameters:
+with (Ad, Bd, cd) the ZOH discretisation over the step dt of the design model linearised at the posterior estimate
+z+ (the same linearisation the NMPC uses at that sample). The step dt is the one the block is stepped with (the
+sample time unless a co-simulation master halves a step), so the estimate stays exact for the affine model:
+two predictions over dt/2 equal one over dt. Process noise, the tuning parameters, for a step dt:
 
     Q = G diag(sigma_force^2 (point-force ports), sigma_load^2 (distributed loads), sigma_torque^2 (hub)) G^T
         + diag(sigma_accel dt)^2 on the scaled modal and hub rates,
 
-G the ZOH disturbance input matrix at rest (a random force held over each sample, as the plant applies
+G the ZOH disturbance input matrix over dt at rest (a random force held over each sample, as the plant applies
 disturbances) and sigma_accel a modal acceleration noise for model error. The gain is time-varying; for a
 constant model it converges to the steady-state (DARE) gain (tested).
 """
@@ -49,7 +51,7 @@ class EstimatorTuning:
 class KalmanEstimator:
     """Time-varying Kalman filter on the scaled control state (see module docstring)."""
 
-    _state_attributes = ("z", "P", "h_w", "u_held")
+    STATE = ("z", "P", "h_w", "u_held")    # what changes while it runs (get_state / set_state)
 
     def __init__(self, model: ControlModel, tuning: EstimatorTuning | None = None):
         self.model = model
@@ -59,22 +61,37 @@ class KalmanEstimator:
         for name in ("force_std", "load_std", "torque_std", "accel_std", "initial_std"):
             if not getattr(t, name) >= 0:
                 raise ValueError(f"EstimatorTuning.{name}: must be >= 0, got {getattr(t, name)}")
-        A, _, _ = m.continuous(np.zeros(m.n_z), np.zeros(3))
+        self._rest = m.continuous(np.zeros(m.n_z), np.zeros(3))[0]
         E = design.linearize(m.full_state(np.zeros(m.n_z)), np.zeros(m.n_u))[3]     # df/dd at rest
-        E_z = E[m._design_rows] / m.state_scale[3:, None]
-        E_s = np.vstack([np.zeros((3, design.n_d)), E_z])
-        _, G = zero_order_hold(A, E_s, m.dt)
+        self._disturbance_input = np.vstack([np.zeros((3, design.n_d)), E[m._design_rows] / m.state_scale[3:, None]])
         sig = np.full(design.n_d, t.torque_std)           # disturbance-port order (core/ports.py)
         sig[design.force_ports] = t.force_std
         sig[design.load_ports] = t.load_std
-        accel = np.zeros(m.n_z)
-        accel[m.rate] = t.accel_std * m.dt / m.state_scale[m.rate]
-        accel[m.modal_rate] = t.accel_std * m.dt / m.state_scale[m.modal_rate]
-        self.process_noise = (G * sig**2) @ G.T + np.diag(accel**2)
+        self._disturbance_var = sig**2
+        self._process_noise = {}
+        self.process_noise = self.process_noise_over(m.dt)
         self.C = m.measurement_matrix
         self.D = m.measurement_feedthrough
         self.R = np.diag(m.measurement_noise_std**2)
         self.reset()
+
+    def process_noise_over(self, dt: float) -> np.ndarray:
+        """Q for a step dt [s] (module docstring), computed once per step length."""
+        if dt not in self._process_noise:
+            m, t = self.model, self.tuning
+            _, G = zero_order_hold(self._rest, self._disturbance_input, dt)
+            accel = np.zeros(m.n_z)
+            accel[m.rate] = t.accel_std * dt / m.state_scale[m.rate]
+            accel[m.modal_rate] = t.accel_std * dt / m.state_scale[m.modal_rate]
+            self._process_noise[dt] = (G * self._disturbance_var) @ G.T + np.diag(accel**2)
+        return self._process_noise[dt]
+
+    def get_state(self) -> dict:
+        return {k: np.array(getattr(self, k)) for k in self.STATE}
+
+    def set_state(self, state: dict) -> None:
+        for k in self.STATE:
+            setattr(self, k, np.array(state[k]))
 
     def reset(self, z0=None) -> None:
         m = self.model
@@ -94,18 +111,20 @@ class KalmanEstimator:
         self.P = IKC @ P @ IKC.T + (K * np.diag(self.R)) @ K.T
         return self.z
 
-    def linearize(self) -> DiscreteModel:
-        """The ZOH model linearised at the current estimate (shared with the NMPC)."""
-        return self.model.discrete(self.z, self.h_w)
+    def linearize(self, dt: float | None = None) -> DiscreteModel:
+        """The ZOH model over dt (default: the sample time) linearised at the current estimate (shared with the
+        NMPC)."""
+        return self.model.discrete(self.z, self.h_w, dt)
 
     def predict(self, u, model: DiscreteModel | None = None) -> None:
-        """Time update over one sample with the command u (physical units) held."""
+        """Time update over one step `model.dt` [s] with the command u (physical units) held; `model` defaults
+        to the linearisation at the current estimate over the sample time."""
         dm = model or self.linearize()
         u = np.asarray(u, float)
         self.u_held = self.model.scale_input(u)
         self.z = dm.Ad @ self.z + dm.Bd @ self.u_held + dm.cd
-        self.P = dm.Ad @ self.P @ dm.Ad.T + self.process_noise
-        self.h_w = self.h_w - u[self.model.n_pzt:] * self.model.dt
+        self.P = dm.Ad @ self.P @ dm.Ad.T + self.process_noise_over(dm.dt)
+        self.h_w = self.h_w - u[self.model.n_pzt:] * dm.dt
 
     def estimate(self) -> np.ndarray:
         """Current estimate in physical units [theta, W, omega, dW/dt]."""

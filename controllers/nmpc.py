@@ -25,12 +25,23 @@ At each sample k (dt = 0.01 s):
 
 A failed or inaccurate solve (solver status, non-finite x or KKT residual above `kkt_tol`) never stops the loop:
 the shifted previous plan is applied (at most Nc - 1 times in a row), then the saturated linear feedback
-u = sat(-K_lqr z) of the same DARE. `stats` counts solves, fallbacks, linearisations and times.
+u = sat(-K_lqr z) of the same DARE. `stats` counts solves, fallbacks and linearisations; `timings` keeps the
+CPU times of the last TIMING_SAMPLES steps and solves (diagnostics, not state: a rollback does not undo them).
+
+Step length: `step(t, dt, y)` holds the command over dt, and the Kalman prediction propagates the estimate and the
+wheel momentum over that dt (the same linearisation held over dt: exact for the affine model), so a master that
+halves a step gets a consistent controller. The QP's prediction stages stay at the design sample time.
+
+State (get_state / set_state): the estimate and covariance, the last command, plan, warm start, linearisation and
+its condensed QP, and the counters: a few kB, the same after 10 steps as after 10^5.
 """
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import dataclass, field
+
+import copy
 
 import numpy as np
 from scipy.linalg import solve_discrete_are
@@ -43,6 +54,11 @@ from .base import Controller
 from .control_model import ControlModel, DiscreteModel
 from .estimator import EstimatorTuning, KalmanEstimator
 from .qp import kkt_residual, make_solver
+
+
+TIMING_SAMPLES = 100_000     # step and solve times kept in `timings` (the last ones)
+_COUNTERS = ("steps", "solves", "solver_failures", "fallback_shifted_plan", "fallback_linear_feedback",
+             "linearizations")
 
 
 @dataclass
@@ -83,8 +99,7 @@ class NMPCController(Controller):
             ROM of `params` (plant/rom.py).
     """
 
-    _state_attributes = ("_command", "_plan", "_multipliers", "_shifted", "_model", "_qp", "stats",
-                         "estimator")
+    _STATE = ("_command", "_plan", "_multipliers", "_shifted", "_model", "_qp")
 
     def __init__(self, params: SatelliteParams, settings: NMPCSettings | None = None, sample_time: float = 0.01,
                  design_model: DesignModel | None = None):
@@ -130,10 +145,24 @@ class NMPCController(Controller):
         self._shifted = 0
         self._model = None
         self._qp = None
+        self._resampled = {}          # step length -> self._model held over it (derived, not state)
         self.estimator.reset()
-        self.stats = dict(steps=0, solves=0, solver_failures=0, fallback_shifted_plan=0,
-                          fallback_linear_feedback=0, linearizations=0, max_kkt_residual=0.0,
-                          solve_time=[], step_time=[])
+        self.stats = dict.fromkeys(_COUNTERS, 0) | {"max_kkt_residual": 0.0}
+        self.timings = {"step_time": deque(maxlen=TIMING_SAMPLES), "solve_time": deque(maxlen=TIMING_SAMPLES)}
+
+    def get_state(self) -> dict:
+        """The whole state (module docstring), copied; its size does not depend on the run length."""
+        state = {k: copy.deepcopy(getattr(self, k)) for k in self._STATE}
+        state["stats"] = dict(self.stats)
+        state["estimator"] = self.estimator.get_state()
+        return state
+
+    def set_state(self, state: dict) -> None:
+        for k in self._STATE:
+            setattr(self, k, copy.deepcopy(state[k]))
+        self.stats = dict(state["stats"])
+        self.estimator.set_state(state["estimator"])
+        self._resampled = {}
 
     # --- condensed QP ----------------------------------------------------------------------------------------
     def _condensing_structure(self):
@@ -225,7 +254,7 @@ class NMPCController(Controller):
             warm = np.r_[self._multipliers[nu:], self._multipliers[-nu:]]
         res = self.solver.solve(H, f, warm)
         self.stats["solves"] += 1
-        self.stats["solve_time"].append(res.solve_time)
+        self.timings["solve_time"].append(res.solve_time)
         ok = res.ok and np.all(np.isfinite(res.x))
         if ok:
             r = kkt_residual(H, f, self.lb, self.ub, res.x)
@@ -234,14 +263,25 @@ class NMPCController(Controller):
         return res, ok
 
     # --- the control step ------------------------------------------------------------------------------------
+    def _held_over(self, dt: float) -> DiscreteModel:
+        """The current linearisation held over the step dt (the design model itself at the sample time)."""
+        if abs(dt - self.sample_time) <= 1e-12 * self.sample_time:
+            return self._model
+        if dt not in self._resampled:
+            self._resampled[dt] = self.model.resample(self._model, dt)
+        return self._resampled[dt]
+
     def step(self, t: float, dt: float, y) -> np.ndarray:
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
+        if not dt > 0:
+            raise ValueError(f"NMPCController.step: the step dt must be > 0 s, got {dt!r}")
         s, m, est = self.settings, self.model, self.estimator
         z = est.update(y)
         if (self._model is None or s.relinearize_tol <= 0
                 or np.max(np.abs(z - self._model.point)) > s.relinearize_tol):
             self._model = est.linearize()
             self._qp = self.condense([self._model] * s.prediction_horizon)
+            self._resampled = {}
             self.stats["linearizations"] += 1
         H, F, g0 = self._qp
         u_prev = m.scale_input(self._command)
@@ -273,7 +313,7 @@ class NMPCController(Controller):
                 self.stats["fallback_linear_feedback"] += 1
                 u_scaled = np.clip(-self.lqr_gain @ z, self.lb[:m.n_u], self.ub[:m.n_u])
         self._command = self.saturate(m.unscale_input(u_scaled))
-        est.predict(self._command, self._model)
+        est.predict(self._command, self._held_over(dt))
         self.stats["steps"] += 1
-        self.stats["step_time"].append(time.perf_counter() - t0)
+        self.timings["step_time"].append(time.thread_time() - t0)
         return self._command

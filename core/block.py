@@ -1,13 +1,22 @@
 """The one interface shared by plants and controllers: a discrete-time block with named ports.
 
-    block.input_names, block.output_names        port names (plant/ports.py), fixed order
+    block.input_names, block.output_names        port names (core/ports.py), fixed order
     block.reset(seed)                            back to the initial condition; seeds every noise generator
     block.step(t, dt, u) -> y                    advance from t to t + dt with inputs u held; outputs at t + dt
     block.outputs()                              outputs at the current time (before the first step: at t0)
     block.get_state() / block.set_state(s)       the whole internal state (for FMU get/set state, rollback)
 
-Inputs and outputs are float arrays in port order; `as_dict`/`from_dict` translate to names. The ROM plant,
-the truth plant and every controller implement it, so the master, the FMUs and the reports take any of them.
+Inputs and outputs are float arrays in port order; `input_vector` and `output_dict` translate from and to names.
+The ROM plant, the truth plant and every controller implement it, so the master, the FMUs and the reports take
+any of them.
+
+State for rollback is declared, never assumed: every concrete block either lists the attributes that change
+while stepping in `_state_attributes` (() for a block without state) or overrides `get_state` and `set_state`
+together. Instantiating a block that does neither raises TypeError naming the class, so an FMU built on a block
+can never claim get/set state while restoring nothing. After `set_state(s)` the block's outputs and every later
+step are bit for bit those that followed `s = get_state()` (tests/test_rollback.py checks every block of the
+project). The state's size must not grow with the run length: diagnostics that accumulate (timings) live
+outside it.
 """
 from __future__ import annotations
 
@@ -27,6 +36,17 @@ class Block(ABC):
     input_units: list[str]
     output_units: list[str]
 
+    def __new__(cls, *args, **kwargs):
+        gets, sets = cls.get_state is not Block.get_state, cls.set_state is not Block.set_state
+        if gets != sets:
+            raise TypeError(f"{cls.__name__}: overrides {'get_state' if gets else 'set_state'} without "
+                            f"{'set_state' if gets else 'get_state'}; a block's state is saved and restored as a pair")
+        if not gets and getattr(cls, "_state_attributes", None) is None:
+            raise TypeError(f"{cls.__name__}: a Block must declare its state for rollback: set _state_attributes "
+                            "(the attributes that change while stepping; () if there are none) or override "
+                            "get_state and set_state")
+        return super().__new__(cls)
+
     @abstractmethod
     def reset(self, seed: int | None = None) -> None: ...
 
@@ -36,15 +56,16 @@ class Block(ABC):
     @abstractmethod
     def outputs(self) -> np.ndarray: ...
 
+    _state_attributes: tuple[str, ...] | None = None     # declared by every concrete block (see module docstring)
+
     def get_state(self) -> dict:
-        """A deep copy of every attribute that changes while stepping (override for a leaner copy)."""
+        """A deep copy of the declared state attributes."""
         return copy.deepcopy({k: getattr(self, k) for k in self._state_attributes})
 
     def set_state(self, state: dict) -> None:
+        """Restore a `get_state` result (copied again, so one saved state can be restored many times)."""
         for k, v in copy.deepcopy(state).items():
             setattr(self, k, v)
-
-    _state_attributes: tuple[str, ...] = ()
 
     def input_vector(self, values: dict[str, float], default: float = 0.0) -> np.ndarray:
         """Inputs in port order from a name -> value mapping; unknown names raise PortError."""

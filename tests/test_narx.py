@@ -310,26 +310,38 @@ def test_closed_loop_nominal_narx_beats_pd(trained_long, params):
         assert narx < 0.97 * pd, (narx, pd)
 
 
+class ClaimNotReproduced(AssertionError):
+    """The paper's adaptive-NARX claim does not hold on this model (docs/narx.md)."""
+
+
 @pytest.mark.validation
-@pytest.mark.xfail(strict=True, reason="paper's claim not reproduced: under stiffness -20 % the adaptive NARX "
-                                       "damps worse than PD and than itself without adaptation (docs/narx.md)")
+@pytest.mark.xfail(strict=True, raises=ClaimNotReproduced,
+                   reason="paper's claim not reproduced: under stiffness -20 % the adaptive NARX damps worse than PD "
+                          "and than itself without adaptation (docs/narx.md)")
 def test_closed_loop_under_uncertainty_adaptive_narx_beats_pd_and_fixed(trained_long, params):
     """The paper's claim, tested as stated: plant with beam stiffness x0.8 (model uncertainty), the paper's
     disturbances; adaptive NARX-NND < swept-best PD and < the same controller with adaptation off (RMS tip).
-    Measured (30 s, 200 s training record): PD 5.95 / 5.78 mm, NARX fixed 6.35 / 6.31 mm, NARX-NND adaptive
-    7.69 / 7.59 mm (14 updates). The NARX's small advantage on the nominal plant (5.2 vs 5.5 mm) is lost to the
-    mismatch, and the online updates on closed-loop data make the control worse (docs/narx.md). Reduced (10 s,
-    100 s record): PD 9.91 mm, fixed 11.72 mm, adaptive 11.72 mm (no update: the 10 s window fills at the end)."""
+    Only the claim is the expected failure (ClaimNotReproduced); that the adaptation really ran (weights
+    updated, a closed loop different from the fixed controller's) is asserted plainly, so a run in which the two
+    controllers cannot differ fails. Measured (30 s, 200 s training record): PD 5.95 / 5.78 mm, NARX fixed
+    6.35 / 6.31 mm, NARX-NND adaptive 7.69 / 7.59 mm (14 updates): the online updates on closed-loop data make
+    the control worse (docs/narx.md). Reduced: 20 s (the 10 s window fills at 10 s, updates follow), 100 s
+    record."""
     model, (_, va, _) = trained_long
-    duration = 10.0 if REDUCED else 30.0
+    duration = 20.0 if REDUCED else 30.0
     plant_params = stiffness(params, 0.8)
     mismatch = [record(stiffness(params, a), 30.0, seed=31 + k, driven=False) for k, a in enumerate((0.85, 1.15))]
     pd = closed_loop_rms(plant_params, PDController(params, SWEPT_BEST_PD), duration)
     fixed = closed_loop_rms(plant_params, NARXController(params, copy_model(model), CLOSED_LOOP_INVERSE), duration)
-    adaptive = closed_loop_rms(plant_params, NARXController.adaptive_from_data(
-        params, copy_model(model), va, mismatch, inverse=CLOSED_LOOP_INVERSE), duration)
-    print(json.dumps({"pd_rms_tip_m": pd, "narx_fixed_rms_tip_m": fixed, "narx_adaptive_rms_tip_m": adaptive}))
-    assert adaptive < pd and adaptive < fixed
+    adaptive_controller = NARXController.adaptive_from_data(params, copy_model(model), va, mismatch,
+                                                            inverse=CLOSED_LOOP_INVERSE)
+    adaptive = closed_loop_rms(plant_params, adaptive_controller, duration)
+    updates = adaptive_controller.adapter.updates
+    print(json.dumps({"pd_rms_tip_m": pd, "narx_fixed_rms_tip_m": fixed, "narx_adaptive_rms_tip_m": adaptive,
+                      "updates": updates}))
+    assert updates > 0 and adaptive != fixed, "the adaptation did not act: the comparison cannot fail"
+    if not (adaptive < pd and adaptive < fixed):
+        raise ClaimNotReproduced(f"adaptive {adaptive:.5f} m, fixed {fixed:.5f} m, PD {pd:.5f} m")
 
 
 # --- FMU ---------------------------------------------------------------------------------------------------

@@ -153,19 +153,25 @@ def test_clarabel_is_accurate_on_recorded_closed_loop_qps(params):
 
 
 def test_kkt_residual_rejects_non_minimisers(params):
+    """0 at the minimiser; positive off it along a free direction, inside an active bound, at the unconstrained
+    minimiser (infeasible) and at its projection on the box (feasible, not optimal). The case (seed 4) has both
+    free variables and active bounds (measured 10 free, 35 at a bound)."""
     ctrl, H, f = next(_random_qps(params, 1, seed=4))
-    x = make_solver("daqp", ctrl.n_x, ctrl.lb, ctrl.ub).solve(H, f).x
-    assert kkt_residual(H, f, ctrl.lb, ctrl.ub, x) < 1e-8
-    free = np.flatnonzero((x > ctrl.lb + 1e-3) & (x < ctrl.ub - 1e-3))
-    y = x.copy()
-    if free.size:                      # off the minimiser along a free direction
-        y[free[0]] += 1e-3
-    else:                              # every input at a bound: step inside, against its multiplier
-        k = 0
-        y[k] += 1e-3 if x[k] <= ctrl.lb[k] + 1e-9 else -1e-3
-    assert kkt_residual(H, f, ctrl.lb, ctrl.ub, y) > 1e-6
-    assert kkt_residual(H, f, ctrl.lb, ctrl.ub, np.clip(-np.linalg.solve(H, f), -10, 10)) > 1e-3 or \
-        np.all((x > ctrl.lb) & (x < ctrl.ub))
+    lb, ub = ctrl.lb, ctrl.ub
+    x = make_solver("daqp", ctrl.n_x, lb, ub).solve(H, f).x
+    assert kkt_residual(H, f, lb, ub, x) < 1e-8
+    free = np.flatnonzero((x > lb + 1e-3) & (x < ub - 1e-3))
+    active = np.flatnonzero((x <= lb + 1e-9) | (x >= ub - 1e-9))
+    assert free.size and active.size
+    along_free = x.copy()
+    along_free[free[0]] += 1e-3
+    inside = x.copy()
+    k = active[0]
+    inside[k] += 1e-3 if x[k] <= lb[k] + 1e-9 else -1e-3
+    unconstrained = -np.linalg.solve(H, f)
+    for y in (along_free, inside, np.clip(unconstrained, lb, ub)):
+        assert kkt_residual(H, f, lb, ub, y) > 5e-4
+    assert kkt_residual(H, f, lb, ub, unconstrained) > 1.0
 
 
 class _FailingSolver:
@@ -209,6 +215,75 @@ def test_get_set_state_reproduces_the_next_commands(params):
     np.testing.assert_array_equal(np.array(first), np.array(again))
 
 
+def _measurements(ctrl, k):
+    """A vibrating, measured satellite at sample k (sensor voltages [V], unit quaternion, rate [rad/s])."""
+    t = 0.01 * k
+    s = 0.5 * np.sin(2 * np.pi * np.array([1.7, 2.1, 2.4, 1.9, 2.2, 2.6]) * t)
+    return np.r_[s[:ctrl.n_pzt], 1.0, 0.0, 0.0, 0.0, 0.01 * np.sin(t), 0.0, 0.0]
+
+
+def test_state_size_and_cost_do_not_grow_with_the_run(params):
+    """get_state after 3000 steps is as large (pickled, as the FMU serialises it) and as fast as after 10: the
+    counters are in it, the timing diagnostics are not (they are bounded, TIMING_SAMPLES)."""
+    import pickle
+    import time
+
+    ctrl = NMPCController(params)
+    sizes, costs = {}, {}
+    for k in range(3000):
+        ctrl.step(0.01 * k, 0.01, _measurements(ctrl, k))
+        if k + 1 in (10, 3000):
+            t0 = time.perf_counter()
+            for _ in range(20):
+                state = ctrl.get_state()
+            costs[k + 1] = (time.perf_counter() - t0) / 20
+            sizes[k + 1] = len(pickle.dumps(state))
+    assert ctrl.stats["steps"] == 3000 and len(ctrl.timings["step_time"]) == 3000
+    assert abs(sizes[3000] - sizes[10]) <= 16, sizes                  # a few bytes: larger integer counters
+    assert sizes[10] < 60_000, sizes
+    assert costs[3000] < 3 * costs[10] + 1e-4, costs                  # 0.6 ms -> 17.7 ms before
+
+
+def test_the_estimate_follows_the_step_length_it_is_given(params):
+    """A master that halves a step gives the controller dt = 0.005: the prediction propagates over that dt. Two
+    halves with the same held command equal one full step (exact for the affine model, ZOH semigroup), and a
+    0.5 s step ends elsewhere than a 0.01 s step (the commands used to be identical)."""
+    runs = {}
+    for steps in ((0.01,), (0.005, 0.005), (0.5,)):
+        ctrl = NMPCController(params)
+        for k in range(5):
+            ctrl.step(0.01 * k, 0.01, _measurements(ctrl, k))
+        est = ctrl.estimator
+        command = ctrl.outputs().copy()
+        for h in steps:                                   # the command of sample 5 held over the steps
+            est.predict(command, ctrl._held_over(h))
+        runs[steps] = est.z.copy(), est.h_w.copy()
+    (z1, h1), (z2, h2), (z5, h5) = runs.values()
+    np.testing.assert_allclose(z2, z1, rtol=0, atol=1e-10 * np.abs(z1).max())
+    np.testing.assert_allclose(h2, h1, rtol=0, atol=1e-15)
+    assert np.abs(z5 - z1).max() > 0.1 * np.abs(z1).max()
+    a, b = NMPCController(params), NMPCController(params)
+    y = [_measurements(a, k) for k in range(3)]
+    a.step(0.0, 0.01, y[0]), b.step(0.0, 0.5, y[0])
+    assert np.abs(a.step(0.01, 0.01, y[1]) - b.step(0.5, 0.01, y[1])).max() > 1e-3
+    with pytest.raises(ValueError, match="dt must be > 0"):
+        a.step(0.02, 0.0, y[2])
+
+
+def test_halved_steps_keep_the_closed_loop(params):
+    """The closed loop on the ROM with every controller and plant step halved (dt = 0.005 s, the controller's
+    QP still on its 0.01 s design grid) damps the impulse as well as the 0.01 s loop: tip RMS within 5 %."""
+    from flexsat.controllers.closed_loop import simulate
+    from flexsat.controllers.tuning import impulse_disturbance
+
+    rms = {}
+    for dt in (0.01, 0.005):
+        tr = simulate(ROMPlant(params, seed=1), NMPCController(params), 1.5, dt, impulse_disturbance(params))
+        rms[dt] = tip_rms(tr, params)
+    print(rms)
+    assert abs(rms[0.005] / rms[0.01] - 1) < 0.05, rms
+
+
 def test_lti_condensing_equals_stage_by_stage_propagation(params):
     """The gathered LTI prediction matrices equal the generic stage-by-stage recursion (distinct copies of the
     same model take the time-varying path) and a brute-force evaluation of the cost, input-rate penalty
@@ -218,7 +293,7 @@ def test_lti_condensing_equals_stage_by_stage_propagation(params):
     z0 = rng.standard_normal(m.n_z)
     dm = m.discrete(z0, 0.1 * rng.standard_normal(3))
     fast = ctrl.condense([dm] * ctrl.settings.prediction_horizon)
-    copies = [DiscreteModel(dm.Ad.copy(), dm.Bd.copy(), dm.cd.copy(), dm.point, dm.h_w)
+    copies = [DiscreteModel(dm.Ad.copy(), dm.Bd.copy(), dm.cd.copy(), dm.point, dm.h_w, dm.dt, dm.continuous)
               for _ in range(ctrl.settings.prediction_horizon)]
     slow = ctrl.condense(copies)
     for a, b in zip(fast, slow):
