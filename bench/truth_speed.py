@@ -1,50 +1,94 @@
-"""Benchmark: wall time of the truth plant per simulated second, against real time and the ROM plant.
+"""Benchmark: CPU time of the truth plant block against a raw Exudyn `SolveSteps` loop of the same model.
 
-For 4, 8, 16, 32 elements per beam, planar and 3D configurations, one simulated second in 100 communication steps of 10 ms, inputs: a 50 V PZT voltage and a
-1 N tip force held. Prints wall seconds per simulated second (the real-time factor; < 1 is faster than real
-time) and the ratio to the ROM plant (plant/rom_plant.py) measured in the same run, the named baseline.
+For each configuration (planar, 3D) and mesh, one simulated second in 100 communication steps of 10 ms with a
+50 V PZT voltage and a 1 N tip force held:
 
-    /tmp/venv/bin/python bench/truth_speed.py [--duration 1.0] [--time-step 1e-3]
+    raw     the same Exudyn model, solver and settings as TruthPlant builds, loads written once, then only
+            `SolveSteps` per communication step (the baseline: what Exudyn itself costs);
+    plant   `TruthPlant.step` (loads from the inputs, SolveSteps, all outputs read back, noise off).
+
+Prints CPU seconds per simulated second (process time, so the load of other jobs counts little; the best of
+`--repeats` runs, raw and plant alternating) and the ratio plant / raw, the figure docs/truth.md quotes
+(target <= 1.2). A last column gives the ROM plant (plant/rom_plant.py) per simulated second measured the same
+way, and the truth's ratio to it. BLAS is held to one thread.
+
+    python bench/truth_speed.py [--duration 1.0] [--repeats 3] [--elements 4 10 16] [--configurations planar 3d]
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from flexsat.core.params import default_params
-from flexsat.plant.rom_plant import ROMPlant
-from flexsat.plant.truth import DEFAULT_TIME_STEP, TruthPlant
+from flexsat.core.params import default_params    # noqa: E402
+from flexsat.plant.rom_plant import ROMPlant       # noqa: E402
+from flexsat.plant.truth import DEFAULT_TIME_STEP, TruthPlant    # noqa: E402
 
 INPUTS = {"beam1.pzt1.voltage": 50.0, "beam1.force1": 1.0}
+DT = 0.01
 
 
-def wall_per_simulated_second(plant, duration: float, dt: float = 0.01) -> float:
+def plant_seconds(make, duration: float) -> float:
+    """CPU seconds per simulated second of `make().step` over `duration`."""
+    plant = make()
     u = plant.input_vector(INPUTS)
-    n = int(round(duration / dt))
-    start = time.perf_counter()
+    n = int(round(duration / DT))
+    start = time.process_time()
     for k in range(n):
-        plant.step(k * dt, dt, u)
-    return (time.perf_counter() - start) / duration
+        plant.step(k * DT, DT, u)
+    return (time.process_time() - start) / duration
+
+
+def raw_seconds(make, duration: float) -> float:
+    """The same model's Exudyn solver alone: loads set once, then SolveSteps per communication step."""
+    plant = make()
+    plant._set_loads(plant.input_vector(INPUTS), *plant.load_frame())
+    mbs, solver, settings = plant.model.mbs, plant.solver, plant.settings
+    it = solver.it
+    n = int(round(duration / DT))
+    start = time.process_time()
+    for k in range(n):
+        it.startTime, it.currentTime, it.endTime = k * DT, k * DT, (k + 1) * DT
+        if not solver.SolveSteps(mbs, settings):
+            raise RuntimeError("raw SolveSteps failed")
+    return (time.process_time() - start) / duration
+
+
+def best(fn, repeats: int) -> float:
+    return min(fn() for _ in range(repeats))
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=1.0, help="simulated seconds per case")
+    ap.add_argument("--duration", type=float, default=1.0, help="simulated seconds per run")
+    ap.add_argument("--repeats", type=int, default=3, help="runs per case (the best counts)")
     ap.add_argument("--time-step", type=float, default=DEFAULT_TIME_STEP, help="truth integrator step [s]")
+    ap.add_argument("--elements", type=int, nargs="+", default=[4, 10, 16], help="elements per beam")
+    ap.add_argument("--configurations", nargs="+", default=["planar", "3d"], choices=["planar", "3d"])
     args = ap.parse_args(argv)
     params = default_params()
-    rom = wall_per_simulated_second(ROMPlant(params, noise=False), args.duration)
-    print(f"baseline ROM plant: {rom:.4f} s wall per simulated second")
-    print(f"{'configuration':>13} {'elements':>8} {'coords':>6} {'wall/sim [s/s]':>14} {'x ROM':>7}")
-    for configuration in ("planar", "3d"):
-        for n in (4, 8, 16, 32):
-            plant = TruthPlant(params, elements_per_beam=n, time_step=args.time_step, noise=False,
-                               configuration=configuration)
-            wall = wall_per_simulated_second(plant, args.duration)
-            coords = plant.model.mbs.systemData.ODE2Size()
-            print(f"{configuration:>13} {n:>8} {coords:>6} {wall:>14.4f} {wall / rom:>7.1f}")
+    rom = best(lambda: plant_seconds(lambda: ROMPlant(params, noise=False), args.duration), args.repeats)
+    print(f"ROM plant: {rom:.4f} CPU s per simulated second (best of {args.repeats})")
+    print(f"{'configuration':>13} {'elements':>8} {'coords':>6} {'raw [s/s]':>10} {'plant [s/s]':>11} "
+          f"{'plant/raw':>9} {'x ROM':>7}")
+    worst = 0.0
+    for configuration in args.configurations:
+        for n in args.elements:
+            def make():
+                return TruthPlant(params, elements_per_beam=n, time_step=args.time_step, noise=False,
+                                  configuration=configuration)
+            raw, plant = float("inf"), float("inf")
+            for _ in range(args.repeats):                      # alternate, so both see the same load
+                raw = min(raw, raw_seconds(make, args.duration))
+                plant = min(plant, plant_seconds(make, args.duration))
+            coords = make().model.mbs.systemData.ODE2Size()
+            worst = max(worst, plant / raw)
+            print(f"{configuration:>13} {n:>8} {coords:>6} {raw:>10.4f} {plant:>11.4f} {plant / raw:>9.3f} "
+                  f"{plant / rom:>7.1f}")
+    print(f"worst plant / raw: {worst:.3f} (target <= 1.2)")
     return 0
 
 
