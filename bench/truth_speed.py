@@ -84,7 +84,7 @@ def main(argv=None) -> int:
             for _ in range(args.repeats):                      # alternate, so both see the same load
                 raw = min(raw, raw_seconds(make, args.duration))
                 plant = min(plant, plant_seconds(make, args.duration))
-            coords = make().model.mbs.systemData.ODE2Size()
+            coords = len(make().model.mbs.systemData.GetODE2Coordinates())
             worst = max(worst, plant / raw)
             print(f"{configuration:>13} {n:>8} {coords:>6} {raw:>10.4f} {plant:>11.4f} {plant / raw:>9.3f} "
                   f"{plant / rom:>7.1f}")
