@@ -33,6 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 
 from flexsat.core.design_model import zero_order_hold
 
@@ -73,6 +74,8 @@ class KalmanEstimator:
         self.C = m.measurement_matrix
         self.D = m.measurement_feedthrough
         self.R = np.diag(m.measurement_noise_std**2)
+        self._R_diag = m.measurement_noise_std**2
+        self._eye = np.eye(m.n_z)
         self.reset()
 
     def process_noise_over(self, dt: float) -> np.ndarray:
@@ -104,11 +107,14 @@ class KalmanEstimator:
         """Measurement update with a measurement-port vector y = [s, q, omega]; returns the posterior z."""
         C, P = self.C, self.P
         innovation = self.model.measurement(y) - C @ self.z - self.D @ self.u_held
-        S = C @ P @ C.T + self.R
-        K = np.linalg.solve(S, C @ P).T
+        CP = C @ P
+        _, _, KT, info = lapack.dgesv(CP @ C.T + self.R, CP)   # (C P C^T + R)^-1 C P (np.linalg.solve's gesv)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"KalmanEstimator.update: singular innovation covariance (gesv info {info})")
+        K = KT.T
         self.z = self.z + K @ innovation
-        IKC = np.eye(len(self.z)) - K @ C
-        self.P = IKC @ P @ IKC.T + (K * np.diag(self.R)) @ K.T
+        IKC = self._eye - K @ C
+        self.P = IKC @ P @ IKC.T + (K * self._R_diag) @ K.T
         return self.z
 
     def linearize(self, dt: float | None = None) -> DiscreteModel:

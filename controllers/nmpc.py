@@ -166,18 +166,17 @@ class NMPCController(Controller):
 
     # --- condensed QP ----------------------------------------------------------------------------------------
     def _condensing_structure(self):
-        """Constant parts of the condensed QP: the gather indices of the prediction matrix of an LTI horizon,
+        """Constant parts of the condensed QP: where the blocks of an LTI horizon's prediction matrix come from,
         the stage weights stacked (K_y, ..., K_y, P_f) and the summed input weights sum_j E_j^T K_s E_j."""
         s = self.settings
         npred, nc = s.prediction_horizon, s.control_horizon
-        # Gamma block (j, k), z_j = ... + Gamma_jk u_k, j = 1..Np, from the stack [0, Ad^i Bd (i < Np),
-        # sum_{l <= i} Ad^l Bd (i < Np)]: Ad^(j-1-k) Bd for k < Nc - 1, sum_{l <= j-Nc} Ad^l Bd for k = Nc - 1.
-        idx = np.zeros((npred, nc), dtype=int)
-        for j in range(1, npred + 1):
-            for k in range(nc - 1):
-                idx[j - 1, k] = 1 + (j - 1 - k) if j - 1 - k >= 0 else 0
-            idx[j - 1, nc - 1] = 1 + npred + (j - nc) if j - nc >= 0 else 0
-        self._gamma_index = idx
+        # Gamma block (j, k), z_j = ... + Gamma_jk u_k, j = 1..Np: Ad^(j-1-k) Bd for k < Nc - 1 (j - 1 >= k), and
+        # sum_{l <= j-Nc} Ad^l Bd for k = Nc - 1 (j >= Nc): (stage, block, power) triples of each kind.
+        held = [(j - 1, k, j - 1 - k) for j in range(1, npred + 1) for k in range(nc - 1) if j - 1 >= k]
+        last = [(j - 1, j - nc) for j in range(nc, npred + 1)]
+        self._gamma_moves = tuple(np.array(c, dtype=int) for c in zip(*held)) if held else None
+        self._gamma_last = tuple(np.array(c, dtype=int) for c in zip(*last))
+        self._partial_sums = np.tril(np.ones((npred, npred)))          # row j: sum over i <= j
         weights = np.repeat(self.Ky[None], npred, axis=0)
         if s.terminal_cost:
             weights[-1] = self.terminal
@@ -191,19 +190,24 @@ class NMPCController(Controller):
         self._rate_gradient = -np.kron(dif.T[:, :1], self.Kd)        # (n_x, n_u): f += this @ u_prev
 
     def _lti_prediction(self, dm: DiscreteModel):
-        """Phi (Np, n, n), Gamma (Np, n, nx) and K (Np, n, n) of z_j = Phi_j z_0 + Gamma_j U + K_j cd, j = 1..Np,
-        for one model over the horizon: Phi_j = Ad^j, K_j = sum_{i<j} Ad^i, and the Gamma blocks gathered from
-        Ad^i Bd and their partial sums (no loop over the blocks)."""
+        """Phi (Np, n, n), Gamma (Np, n, nx) and kappa (Np, n) of z_j = Phi_j z_0 + Gamma_j U + kappa_j, j = 1..Np,
+        for one model over the horizon: Phi_j = Ad^j, kappa_j = sum_{i<j} Ad^i cd, the Gamma blocks placed from
+        Ad^i Bd and their partial sums (one product for all the powers' input columns, one for the sums)."""
         s, m = self.settings, self.model
-        n, nu, npred = m.n_z, m.n_u, s.prediction_horizon
+        n, nu, npred, nc = m.n_z, m.n_u, s.prediction_horizon, s.control_horizon
         powers = np.empty((npred + 1, n, n))
         powers[0] = np.eye(n)
         for j in range(npred):
-            powers[j + 1] = dm.Ad @ powers[j]
-        AB = powers[:npred] @ dm.Bd
-        blocks = np.concatenate([np.zeros((1, n, nu)), AB, np.cumsum(AB, axis=0)])
-        Gam = blocks[self._gamma_index].transpose(0, 2, 1, 3).reshape(npred, n, self.n_x)
-        return powers[1:], Gam, np.cumsum(powers[:npred], axis=0)
+            np.matmul(dm.Ad, powers[j], out=powers[j + 1])
+        columns = powers[:npred] @ np.column_stack([dm.Bd, dm.cd])          # Ad^i [Bd cd], i < Np
+        sums = (self._partial_sums @ columns.reshape(npred, -1)).reshape(npred, n, nu + 1)
+        Gam = np.zeros((npred, n, nc, nu))
+        if self._gamma_moves is not None:
+            j, k, i = self._gamma_moves
+            Gam[j, :, k, :] = columns[i, :, :nu]
+        j, i = self._gamma_last
+        Gam[j, :, nc - 1, :] = sums[i, :, :nu]
+        return powers[1:], Gam.reshape(npred, n, nc * nu), sums[:, :, nu]
 
     def _tv_prediction(self, stages: list[DiscreteModel]):
         """Phi, Gamma (as in _lti_prediction) and kappa (Np, n) for one model per stage (SQP iterations):
@@ -231,8 +235,7 @@ class NMPCController(Controller):
         """(H, F, g0): f(z0) = F z0 + g0 for the stage models of the horizon (one per prediction step); one
         model for the whole horizon (the default) takes the LTI path without a loop over the stages."""
         if len(stages) == self.settings.prediction_horizon and all(st is stages[0] for st in stages):
-            Phi, Gam, K = self._lti_prediction(stages[0])
-            kap = K @ stages[0].cd
+            Phi, Gam, kap = self._lti_prediction(stages[0])
         else:
             Phi, Gam, kap = self._tv_prediction(stages)
         H, F, QG = self._stacked_cost(Phi, Gam)

@@ -11,8 +11,11 @@ Two paths, selected by name in the NMPC settings:
   1/2 ||L x||^2 + f^T x with L (upper Cholesky factor of H, H = L^T L) and f as cvxpy Parameters, so a solve
   only rewrites parameter values; no re-canonicalisation per step. The interior-point solution is polished on its
   active set (`polish`), which removes the ~1e-5 offsets from weakly active bounds.
-- "daqp": DAQP (dual active-set, dense; Arnstrom et al., IEEE TAC 2022) called directly with H, f and simple
-  bounds, warm-started from the previous sample's multipliers shifted along the control horizon.
+- "daqp": DAQP (dual active-set, dense; Arnstrom et al., IEEE TAC 2022) with H, f and simple bounds, through one
+  `daqp.Model` workspace: H is factorised only when it changes (after a re-linearisation), otherwise only f is
+  updated. Warm start: the working set of the previous sample's solution shifted along the control horizon,
+  passed explicitly as DAQP's constraint sense (active at the upper bound for a positive multiplier, at the
+  lower for a negative one), so a solve depends only on (H, f, warm start) and a rollback replays it exactly.
 """
 from __future__ import annotations
 
@@ -35,8 +38,7 @@ class QPResult:
 def kkt_residual(H, f, lb, ub, x) -> float:
     """max |x - clip(x - (H x + f), lb, ub)| + max bound violation: 0 exactly at the QP's minimiser."""
     x = np.asarray(x, float)
-    g = H @ x + f
-    natural = x - np.clip(x - g, lb, ub)
+    natural = x - np.minimum(np.maximum(x - (H @ x + f), lb), ub)
     violation = max(0.0, float(np.max(lb - x)), float(np.max(x - ub)))
     return float(np.max(np.abs(natural))) + violation
 
@@ -100,8 +102,12 @@ class ClarabelQP:
         return QPResult(x, ok, elapsed, iters, message=str(self.problem.status))
 
 
+ACTIVE, LOWER = 1, 2          # DAQP constraint sense bits: in the working set, at the lower bound
+
+
 class DaqpQP:
-    """DAQP called directly on (H, f) with simple bounds, warm-started by dual_start."""
+    """DAQP on (H, f) with simple bounds in one reused workspace; warm start = the working set of `warm`
+    (multipliers: > 0 upper bound active, < 0 lower bound active)."""
 
     name = "daqp"
 
@@ -112,15 +118,33 @@ class DaqpQP:
         self.lb = np.asarray(lb, float)
         self.ub = np.asarray(ub, float)
         self._A = np.zeros((0, n))
+        self._cold = np.zeros(n, dtype=np.int32)
         self.settings = dict(primal_tol=tolerance, iter_limit=1000)
+        self._model = None
+        self._H = None          # the H the workspace holds (identity: a new linearisation is a new array)
+
+    def _working_set(self, warm) -> np.ndarray:
+        if warm is None or len(warm) != len(self._cold):
+            return self._cold
+        return np.where(warm > 0, ACTIVE, np.where(warm < 0, ACTIVE | LOWER, 0)).astype(np.int32)
 
     def solve(self, H, f, warm: np.ndarray | None = None) -> QPResult:
-        kwargs = dict(self.settings)
-        if warm is not None and len(warm) == len(f):
-            kwargs["dual_start"] = np.ascontiguousarray(warm, dtype=float)
+        f = np.ascontiguousarray(f, dtype=float)
+        sense = self._working_set(warm)
         t0 = time.perf_counter()
-        x, _, flag, info = self._daqp.solve(np.ascontiguousarray(H), np.ascontiguousarray(f, dtype=float),
-                                            self._A, self.ub, self.lb, **kwargs)
+        if self._model is None:
+            self._model = self._daqp.Model()
+            flag = self._model.setup(np.ascontiguousarray(H), f, self._A, self.ub, self.lb, sense)[0]
+            self._model.settings = self._model.settings | self.settings
+        elif H is not self._H:
+            flag = self._model.update(H=np.ascontiguousarray(H), f=f, sense=sense)
+        else:
+            flag = self._model.update(f=f, sense=sense)
+        self._H = H
+        if flag < 0:                                        # e.g. H not positive definite: start afresh next time
+            self._model = self._H = None
+            return QPResult(np.full(len(f), np.nan), False, time.perf_counter() - t0, message=f"setup exitflag {flag}")
+        x, _, flag, info = self._model.solve()
         elapsed = time.perf_counter() - t0
         return QPResult(np.asarray(x, float), flag == 1, elapsed, int(info["iterations"]),
                         np.asarray(info["lam"], float), message=f"exitflag {flag}")
