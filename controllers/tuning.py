@@ -2,12 +2,13 @@
 
 The scenario is the paper's sudden impact (Section V.A): a rectangular force pulse of `amplitude` [N] (paper
 5-20 N) lasting params.disturbances.impulse_duration (0.01 s) at the tip force station of beam 1, on the ROM plant
-with sensor noise. The score is the RMS over time of both beams' tip deflections (root of the mean of squares).
+with sensor noise. The score is the headline RMS tip of core/metrics.py: the RMS over time of each beam's tip
+deflection, worst beam.
 """
 from __future__ import annotations
 
 import itertools
-from dataclasses import replace
+from dataclasses import asdict, replace
 
 import numpy as np
 
@@ -27,6 +28,7 @@ ATTITUDE = ((0.5, 1.5), (2.0, 3.0), (0.2, 0.5), (5.0, 8.0))
 # The best point of that sweep (20 N impulse, 3 s, ROM with sensor noise; docs/nmpc.md), the PD that every
 # controller comparison uses. tests/test_nmpc.py re-runs the sweep and checks it is still the best.
 SWEPT_BEST_PD = PDGains(pzt_kd=2.0, pzt_kp=0.0, attitude_kp=2.0, attitude_kd=3.0)
+SWEPT_BEST_PD_OPTIONS = asdict(SWEPT_BEST_PD)     # the same gains as options of the pd_controller FMU
 
 
 def impulse_disturbance(params: SatelliteParams, amplitude: float = 20.0, start: float = 0.1) -> DisturbanceSet:
@@ -34,8 +36,9 @@ def impulse_disturbance(params: SatelliteParams, amplitude: float = 20.0, start:
 
 
 def tip_rms(tr: Trajectory, params: SatelliteParams) -> float:
-    tips = np.column_stack([tr.output(f"beam{i + 1}.tip_deflection") for i in range(len(params.beams))])
-    return metrics.rms(tips.ravel())
+    """The headline RMS tip of a closed-loop run: the worst beam's RMS tip deflection [m] (core.metrics.tip_rms)."""
+    return metrics.tip_rms(np.column_stack([tr.output(f"beam{i + 1}.tip_deflection")
+                                            for i in range(len(params.beams))]))
 
 
 def run_impulse(params: SatelliteParams, controller, duration: float, amplitude: float = 20.0,
