@@ -7,12 +7,11 @@ Prints tip RMS [mm], the closed-loop cost sum_k (w_tip |tip / tip_ref|^2 + u_s^T
 tip and input terms), the largest command and the median time per step.
 Usage: python bench/nmpc_sqp.py [duration_s] [hub_rate_rad_s]
 """
-import os
+from flexsat.core.blas import pin_blas_threads
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+pin_blas_threads()
 
-import sys
-
+import sys  # noqa: E402
 
 import numpy as np
 

@@ -1,26 +1,31 @@
-"""Benchmark: time per NMPC control step, cvxpy + Clarabel (DPP) against the DAQP fast path, same QPs.
+"""Benchmark: CPU time of the whole NMPC control step, DAQP path, against cvxpy + Clarabel on the same problems.
 
-Runs the NMPC closed loop on the ROM under the 20 N tip impulse, records the QP of every sample, then solves
-each recorded QP with both paths (DAQP warm-started as in the controller) and times the whole controller step
-(Kalman update + linearisation + ZOH + condensing + QP + Kalman prediction) in the closed loop, for the
-Clarabel path and for DAQP with both linearisation policies, and its parts.
-Prints median and 95th percentile [us] and the ratio. Usage: python bench/nmpc_step.py [duration_s]
-BLAS threads are pinned to 1 (tiny matrices: threading only adds contention).
+Runs the NMPC closed loop on the ROM under the 20 N tip impulse and times every controller step (Kalman update +
+linearisation + ZOH + condensing + QP + KKT check + Kalman prediction) as CPU time of the thread
+(`NMPCController.timings`): the DAQP path with today's re-linearisation policy (relinearize_tol 2, the default;
+targets: median <= 100 us, p95 <= 300 us), DAQP re-linearising every sample, and the baseline of the same run,
+the cvxpy + Clarabel path. Then it solves the recorded QPs of the default run with both solvers (DAQP warm-started
+as in the controller) and times the step's parts. Prints median and 95th percentile [us] and the ratios.
+
+    python bench/nmpc_step.py [duration_s]        (default 3 s: 300 samples)
+
+BLAS is held to one thread (core/blas.py): the matrices are tiny, threads only add contention.
 """
-import os
+from flexsat.core.blas import pin_blas_threads
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+pin_blas_threads()
 
-import sys
-import time
+import sys      # noqa: E402
+import time     # noqa: E402
 
+import numpy as np      # noqa: E402
 
-import numpy as np
+from flexsat.controllers.nmpc import NMPCController, NMPCSettings     # noqa: E402
+from flexsat.controllers.qp import kkt_residual, make_solver           # noqa: E402
+from flexsat.controllers.tuning import run_impulse                     # noqa: E402
+from flexsat.core.params import default_params                         # noqa: E402
 
-from flexsat.controllers.nmpc import NMPCController, NMPCSettings
-from flexsat.controllers.qp import kkt_residual, make_solver
-from flexsat.controllers.tuning import run_impulse
-from flexsat.core.params import default_params
+MEDIAN_TARGET, P95_TARGET = 100.0, 300.0     # [us] CPU, whole step, DAQP, default policy
 
 
 def stats(samples):
@@ -28,28 +33,53 @@ def stats(samples):
     return np.median(us), np.percentile(us, 95)
 
 
-def main(duration: float = 1.0) -> None:
+def cpu_times(fun, repeats: int = 50) -> list[float]:
+    out = []
+    for _ in range(repeats):
+        t0 = time.thread_time()
+        fun()
+        out.append(time.thread_time() - t0)
+    return out
+
+
+def main(duration: float = 3.0) -> int:
     params = default_params()
     recorded = []
 
     class Recorder(NMPCController):
         def _solve(self, H, f):
-            recorded.append((H.copy(), f.copy()))
+            recorded.append((H, f.copy()))
             return super()._solve(H, f)
 
-    ctrl = Recorder(params, NMPCSettings(solver="daqp"))
-    run_impulse(params, ctrl, duration)
-    print(f"{len(recorded)} QPs of size {ctrl.n_x} from a {duration:g} s closed loop (20 N tip impulse)")
+    runs = {}
+    for label, make in (("daqp, default policy (tol 2)", lambda: Recorder(params)),
+                        ("daqp, every sample", lambda: NMPCController(params, NMPCSettings(relinearize_tol=0.0))),
+                        ("clarabel, default policy", lambda: NMPCController(params, NMPCSettings(solver="clarabel")))):
+        ctrl = make()
+        run_impulse(params, ctrl, duration)
+        runs[label] = ctrl
+    base_med, base_p95 = stats(runs["clarabel, default policy"].timings["step_time"])
+    print(f"whole controller step, CPU, {duration:g} s closed loop (20 N tip impulse):")
+    for label, ctrl in runs.items():
+        med, p95 = stats(ctrl.timings["step_time"])
+        print(f"  {label:30s} median {med:8.1f} us   p95 {p95:8.1f} us   linearisations "
+              f"{ctrl.stats['linearizations']}/{ctrl.stats['steps']}   clarabel / this: median {base_med / med:5.1f}x, "
+              f"p95 {base_p95 / p95:5.1f}x")
+    med, p95 = stats(runs["daqp, default policy (tol 2)"].timings["step_time"])
+    print(f"  targets (daqp, default): median {med:.1f} <= {MEDIAN_TARGET:.0f} us: {med <= MEDIAN_TARGET}; "
+          f"p95 {p95:.1f} <= {P95_TARGET:.0f} us: {p95 <= P95_TARGET}")
 
+    ctrl = runs["daqp, default policy (tol 2)"]
+    nu = ctrl.model.n_u
+    print(f"\n{len(recorded)} recorded QPs of size {ctrl.n_x}, solved again:")
     times, first = {}, {}
     for name in ("clarabel", "daqp"):
         solver = make_solver(name, ctrl.n_x, ctrl.lb, ctrl.ub)
         warm, t, u0, worst, failed = None, [], [], 0.0, 0
         for H, f in recorded:
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             res = solver.solve(H, f, warm)
-            t.append(time.perf_counter() - t0)
-            nu = ctrl.model.n_u
+            t.append(time.thread_time() - t0)
             warm = np.r_[res.multipliers[nu:], res.multipliers[-nu:]] if res.multipliers.size else None
             u0.append(res.x[:nu])
             if res.ok:
@@ -57,38 +87,25 @@ def main(duration: float = 1.0) -> None:
             failed += not res.ok
         times[name], first[name] = t, np.array(u0)
         med, p95 = stats(t)
-        print(f"QP {name:9s} median {med:9.1f} us   p95 {p95:9.1f} us   max KKT residual {worst:.1e} (ok solves), not ok: {failed}")
-    ratio = np.median(times["clarabel"]) / np.median(times["daqp"])
-    print(f"ratio clarabel / daqp (median): {ratio:.0f}x; max |u0 difference| (scaled) "
-          f"{np.abs(first['clarabel'] - first['daqp']).max():.1e}")
+        print(f"  QP {name:9s} median {med:9.1f} us   p95 {p95:9.1f} us   max KKT residual {worst:.1e}, not ok: {failed}")
+    print(f"  ratio clarabel / daqp (median): {np.median(times['clarabel']) / np.median(times['daqp']):.0f}x; "
+          f"max |u0 difference| (scaled) {np.abs(first['clarabel'] - first['daqp']).max():.1e}")
 
-    base = None
-    for label, settings in (("clarabel, every sample", NMPCSettings(solver="clarabel", relinearize_tol=0.0)),
-                            ("daqp, every sample", NMPCSettings(relinearize_tol=0.0)),
-                            ("daqp, default tol 2", NMPCSettings())):
-        c = NMPCController(params, settings)
-        run_impulse(params, c, duration)
-        med, p95 = stats(c.timings["step_time"])
-        base = base or med
-        print(f"controller step ({label:22s}) median {med:8.1f} us   p95 {p95:8.1f} us   "
-              f"linearisations {c.stats['linearizations']}/{c.stats['steps']}   ratio vs clarabel {base / med:5.1f}x")
-    m = ctrl.model
-    z = np.ones(m.n_z)
-    dm = m.discrete(z, np.zeros(3))
-    y0 = np.r_[np.zeros(m.n_pzt), 1.0, np.zeros(6)]
-    for label, fun in (("CoupledROM.linearize (closed form)", lambda: m.design.linearize(m.full_state(z), np.zeros(9))),
-                       ("CoupledROM.jacobians (central diff.)", lambda: m.design.jacobians(m.full_state(z), np.zeros(9))),
-                       ("ControlModel.discrete (lin. + ZOH)", lambda: m.discrete(z, np.zeros(3))),
+    m, est = ctrl.model, ctrl.estimator
+    z, h_w = est.z.copy(), est.h_w.copy()
+    dm = m.discrete(z, h_w)
+    y = np.r_[np.zeros(m.n_pzt), 1.0, np.zeros(6)]
+    print("\nparts (CPU):")
+    for label, fun in (("design model linearize", lambda: m.design.linearize(m.full_state(z, h_w), np.zeros(nu))),
+                       ("ControlModel.continuous", lambda: m.continuous(z, h_w)),
+                       ("ControlModel.discrete (+ ZOH)", lambda: m.discrete(z, h_w)),
                        ("NMPCController.condense (LTI)", lambda: ctrl.condense([dm] * ctrl.settings.prediction_horizon)),
-                       ("KalmanEstimator.update", lambda: ctrl.estimator.update(y0))):
-        t = []
-        for _ in range(30):
-            t0 = time.perf_counter()
-            fun()
-            t.append(time.perf_counter() - t0)
-        med, p95 = stats(t)
-        print(f"{label:38s} median {med:8.1f} us   p95 {p95:8.1f} us")
+                       ("KalmanEstimator.update", lambda: est.update(y)),
+                       ("KalmanEstimator.predict", lambda: est.predict(np.zeros(nu), dm))):
+        med, p95 = stats(cpu_times(fun))
+        print(f"  {label:32s} median {med:8.1f} us   p95 {p95:8.1f} us")
+    return 0
 
 
 if __name__ == "__main__":
-    main(float(sys.argv[1]) if len(sys.argv) > 1 else 1.0)
+    sys.exit(main(float(sys.argv[1]) if len(sys.argv) > 1 else 3.0))

@@ -10,18 +10,19 @@ For each configuration (planar, 3D) and mesh, one simulated second in 100 commun
 Prints CPU seconds per simulated second (process time, so the load of other jobs counts little; the best of
 `--repeats` runs, raw and plant alternating) and the ratio plant / raw, the figure docs/truth.md quotes
 (target <= 1.2). A last column gives the ROM plant (plant/rom_plant.py) per simulated second measured the same
-way, and the truth's ratio to it. BLAS is held to one thread.
+way, and the truth's ratio to it. BLAS is held to one thread (core/blas.py).
 
     python bench/truth_speed.py [--duration 1.0] [--repeats 3] [--elements 4 10 16] [--configurations planar 3d]
 """
 from __future__ import annotations
 
-import argparse
-import os
-import sys
-import time
+from flexsat.core.blas import pin_blas_threads
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+pin_blas_threads()
+
+import argparse    # noqa: E402
+import sys         # noqa: E402
+import time        # noqa: E402
 
 from flexsat.core.params import default_params    # noqa: E402
 from flexsat.plant.rom_plant import ROMPlant       # noqa: E402
