@@ -39,7 +39,7 @@ class Controller(Block):
         return y[:n], y[n:n + 4], y[n + 4:n + 7]
 
     def saturate(self, command) -> np.ndarray:
-        return np.clip(command, self.command_min, self.command_max)
+        return np.minimum(np.maximum(command, self.command_min), self.command_max)     # np.clip, cheaper
 
     def outputs(self) -> np.ndarray:
         return self._command

@@ -254,7 +254,7 @@ class NMPCController(Controller):
         warm = None
         if self._multipliers is not None:
             nu = self.model.n_u
-            warm = np.r_[self._multipliers[nu:], self._multipliers[-nu:]]
+            warm = np.concatenate((self._multipliers[nu:], self._multipliers[-nu:]))
         res = self.solver.solve(H, f, warm)
         self.stats["solves"] += 1
         self.timings["solve_time"].append(res.solve_time)

@@ -8,7 +8,7 @@ from scipy.linalg import solve_discrete_are
 from conftest import REDUCED
 from flexsat.controllers.control_model import ControlModel, DiscreteModel
 from flexsat.controllers.estimator import KalmanEstimator
-from flexsat.controllers.nmpc import NMPCController, NMPCSettings, NMPCWeights
+from flexsat.controllers.nmpc import TIMING_SAMPLES, NMPCController, NMPCSettings, NMPCWeights
 from flexsat.controllers.pd import PDController
 from flexsat.controllers.qp import QPResult, kkt_residual, make_solver
 from flexsat.core.design_model import DesignModel, DesignStateLayout
@@ -222,26 +222,26 @@ def _measurements(ctrl, k):
     return np.r_[s[:ctrl.n_pzt], 1.0, 0.0, 0.0, 0.0, 0.01 * np.sin(t), 0.0, 0.0]
 
 
-def test_state_size_and_cost_do_not_grow_with_the_run(params):
-    """get_state after 3000 steps is as large (pickled, as the FMU serialises it) and as fast as after 10: the
-    counters are in it, the timing diagnostics are not (they are bounded, TIMING_SAMPLES)."""
+def test_state_size_does_not_grow_with_the_run(params):
+    """get_state after 3000 steps holds the same arrays as after 10 (pickled, as the FMU serialises it: the same
+    size to a few bytes of larger integer counters), so its cost does not grow either (before: 0.6 ms after 10
+    steps, 17.7 ms after 3000, with every step and solve time in it). The timing diagnostics are outside the
+    state and bounded (TIMING_SAMPLES)."""
     import pickle
-    import time
 
     ctrl = NMPCController(params)
-    sizes, costs = {}, {}
+    sizes, shapes = {}, {}
     for k in range(3000):
         ctrl.step(0.01 * k, 0.01, _measurements(ctrl, k))
         if k + 1 in (10, 3000):
-            t0 = time.perf_counter()
-            for _ in range(20):
-                state = ctrl.get_state()
-            costs[k + 1] = (time.perf_counter() - t0) / 20
+            state = ctrl.get_state()
             sizes[k + 1] = len(pickle.dumps(state))
+            shapes[k + 1] = sorted((key, np.shape(v)) for key, v in state["estimator"].items())
     assert ctrl.stats["steps"] == 3000 and len(ctrl.timings["step_time"]) == 3000
-    assert abs(sizes[3000] - sizes[10]) <= 16, sizes                  # a few bytes: larger integer counters
+    assert abs(sizes[3000] - sizes[10]) <= 16, sizes
     assert sizes[10] < 60_000, sizes
-    assert costs[3000] < 3 * costs[10] + 1e-4, costs                  # 0.6 ms -> 17.7 ms before
+    assert shapes[3000] == shapes[10]
+    assert ctrl.timings["step_time"].maxlen == TIMING_SAMPLES
 
 
 def test_the_estimate_follows_the_step_length_it_is_given(params):
