@@ -32,15 +32,19 @@ INPUTS = {"beam1.pzt1.voltage": 50.0, "beam1.force1": 1.0}
 DT = 0.01
 
 
-def plant_seconds(make, duration: float) -> float:
-    """CPU seconds per simulated second of `make().step` over `duration`."""
+def plant_seconds(make, duration: float, sizes: list | None = None) -> float:
+    """CPU seconds per simulated second of `make().step` over `duration` (the model's ODE2 size appended to
+    `sizes`)."""
     plant = make()
     u = plant.input_vector(INPUTS)
     n = int(round(duration / DT))
     start = time.process_time()
     for k in range(n):
         plant.step(k * DT, DT, u)
-    return (time.process_time() - start) / duration
+    seconds = (time.process_time() - start) / duration
+    if sizes is not None:
+        sizes.append(plant.model.mbs.systemData.ODE2Size())
+    return seconds
 
 
 def raw_seconds(make, duration: float) -> float:
@@ -81,11 +85,11 @@ def main(argv=None) -> int:
             def make():
                 return TruthPlant(params, elements_per_beam=n, time_step=args.time_step, noise=False,
                                   configuration=configuration)
-            raw, plant = float("inf"), float("inf")
+            raw, plant, sizes = float("inf"), float("inf"), []
             for _ in range(args.repeats):                      # alternate, so both see the same load
                 raw = min(raw, raw_seconds(make, args.duration))
-                plant = min(plant, plant_seconds(make, args.duration))
-            coords = len(make().model.mbs.systemData.GetODE2Coordinates())
+                plant = min(plant, plant_seconds(make, args.duration, sizes))
+            coords = sizes[-1]
             worst = max(worst, plant / raw)
             print(f"{configuration:>13} {n:>8} {coords:>6} {raw:>10.4f} {plant:>11.4f} {plant / raw:>9.3f} "
                   f"{plant / rom:>7.1f}")

@@ -160,20 +160,15 @@ class TruthPlant(Block):
         return self.model.hub_pose(sd.GetODE2Coordinates())[1], sd.GetODE2Coordinates_t()
 
     def _set_loads(self, u: np.ndarray, R: np.ndarray, v: np.ndarray) -> None:
-        """Nodal loads for inputs u, force directions from the hub rotation R, gyroscopic wheel term from v.
-
-        Loads are linear in their magnitude, so each beam's torque and force directions are evaluated once
-        (magnitude 1) and scaled per node: the same values as per-node calls, at a fraction of the cost."""
+        """Nodal loads for inputs u, force directions from the hub rotation R, gyroscopic wheel term from v."""
         m = self.model
         for beam, vi, fi, li in zip(m.beams, self._voltage_index, self._force_index, self._load_index):
-            torques = (beam.torque_map @ np.append(u[vi], u[li])).tolist()
-            forces = (beam.force_map @ np.append(u[fi], u[li])).tolist()
-            t_dir = m.beam_torque(beam, 1.0)
-            f_dir = [float(c) for c in m.beam_force(beam, 1.0, R)]
+            torques = beam.torque_map @ np.append(u[vi], u[li])
+            forces = beam.force_map @ np.append(u[fi], u[li])
             for load, T in zip(beam.torque_loads, torques):
-                self._write_load(load, tuple(T * c for c in t_dir))
+                self._write_load(load, m.beam_torque(beam, float(T)))
             for load, F in zip(beam.force_loads, forces):
-                self._write_load(load, tuple(F * c for c in f_dir))
+                self._write_load(load, tuple(float(c) for c in m.beam_force(beam, float(F), R)))
         tau = u[self._wheel_index] + u[self._disturbance_torque_index]
         self._write_load(m.hub_torque_load, m.hub_torque(tau, v, self.wheel_momentum))
 
