@@ -17,6 +17,10 @@ can never claim get/set state while restoring nothing. After `set_state(s)` the 
 step are bit for bit those that followed `s = get_state()` (tests/test_rollback.py checks every block of the
 project). The state's size must not grow with the run length: diagnostics that accumulate (timings) live
 outside it.
+
+Step length: a block honours the dt it is stepped with (a co-simulation master may halve a rejected step), unless
+it declares `fixed_step = True`: it then takes only steps of its `sample_time` and refuses others by name, and its
+FMU declares canHandleVariableCommunicationStepSize = false, so that the master never halves its steps.
 """
 from __future__ import annotations
 
@@ -57,6 +61,7 @@ class Block(ABC):
     def outputs(self) -> np.ndarray: ...
 
     _state_attributes: tuple[str, ...] | None = None     # declared by every concrete block (see module docstring)
+    fixed_step: bool = False                             # True: only steps of `sample_time` (module docstring)
 
     def get_state(self) -> dict:
         """A deep copy of the declared state attributes."""

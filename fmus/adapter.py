@@ -165,12 +165,15 @@ class BlockSlave(Fmi2Slave):
 
     # --- model description ------------------------------------------------------------------------------
     def to_xml(self, model_options: dict[str, str] = dict()) -> Element:
-        """pythonfmu's description plus UnitDefinitions, output dependencies and InitialUnknowns.
+        """pythonfmu's description plus UnitDefinitions, output dependencies and InitialUnknowns; a fixed-step
+        block (Block.fixed_step) declares canHandleVariableCommunicationStepSize = false.
 
         pythonfmu 0.7.0 lists outputs in ModelStructure/Outputs without dependencies (= depends on every input)
         and omits InitialUnknowns, which FMI 2.0 requires for outputs with initial="calculated".
         """
         root = super().to_xml(model_options)
+        if self.block.fixed_step:              # core/block.py: the block takes only steps of its sample time
+            root.find("CoSimulation").set("canHandleVariableCommunicationStepSize", "false")
         units = list(self.block.output_units) + list(self.block.input_units)
         units += [o.unit for o in self.options.values() if o.unit]
         position = list(root).index(root.find("CoSimulation")) + 1

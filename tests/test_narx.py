@@ -358,6 +358,8 @@ def test_narx_fmu_matches_the_block_and_rolls_back(trained, discriminator, param
     files = {"narx_model.pt": model.save(tmp_path / "m.pt"),
              "narx_nnd.pt": save_discriminator(tmp_path / "d.pt", disc, mean, std, NNDSettings())}
     fmu = build_fmu("narx_controller", tmp_path / "fmu", params, resources=files)
+    from fmpy import read_model_description          # a fixed-step block: the master must not halve its steps
+    assert read_model_description(str(fmu)).coSimulation.canHandleVariableCommunicationStepSize is False
     inst = Instance(fmu, "narx", tmp=tmp_path / "x")
     ref = NARXController.with_adaptation(params, copy_model(model), disc, mean, std, NNDSettings(),
                                          inverse=CLOSED_LOOP_INVERSE)

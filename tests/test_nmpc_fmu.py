@@ -17,7 +17,11 @@ def nmpc_fmus(tmp_path_factory):
 
 
 def test_nmpc_fmu_with_plant_fmu_equals_the_in_process_loop(nmpc_fmus, params, tmp_path):
+    """Also: the controller honours any step (controllers/nmpc.py), so its FMU declares variable steps."""
+    from fmpy import read_model_description
+
     plant_fmu, ctrl_fmu = nmpc_fmus
+    assert read_model_description(str(ctrl_fmu)).coSimulation.canHandleVariableCommunicationStepSize is True
     duration, dt, seed = 0.6, 0.01, 3
     plant = Instance(plant_fmu, "plant", {"seed": seed}, tmp=tmp_path / "p")
     ctrl = Instance(ctrl_fmu, "nmpc", tmp=tmp_path / "c")

@@ -124,6 +124,14 @@ def test_block_rolls_back_bit_for_bit(name, make, params):
         np.testing.assert_array_equal(again, first)
 
 
+def test_a_fixed_step_block_refuses_other_steps(params):
+    """NARX: a discrete-time network at its sample time (Block.fixed_step): a halved step is refused by name."""
+    narx = _narx(params, adaptive=False)
+    assert narx.fixed_step
+    with pytest.raises(ValueError, match="dt = 0.005 s.*sample time 0.01"):
+        narx.step(0.0, 0.005, _inputs(narx, 1)[0])
+
+
 class _Stateful(Block):
     input_names = output_names = input_units = output_units = []
 

@@ -33,6 +33,7 @@ class NARXController(Controller):
     """
 
     _state_attributes = ("_command", "_y_lags", "_s_past", "_started")
+    fixed_step = True       # the network is a discrete-time model at its sample time: no other step length
 
     def __init__(self, params: SatelliteParams, model: NARXModel | str | Path,
                  inverse: InverseSettings | None = None, adapter: OnlineAdapter | None = None,
@@ -95,6 +96,9 @@ class NARXController(Controller):
         super().set_state(state)
 
     def step(self, t: float, dt: float, y) -> np.ndarray:
+        if abs(dt - self.sample_time) > 1e-9 * self.sample_time:
+            raise ValueError(f"NARXController.step: dt = {dt!r} s, but the NARX model runs only at its sample time "
+                             f"{self.sample_time} s (a fixed-step block)")
         s_meas, _, _ = self.split_measurements(y)
         if not self._started:
             self._y_lags[:] = s_meas
