@@ -8,7 +8,7 @@ For each configuration (planar, 3D) and mesh, one simulated second in 100 commun
     plant   `TruthPlant.step` (loads from the inputs, SolveSteps, all outputs read back, noise off).
 
 Prints CPU seconds per simulated second (process time, so the load of other jobs counts little; the best of
-`--repeats` runs, raw and plant alternating) and the ratio plant / raw, the figure docs/truth.md quotes
+`--repeats` runs, raw and plant alternating) and the ratio plant / raw, the figure docs/truth.md ("Cost") quotes
 (target <= 1.2). A last column gives the ROM plant (plant/rom_plant.py) per simulated second measured the same
 way, and the truth's ratio to it. BLAS is held to one thread (core/blas.py).
 
@@ -93,7 +93,7 @@ def main(argv=None) -> int:
             worst = max(worst, plant / raw)
             print(f"{configuration:>13} {n:>8} {coords:>6} {raw:>10.4f} {plant:>11.4f} {plant / raw:>9.3f} "
                   f"{plant / rom:>7.1f}")
-    print(f"worst plant / raw: {worst:.3f} (target <= 1.2)")
+    print(f"worst plant / raw: {worst:.3f} (target <= 1.2).)
     return 0
 
 

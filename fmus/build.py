@@ -28,9 +28,9 @@ from .registry import fmu_names
 BUNDLED_LAYERS = flexsat.layers_up_to("fmus")
 
 # Capabilities declared in <CoSimulation> (the adapter implements whole-state get/set and its serialisation).
+# canHandleVariableCommunicationStepSize is the adapter's (BlockSlave.to_xml): true unless the block is fixed-step.
 CAPABILITIES = {
     "needsExecutionTool": True,             # a Python interpreter with numpy/scipy must be available
-    "canHandleVariableCommunicationStepSize": True,
     "canGetAndSetFMUstate": True,
     "canSerializeFMUstate": True,
 }
