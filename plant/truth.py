@@ -154,6 +154,11 @@ class TruthPlant(Block):
         self._wheel_index = [idx[f"hub.wheel_torque_{a}"] for a in ports.AXES]
         self._disturbance_torque_index = [idx[f"hub.disturbance_torque_{a}"] for a in ports.AXES]
 
+    def load_frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """(hub rotation R, ODE2 velocities v) at the current state: what `_set_loads` orients the loads by."""
+        sd = self.model.mbs.systemData
+        return self.model.hub_pose(sd.GetODE2Coordinates())[1], sd.GetODE2Coordinates_t()
+
     def _set_loads(self, u: np.ndarray, R: np.ndarray, v: np.ndarray) -> None:
         """Nodal loads for inputs u, force directions from the hub rotation R, gyroscopic wheel term from v."""
         m = self.model
@@ -185,8 +190,7 @@ class TruthPlant(Block):
         if u.shape != (len(self.input_names),):
             raise ValueError(f"TruthPlant.step: expected {len(self.input_names)} inputs, got shape {u.shape}")
         mbs = self.model.mbs
-        _, R = self.model.hub_pose(mbs.systemData.GetODE2Coordinates())
-        self._set_loads(u, R, mbs.systemData.GetODE2Coordinates_t())
+        self._set_loads(u, *self.load_frame())
         it = self.solver.it
         it.startTime, it.currentTime, it.endTime = t, t, t + dt
         if not self.solver.SolveSteps(mbs, self.settings):
