@@ -2,8 +2,8 @@
 
 At each sample k (dt = 0.01 s):
 1. Kalman update with the measurements (controllers/estimator.py) -> scaled state estimate z_k.
-2. Linearise the nonlinear coupled ROM at z_k and discretise with a ZOH (controllers/control_model.py,
-   plant.rom.CoupledROM.linearize): z(j+1) = Ad z(j) + Bd u(j) + cd (Eq. 22-24, with the affine term of a
+2. Linearise the design model (the nonlinear coupled ROM unless another DesignModel is given) at z_k and
+   discretise with a ZOH (controllers/control_model.py, DesignModel.linearize): z(j+1) = Ad z(j) + Bd u(j) + cd (Eq. 22-24, with the affine term of a
    linearisation away from equilibrium). The linearisation and its condensed QP (H, F, g0) are reused while
    the estimate stays within `relinearize_tol` (scaled units, max norm; default 2) of the last linearisation
    point: the affine model's error there is second order in the distance (0: every sample, the paper's scheme).
@@ -25,22 +25,40 @@ At each sample k (dt = 0.01 s):
 
 A failed or inaccurate solve (solver status, non-finite x or KKT residual above `kkt_tol`) never stops the loop:
 the shifted previous plan is applied (at most Nc - 1 times in a row), then the saturated linear feedback
-u = sat(-K_lqr z) of the same DARE. `stats` counts solves, fallbacks, linearisations and times.
+u = sat(-K_lqr z) of the same DARE. `stats` counts solves, fallbacks and linearisations; `timings` keeps the
+CPU times of the last TIMING_SAMPLES steps and solves (diagnostics, not state: a rollback does not undo them).
+
+Step length: `step(t, dt, y)` holds the command over dt, and the Kalman prediction propagates the estimate and the
+wheel momentum over that dt (the same linearisation held over dt: exact for the affine model), so a master that
+halves a step gets a consistent controller. The QP's prediction stages stay at the design sample time.
+
+State (get_state / set_state): the estimate and covariance, the last command, plan, warm start, linearisation and
+its condensed QP, and the counters: a few kB, the same after 10 steps as after 10^5.
 """
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import dataclass, field
+
+import copy
 
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
+from flexsat.core.design_model import DesignModel
 from flexsat.core.params import SatelliteParams
+from flexsat.plant.rom import CoupledROM
 
 from .base import Controller
 from .control_model import ControlModel, DiscreteModel
 from .estimator import EstimatorTuning, KalmanEstimator
 from .qp import kkt_residual, make_solver
+
+
+TIMING_SAMPLES = 100_000     # step and solve times kept in `timings` (the last ones)
+_COUNTERS = ("steps", "solves", "solver_failures", "fallback_shifted_plan", "fallback_linear_feedback",
+             "linearizations")
 
 
 @dataclass
@@ -71,18 +89,26 @@ class NMPCSettings:
 
 
 class NMPCController(Controller):
-    """LTV-MPC with a Kalman filter, on the measurement ports only (see module docstring)."""
+    """LTV-MPC with a Kalman filter, on the measurement ports only (see module docstring).
 
-    _state_attributes = ("_command", "_plan", "_multipliers", "_shifted", "_model", "_qp", "stats",
-                         "estimator")
+    Args:
+        params: the satellite (ports, input limits, sensor noise).
+        settings: horizons, weights, solver, linearisation policy.
+        sample_time: dt [s].
+        design_model: the model it is designed on (flexsat.core.design_model.DesignModel); default the coupled
+            ROM of `params` (plant/rom.py).
+    """
 
-    def __init__(self, params: SatelliteParams, settings: NMPCSettings | None = None, sample_time: float = 0.01):
+    _STATE = ("_command", "_plan", "_multipliers", "_shifted", "_model", "_qp")
+
+    def __init__(self, params: SatelliteParams, settings: NMPCSettings | None = None, sample_time: float = 0.01,
+                 design_model: DesignModel | None = None):
         super().__init__(params, sample_time)
         self.settings = s = settings or NMPCSettings()
         if not 1 <= s.control_horizon <= s.prediction_horizon:
             raise ValueError(f"NMPCSettings: need 1 <= control_horizon ({s.control_horizon}) <= "
                              f"prediction_horizon ({s.prediction_horizon})")
-        self.model = m = ControlModel(params, sample_time)
+        self.model = m = ControlModel(design_model or CoupledROM(params), params, sample_time)
         self.n_u = m.n_u
         self.n_x = s.control_horizon * m.n_u
         self.lb = np.tile(m.input_min / m.input_scale, s.control_horizon)
@@ -119,25 +145,38 @@ class NMPCController(Controller):
         self._shifted = 0
         self._model = None
         self._qp = None
+        self._resampled = {}          # step length -> self._model held over it (derived, not state)
         self.estimator.reset()
-        self.stats = dict(steps=0, solves=0, solver_failures=0, fallback_shifted_plan=0,
-                          fallback_linear_feedback=0, linearizations=0, max_kkt_residual=0.0,
-                          solve_time=[], step_time=[])
+        self.stats = dict.fromkeys(_COUNTERS, 0) | {"max_kkt_residual": 0.0}
+        self.timings = {"step_time": deque(maxlen=TIMING_SAMPLES), "solve_time": deque(maxlen=TIMING_SAMPLES)}
+
+    def get_state(self) -> dict:
+        """The whole state (module docstring), copied; its size does not depend on the run length."""
+        state = {k: copy.deepcopy(getattr(self, k)) for k in self._STATE}
+        state["stats"] = dict(self.stats)
+        state["estimator"] = self.estimator.get_state()
+        return state
+
+    def set_state(self, state: dict) -> None:
+        for k in self._STATE:
+            setattr(self, k, copy.deepcopy(state[k]))
+        self.stats = dict(state["stats"])
+        self.estimator.set_state(state["estimator"])
+        self._resampled = {}
 
     # --- condensed QP ----------------------------------------------------------------------------------------
     def _condensing_structure(self):
-        """Constant parts of the condensed QP: the gather indices of the prediction matrix of an LTI horizon,
+        """Constant parts of the condensed QP: where the blocks of an LTI horizon's prediction matrix come from,
         the stage weights stacked (K_y, ..., K_y, P_f) and the summed input weights sum_j E_j^T K_s E_j."""
         s = self.settings
         npred, nc = s.prediction_horizon, s.control_horizon
-        # Gamma block (j, k), z_j = ... + Gamma_jk u_k, j = 1..Np, from the stack [0, Ad^i Bd (i < Np),
-        # sum_{l <= i} Ad^l Bd (i < Np)]: Ad^(j-1-k) Bd for k < Nc - 1, sum_{l <= j-Nc} Ad^l Bd for k = Nc - 1.
-        idx = np.zeros((npred, nc), dtype=int)
-        for j in range(1, npred + 1):
-            for k in range(nc - 1):
-                idx[j - 1, k] = 1 + (j - 1 - k) if j - 1 - k >= 0 else 0
-            idx[j - 1, nc - 1] = 1 + npred + (j - nc) if j - nc >= 0 else 0
-        self._gamma_index = idx
+        # Gamma block (j, k), z_j = ... + Gamma_jk u_k, j = 1..Np: Ad^(j-1-k) Bd for k < Nc - 1 (j - 1 >= k), and
+        # sum_{l <= j-Nc} Ad^l Bd for k = Nc - 1 (j >= Nc): (stage, block, power) triples of each kind.
+        held = [(j - 1, k, j - 1 - k) for j in range(1, npred + 1) for k in range(nc - 1) if j - 1 >= k]
+        last = [(j - 1, j - nc) for j in range(nc, npred + 1)]
+        self._gamma_moves = tuple(np.array(c, dtype=int) for c in zip(*held)) if held else None
+        self._gamma_last = tuple(np.array(c, dtype=int) for c in zip(*last))
+        self._partial_sums = np.tril(np.ones((npred, npred)))          # row j: sum over i <= j
         weights = np.repeat(self.Ky[None], npred, axis=0)
         if s.terminal_cost:
             weights[-1] = self.terminal
@@ -151,19 +190,24 @@ class NMPCController(Controller):
         self._rate_gradient = -np.kron(dif.T[:, :1], self.Kd)        # (n_x, n_u): f += this @ u_prev
 
     def _lti_prediction(self, dm: DiscreteModel):
-        """Phi (Np, n, n), Gamma (Np, n, nx) and K (Np, n, n) of z_j = Phi_j z_0 + Gamma_j U + K_j cd, j = 1..Np,
-        for one model over the horizon: Phi_j = Ad^j, K_j = sum_{i<j} Ad^i, and the Gamma blocks gathered from
-        Ad^i Bd and their partial sums (no loop over the blocks)."""
+        """Phi (Np, n, n), Gamma (Np, n, nx) and kappa (Np, n) of z_j = Phi_j z_0 + Gamma_j U + kappa_j, j = 1..Np,
+        for one model over the horizon: Phi_j = Ad^j, kappa_j = sum_{i<j} Ad^i cd, the Gamma blocks placed from
+        Ad^i Bd and their partial sums (one product for all the powers' input columns, one for the sums)."""
         s, m = self.settings, self.model
-        n, nu, npred = m.n_z, m.n_u, s.prediction_horizon
+        n, nu, npred, nc = m.n_z, m.n_u, s.prediction_horizon, s.control_horizon
         powers = np.empty((npred + 1, n, n))
         powers[0] = np.eye(n)
         for j in range(npred):
-            powers[j + 1] = dm.Ad @ powers[j]
-        AB = powers[:npred] @ dm.Bd
-        blocks = np.concatenate([np.zeros((1, n, nu)), AB, np.cumsum(AB, axis=0)])
-        Gam = blocks[self._gamma_index].transpose(0, 2, 1, 3).reshape(npred, n, self.n_x)
-        return powers[1:], Gam, np.cumsum(powers[:npred], axis=0)
+            np.matmul(dm.Ad, powers[j], out=powers[j + 1])
+        columns = powers[:npred] @ np.column_stack([dm.Bd, dm.cd])          # Ad^i [Bd cd], i < Np
+        sums = (self._partial_sums @ columns.reshape(npred, -1)).reshape(npred, n, nu + 1)
+        Gam = np.zeros((npred, n, nc, nu))
+        if self._gamma_moves is not None:
+            j, k, i = self._gamma_moves
+            Gam[j, :, k, :] = columns[i, :, :nu]
+        j, i = self._gamma_last
+        Gam[j, :, nc - 1, :] = sums[i, :, :nu]
+        return powers[1:], Gam.reshape(npred, n, nc * nu), sums[:, :, nu]
 
     def _tv_prediction(self, stages: list[DiscreteModel]):
         """Phi, Gamma (as in _lti_prediction) and kappa (Np, n) for one model per stage (SQP iterations):
@@ -191,8 +235,7 @@ class NMPCController(Controller):
         """(H, F, g0): f(z0) = F z0 + g0 for the stage models of the horizon (one per prediction step); one
         model for the whole horizon (the default) takes the LTI path without a loop over the stages."""
         if len(stages) == self.settings.prediction_horizon and all(st is stages[0] for st in stages):
-            Phi, Gam, K = self._lti_prediction(stages[0])
-            kap = K @ stages[0].cd
+            Phi, Gam, kap = self._lti_prediction(stages[0])
         else:
             Phi, Gam, kap = self._tv_prediction(stages)
         H, F, QG = self._stacked_cost(Phi, Gam)
@@ -211,10 +254,10 @@ class NMPCController(Controller):
         warm = None
         if self._multipliers is not None:
             nu = self.model.n_u
-            warm = np.r_[self._multipliers[nu:], self._multipliers[-nu:]]
+            warm = np.concatenate((self._multipliers[nu:], self._multipliers[-nu:]))
         res = self.solver.solve(H, f, warm)
         self.stats["solves"] += 1
-        self.stats["solve_time"].append(res.solve_time)
+        self.timings["solve_time"].append(res.solve_time)
         ok = res.ok and np.all(np.isfinite(res.x))
         if ok:
             r = kkt_residual(H, f, self.lb, self.ub, res.x)
@@ -223,14 +266,25 @@ class NMPCController(Controller):
         return res, ok
 
     # --- the control step ------------------------------------------------------------------------------------
+    def _held_over(self, dt: float) -> DiscreteModel:
+        """The current linearisation held over the step dt (the design model itself at the sample time)."""
+        if abs(dt - self.sample_time) <= 1e-12 * self.sample_time:
+            return self._model
+        if dt not in self._resampled:
+            self._resampled[dt] = self.model.resample(self._model, dt)
+        return self._resampled[dt]
+
     def step(self, t: float, dt: float, y) -> np.ndarray:
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
+        if not dt > 0:
+            raise ValueError(f"NMPCController.step: the step dt must be > 0 s, got {dt!r}")
         s, m, est = self.settings, self.model, self.estimator
         z = est.update(y)
         if (self._model is None or s.relinearize_tol <= 0
                 or np.max(np.abs(z - self._model.point)) > s.relinearize_tol):
             self._model = est.linearize()
             self._qp = self.condense([self._model] * s.prediction_horizon)
+            self._resampled = {}
             self.stats["linearizations"] += 1
         H, F, g0 = self._qp
         u_prev = m.scale_input(self._command)
@@ -262,7 +316,7 @@ class NMPCController(Controller):
                 self.stats["fallback_linear_feedback"] += 1
                 u_scaled = np.clip(-self.lqr_gain @ z, self.lb[:m.n_u], self.ub[:m.n_u])
         self._command = self.saturate(m.unscale_input(u_scaled))
-        est.predict(self._command, self._model)
+        est.predict(self._command, self._held_over(dt))
         self.stats["steps"] += 1
-        self.stats["step_time"].append(time.perf_counter() - t0)
+        self.timings["step_time"].append(time.thread_time() - t0)
         return self._command

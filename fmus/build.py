@@ -31,9 +31,9 @@ BUNDLED_LAYERS = flexsat.layers_up_to("fmus")
 REQUIREMENTS = "requirements.txt"       # resources/requirements.txt: the Python packages the FMU imports
 
 # Capabilities declared in <CoSimulation> (the adapter implements whole-state get/set and its serialisation).
+# canHandleVariableCommunicationStepSize is the adapter's (BlockSlave.to_xml): true unless the block is fixed-step.
 CAPABILITIES = {
     "needsExecutionTool": True,             # a Python interpreter with numpy/scipy must be available
-    "canHandleVariableCommunicationStepSize": True,
     "canGetAndSetFMUstate": True,
     "canSerializeFMUstate": True,
 }

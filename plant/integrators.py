@@ -1,4 +1,5 @@
-"""Time discretisation of the ROM: the ETDRK4 exponential integrator and the zero-order-hold discretisation.
+"""Time integration of the ROM: the ETDRK4 exponential integrator (the zero-order-hold discretisation of a linear
+model is core/design_model.py `zero_order_hold`).
 
 ETDRK4 (Cox & Matthews, J. Comput. Phys. 176, 2002) for dx/dt = A0 x + N(x), with A0 the linear part (it holds
 every stiff modal frequency) and N(x) = f(x) - A0 x the remainder. One step of size h:
@@ -83,12 +84,3 @@ def substeps(duration: float, max_step: float) -> tuple[int, float]:
     n = max(1, int(np.ceil(duration / max_step - 1e-9)))
     return n, duration / n
 
-
-def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation: Ad = exp(A dt), Bd = int_0^dt exp(A s) ds B."""
-    n, m = B.shape
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n] = A
-    aug[:n, n:] = B
-    e = expm(aug * dt)
-    return e[:n, :n], e[:n, n:]

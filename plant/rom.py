@@ -46,11 +46,12 @@ import numpy as np
 from scipy.linalg import eigh
 
 from . import pzt
-from .integrators import ETDRK4Operators, discretize, substeps  # discretize: re-exported for controllers
+from .integrators import ETDRK4Operators, substeps
 from .kinematics import rotation_matrix, skew
 from .modes import CantileverModes, modal_damping_ratios
 from .rom_core import RomCore, equations
 from .rom_equations import Dimensions
+from flexsat.core.design_model import DesignModel
 from flexsat.core.params import SatelliteParams
 
 
@@ -112,8 +113,9 @@ class StateLayout:
         return slice(7 + self.n_q, 13 + 2 * self.n_q)
 
 
-class CoupledROM:
-    """Nonlinear coupled hub-beam model built from a `SatelliteParams`.
+class CoupledROM(DesignModel):
+    """Nonlinear coupled hub-beam model built from a `SatelliteParams`; the controllers' design model
+    (flexsat.core.design_model.DesignModel).
 
     Main methods: `dynamics(x, u, d)` (dx/dt), `linearize` (f and its exact Jacobians), `jacobians` (the same
     by central differences, an independent check), `integrate`, `sensor_voltages`, `tip_deflections`, `energy`,

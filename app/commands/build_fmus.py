@@ -14,6 +14,7 @@ from __future__ import annotations
 import sys
 import warnings
 
+from flexsat.app import exit_codes
 from flexsat.fmus import registry
 
 from .common import add_config_argument, load_params
@@ -45,19 +46,20 @@ def run(args) -> int:
     names = args.only or registry.fmu_names()
     unknown = [n for n in names if n not in known]
     if unknown:
-        raise ValueError(f"unknown FMU {unknown[0]!r}; known: {', '.join(known)}")
+        raise exit_codes.UsageError(f"--only {unknown[0]}: unknown FMU; known: {', '.join(known)}")
     params = load_params(args.config)
+    out = exit_codes.output_dir(args.out)
     failed = 0
     for name in names:
         spec = registry.fmu(name)
         if spec.design:
             print(f"{name}: design step {spec.design} (seed {args.seed}) ...", flush=True)
         try:
-            print(f"{name}: {design_and_build(name, args.out, params, args.seed)}")
+            print(f"{name}: {design_and_build(name, out, params, args.seed)}")
         except FMUBuildError as exc:
             print(f"{name}: error: {exc}", file=sys.stderr)
             failed += 1
-    return 1 if failed else 0
+    return exit_codes.INCOMPLETE if failed else exit_codes.OK
 
 
 def _run_c(args) -> int:
@@ -85,8 +87,8 @@ def _run_c(args) -> int:
             print(f"{name}: {path}")
         except CompilerMissing as exc:
             print(f"error: {exc}", file=sys.stderr)
-            return 2
+            return exit_codes.USAGE
         except CFMUBuildError as exc:
             print(f"{name}: error: {exc}", file=sys.stderr)
             failed += 1
-    return 1 if failed else 0
+    return exit_codes.INCOMPLETE if failed else exit_codes.OK
