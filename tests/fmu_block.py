@@ -72,6 +72,19 @@ class FMUBlock(Block):
     def outputs(self) -> np.ndarray:
         return self._y
 
+    def get_state(self) -> dict:
+        """The FMU's serialized whole state (fmi2SerializeFMUstate) and the last outputs."""
+        state = self.fmu.getFMUstate()
+        blob = self.fmu.serializeFMUstate(state)
+        self.fmu.freeFMUstate(state)
+        return {"fmu": blob, "outputs": self._y.copy()}
+
+    def set_state(self, state: dict) -> None:
+        restored = self.fmu.deSerializeFMUstate(state["fmu"])
+        self.fmu.setFMUstate(restored)
+        self.fmu.freeFMUstate(restored)
+        self._y = state["outputs"].copy()
+
     def close(self) -> None:
         self.fmu.terminate()
         self.fmu.freeInstance()
