@@ -6,7 +6,8 @@
     block.outputs()                              outputs at the current time (before the first step: at t0)
     block.get_state() / block.set_state(s)       the whole internal state (for FMU get/set state, rollback)
 
-Inputs and outputs are float arrays in port order; `as_dict`/`from_dict` translate to names. The ROM plant,
+Inputs and outputs are float arrays in port order; `input_vector(values)` builds the inputs from a name -> value
+mapping and `output_dict(y)` names the outputs. The ROM plant,
 the truth plant and every controller implement it, so the master, the FMUs and the reports take any of them.
 """
 from __future__ import annotations

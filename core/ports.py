@@ -1,6 +1,6 @@
 """Names, units and order of every signal a plant or controller exchanges.
 
-One convention for the ROM, the truth plant, the controllers, their FMUs and the reports (docs/ports.md):
+One convention for the ROM, the truth plant, the controllers, their FMUs and the reports (docs/fmus.md tabulates them with their units and directions):
 
     beam{i}.pzt{j}.voltage      V     input   PZT actuator voltage (command)
     hub.wheel_torque_{x,y,z}    N m   input   reaction-wheel torque on the hub, body frame (command)

@@ -250,7 +250,7 @@ def _chatter(tr, n_pzt):
 
 
 def test_nmpc_beats_the_best_swept_pd_on_the_impulse(params):
-    """Measured (3 s, ROM with sensor noise and feedthrough): NMPC 13.20 mm, PD 14.45 mm (-8.7 %); settling into
+    """Measured (3 s, ROM with sensor noise and feedthrough, headline tip RMS): NMPC 13.41 mm, PD 14.68 mm (-8.7 %); settling into
     +-15 mm 2.05 s against 2.61 s. Stated margin: 5 %."""
     pd = PDController(params, BEST_PD)
     nmpc = NMPCController(params)
@@ -325,9 +325,9 @@ def test_rom_sensor_feedthrough_matches_the_truth_plant_statically(params):
 def test_same_controller_beats_pd_on_the_truth_plant(params):
     """The NMPC designed on the 3-mode ROM, unchanged, on the Exudyn truth plant (plant/truth.py) under the 20 N
     tip impulse (2 s reduced, 3 s full; ~3 s wall): bounds respected, no solver failure, tip RMS below the swept PD's on the
-    truth, no chatter, and within 15 % of the same closed loop on the ROM. Measured (3 s): NMPC 13.23 mm on the
-    truth, 13.20 mm on the ROM (+0.3 %), PD 14.59 mm on the truth (-9.3 %), open loop ~19.5 mm; sign changes 5.6 % of the
-    samples. Before the sensor feedthrough: 16.8 mm and +-100 V every sample (docs/nmpc.md)."""
+    truth, no chatter, and within 15 % of the same closed loop on the ROM. Measured (3 s, headline tip RMS): NMPC
+    13.44 mm on the truth, 13.41 mm on the ROM (+0.2 %), PD 14.81 mm on the truth (-9.3 %), PZTs off 17.97 mm; sign
+    changes 5.6 % of the samples. Before the sensor feedthrough: 16.8 mm and +-100 V every sample (docs/nmpc.md)."""
     from flexsat.controllers.closed_loop import simulate
     from flexsat.controllers.tuning import impulse_disturbance
     from flexsat.plant.truth import TruthPlant
