@@ -1,6 +1,6 @@
-"""SI unit strings of plant/ports.py as FMI 2.0 unit definitions (modelDescription.xml `<UnitDefinitions>`).
+"""SI unit strings of core/ports.py as FMI 2.0 unit definitions (modelDescription.xml `<UnitDefinitions>`).
 
-Unit strings follow the FMI/Modelica syntax used by plant/ports.py: factors joined by ".", one optional "/"
+Unit strings follow the FMI/Modelica syntax used by core/ports.py: factors joined by ".", one optional "/"
 for a denominator, an exponent written after the symbol ("m2", "s-2", "kg0.5"); "1" is dimensionless.
 
     unit string  ->  exponents of the SI base units (kg, m, s, A, K, mol, cd) and of rad

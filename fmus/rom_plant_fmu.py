@@ -1,4 +1,4 @@
-"""FMU slave script: the coupled ROM plant (plant/rom_plant.py) with the ports of plant/ports.py.
+"""FMU slave script: the coupled ROM plant (plant/rom_plant.py) with the ports of core/ports.py.
 
 Inputs: PZT voltages, wheel torques, external forces and torques; outputs: noisy measurements and exact
 validation outputs (tip deflections, modal coordinates). The module name is unique among the FMU scripts

@@ -1,4 +1,4 @@
-"""FMU slave script: the Exudyn truth plant (plant/truth.py) with the ports of plant/ports.py.
+"""FMU slave script: the Exudyn truth plant (plant/truth.py) with the ports of core/ports.py.
 
 Same inputs and outputs as the ROM plant FMU; whole-state get/set restores the Exudyn solver state
 (coordinates, velocities, accelerations, generalized-alpha algorithmic accelerations). Needs exudyn on the

@@ -2,6 +2,7 @@
 `flexsat build-fmus`, `flexsat run` and `flexsat validate` with no other edit."""
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -119,3 +120,26 @@ def test_the_cache_is_keyed_by_parameters_and_seed_and_rebuilt_when_fresh(fmu_ca
     stamp = first.path.stat().st_mtime_ns
     fresh = cached_fmu("pd_controller", params, fresh=True)
     assert not fresh.reused and fresh.path.stat().st_mtime_ns != stamp
+
+
+def test_validation_takes_its_fmus_from_the_cache_and_says_so(fmu_cache, tmp_path):
+    """A second validation with the same sources, parameters and seed reuses every FMU and says so; `fresh`
+    rebuilds them (the speed-up is measured in bench/demo_cache.py)."""
+    from flexsat.app.validation import Validation
+    from flexsat.app.validation_config import ValidationConfig
+
+    config = ValidationConfig(controllers=["pd"])
+    first = Validation(config, tmp_path / "a")
+    first.build()
+    assert first.reused == [] and first.cache_note() is None
+    second = Validation(config, tmp_path / "b")
+    second.build()
+    assert second.reused == ["rom_plant", "truth_plant", "pd_controller"]
+    assert str(fmu_cache) in second.cache_note() and "--fresh" in second.cache_note()
+    assert (tmp_path / "b" / "fmus" / "pd" / "pd_controller.fmu").is_file()
+    fresh = Validation(config, tmp_path / "c", fresh=True)
+    fresh.build()
+    assert fresh.reused == []
+    other_seed = Validation(dataclasses.replace(config, seed=5), tmp_path / "d")
+    other_seed.build()
+    assert len(other_seed.reused) == 3        # no design step among these: the seed is a run-time option
