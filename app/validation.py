@@ -69,6 +69,7 @@ class Validation:
         self.config = config
         self.fresh, self.fmu_dir = fresh, fmu_dir
         self.reused: list[str] = []          # FMUs (with their designs) taken from the cache
+        self._runs: dict[str, Path] = {}     # run folder by system (without its name), see `run`
         self.out = Path(out_dir).resolve()
         self.nominal = parameters.load(config.params) if config.params else parameters.default_params()
         _check_layout(self.nominal, config.params or "the default parameter set")
@@ -114,6 +115,9 @@ class Validation:
 
     def run(self, name: str, plant: str, controller: str | None, source: dict, duration: float,
             noise: bool) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """(time, signals) of one co-simulation run into out/runs/<name>/. Runs are deterministic (seeded), so a
+        run identical to an earlier one but for its name (the validity sweep repeats the open-loop impulses) is
+        not repeated: its folder holds its system.toml and `results_in.txt` naming the folder with the results."""
         folder = self.out / "runs" / name
         folder.mkdir(parents=True, exist_ok=True)
         plant_parameters = {"noise": noise, "seed": self.config.seed}
@@ -131,7 +135,13 @@ class Validation:
             system["connections"] = [{"from": "plant", "to": "ctrl"}, {"from": "ctrl", "to": "plant"}]
         path = folder / "system.toml"
         path.write_text(tomli_w.dumps(system))
+        key = json.dumps({**system, "system": {**system["system"], "name": None}}, sort_keys=True)
+        if key in self._runs:
+            (folder / "results_in.txt").write_text(f"{self._runs[key].name}\n")
+            self._advance(name)
+            return load_results(self._runs[key])
         outcome = run_system(path, folder, twin=False)
+        self._runs[key] = folder
         self._advance(name)
         if not outcome.ok:
             raise RuntimeError(f"run {name} failed: {outcome.result.message}")

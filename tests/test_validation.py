@@ -42,6 +42,16 @@ def test_open_loop_fidelity_and_the_rom_validity_limit(nominal):
     assert m["validity"]["largest_valid_impulse_n"] == 20.0
 
 
+def test_a_run_identical_to_an_earlier_one_is_not_repeated(nominal):
+    """The 20 N validity run is the large open-loop impulse run: same system but its name, same results."""
+    out, _, m = nominal
+    for plant in ("rom", "truth"):
+        assert (out / "runs" / f"validity_20_{plant}" / "results_in.txt").read_text().strip() == \
+            f"open_impulse_large_{plant}"
+        assert not (out / "runs" / f"validity_20_{plant}" / "results.csv").exists()
+    assert m["validity"]["tip_nrmse"][0] == m["open_loop"]["impulse_large"]["tip_nrmse"]
+
+
 def test_closed_loop_pd_performs_alike_on_rom_and_truth(nominal):
     _, _, m = nominal
     pd = m["closed_loop"]["pd"]
