@@ -48,3 +48,15 @@ def test_demo_runs_the_default_validation_with_no_argument(tmp_path, monkeypatch
     assert set(metrics["closed_loop"]) == {"pd", "nmpc", "narx"}
     assert "Fig. 7 / 8" in (tmp_path / "flexsat-demo" / "report.html").read_text()
     assert (tmp_path / "flexsat-demo" / "report.html").stat().st_size > 100_000
+
+
+def test_blas_and_torch_threads_are_pinned_when_already_loaded():
+    """An FMU's host has loaded numpy (and torch for the NARX FMU) before the slave starts: pin_blas_threads
+    limits them at run time (core/blas.py)."""
+    code = ("import numpy, torch\ntorch.set_num_threads(2)\nfrom flexsat.core.blas import pin_blas_threads\n"
+            "print(pin_blas_threads(), torch.get_num_threads())")
+    env = {k: v for k, v in __import__("os").environ.items() if not k.endswith("_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    counts, torch_threads = out.stdout.rsplit(" ", 1)
+    assert counts.strip("[]").split(", ") == ["1"] * len(counts.strip("[]").split(", ")) and counts != "[]"
+    assert torch_threads.strip() == "1"
