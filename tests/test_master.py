@@ -752,10 +752,12 @@ def test_flexsat_run_writes_why_an_fmu_ended_the_run_in_summary_json(tmp_path, c
     assert len(load_results(tmp_path / "out")[0]) == 4
 
 
-def test_an_fmi3_fmu_that_completes_its_last_step_and_ends_the_simulation(tmp_path, probes, fmus):
+@pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
+def test_an_fmi3_fmu_that_completes_its_last_step_and_ends_the_simulation(tmp_path, probes, fmus, order):
     """terminateSimulation with fmi3OK at the step 0.05 -> 0.06: the FMU after it in the sequence (the lag)
     completes that step too, and the run ends with the row at 0.06 consistent (the lag's exact response)."""
     text = probe_system(probes, f'[fmus.lag]\nfmu = "{fmus["mt_lag"]}"\n', parameters="end_time = 0.055")
+    text = text.replace("[system]\n", f'[system]\norder = "{order}"\n')
     result, rec = run_text(tmp_path, text)
     assert result.status == "completed" and result.steps == 6 and rec.rows == 7
     assert result.ended_by.fmu == "p" and "terminateSimulation" in result.ended_by.reason
@@ -831,3 +833,14 @@ def test_halving_lands_on_the_fixed_internal_step_of_an_fmi3_fmu(tmp_path, probe
     assert np.allclose(rec.signal("p.x"), rec.time, atol=1e-12)
     problems = problems_of(tmp_path, text.replace("max_refinements = 2", "max_refinements = 3"))
     assert any("cannot help beyond 2 halving(s): FMU 'p'" in p for p in problems), problems
+
+
+@pytest.mark.parametrize("parameters, expected", [
+    ("end_mode = 4294967296", "end_mode is Int32 (-2147483648..2147483647), 4294967296 does not fit"),
+    ("u_in = -1", "u_in is UInt64 (0..18446744073709551615), -1 does not fit"),
+])
+def test_an_integer_start_value_that_does_not_fit_its_type_is_refused_at_the_check(tmp_path, probes, parameters,
+                                                                                   expected):
+    """ctypes would wrap it silently (u_in = -1 would become UINT64_MAX)."""
+    problems = problems_of(tmp_path, probe_system(probes, parameters=parameters))
+    assert any(p == f"fmus.p.parameters: {expected}" for p in problems), problems
