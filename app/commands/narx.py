@@ -13,6 +13,8 @@ import json
 import sys
 from dataclasses import fields
 
+from flexsat.app import exit_codes
+
 from .common import ProgressBar, add_config_argument, format_table, load_params
 
 HELP = "NARX-NND controller: collect data, train, evaluate"
@@ -61,6 +63,7 @@ def register(p) -> None:
 def run_collect(args) -> int:
     from flexsat.controllers.narx.data import CollectSettings, collect, save_dataset
 
+    exit_codes.output_file(args.out)
     params = load_params(args.config)
     values = {f.name: getattr(args, f.name) for f in fields(CollectSettings) if hasattr(args, f.name)}
     settings = CollectSettings(**values, sensor_noise=not args.no_noise)
@@ -76,6 +79,7 @@ def run_train(args) -> int:
     from flexsat.controllers.narx.model import NARXConfig
     from flexsat.controllers.narx.training import TrainSettings, train
 
+    exit_codes.output_file(args.out)
     data = load_dataset(args.data)
     tr, va, _ = split(data)
     config = NARXConfig(output_lags=args.output_lags, input_lags=args.input_lags, hidden=args.hidden,
