@@ -27,6 +27,7 @@ import numpy as np
 import tomli_w
 
 from flexsat.core import params as parameters
+from flexsat.core.schema import ConfigError, problem
 from flexsat.cosim.resolve import cache_dir, cached_fmu
 from flexsat.fmus import registry
 from flexsat.plant import pzt
@@ -335,12 +336,12 @@ def _check_layout(params: parameters.SatelliteParams, source: str) -> None:
     """Any number and layout of beams is validated; the disturbances act at beam 1's first force station and the
     open-loop sensor comparison reads its first patch, so beam 1 needs both (refused before anything runs)."""
     beam = params.beams[0]
-    missing = [what for what, present in (("a force station (force_stations)", beam.force_stations),
-                                          ("a PZT patch (patches)", beam.patches)) if not present]
-    if missing:
-        raise ValueError(f"{source}: flexsat validate applies its disturbances at beam 1's first force station "
-                         f"and compares its first patch's sensor; beams[0] ({beam.name}) has no "
-                         + " and no ".join(m.removeprefix("a ") for m in missing))
+    why = "flexsat validate applies its disturbances at beam 1's first force station and compares its first patch"
+    problems = [problem(f"beams[0].{key}", f"at least one {what} on beam 1 ({beam.name}): {why}", found="none")
+                for key, what in (("force_stations", "force station"), ("patches", "PZT patch"))
+                if not getattr(beam, key)]
+    if problems:
+        raise ConfigError(source, problems)
 
 
 def _clamped_spectrum(params: parameters.SatelliteParams) -> tuple[np.ndarray, list[str]]:

@@ -8,6 +8,7 @@ import pytest
 from flexsat.app.cli import main
 from flexsat.app.validation import Validation
 from flexsat.app.validation_config import ConfigError, ValidationConfig, config_from_dict
+from flexsat.core import schema
 from flexsat.core.params import save
 
 SHORT = dict(open_loop_duration=1.0, closed_loop_duration=1.5, amplitudes={"impulse": [5.0, 20.0]},
@@ -124,5 +125,6 @@ def test_a_layout_the_validation_cannot_drive_is_refused_by_name(params, tmp_pat
     bare = params.replace(beams=[dataclasses.replace(params.beams[0], patches=[])] + params.beams[1:])
     path = tmp_path / "bare.toml"
     save(bare, path)
-    with pytest.raises(ValueError, match=r"bare.toml: .* beams\[0\] \(.*\) has no PZT patch"):
+    with pytest.raises(schema.ConfigError, match=r"bare.toml: beams\[0\].patches: expected at least one PZT patch on "
+                                                 r"beam 1 .*, found none"):
         Validation(ValidationConfig(params=str(path)), tmp_path / "out")
