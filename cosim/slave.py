@@ -261,16 +261,18 @@ class Slave:
 
     def _fmi2_terminated(self) -> bool:
         """fmi2GetBooleanStatus(fmi2Terminated), false if the FMU does not answer it."""
-        value = ctypes.c_int(0)
-        status = self.fmu._functions["fmi2GetBooleanStatus"](self.fmu.component, FMI2_TERMINATED,
-                                                              ctypes.byref(value))
-        return status <= WARNING and bool(value.value)
+        return bool(self._fmi2_status("fmi2GetBooleanStatus", FMI2_TERMINATED, ctypes.c_int(0)))
 
     def _fmi2_last_successful_time(self) -> float | None:
-        value = ctypes.c_double(math.nan)
-        status = self.fmu._functions["fmi2GetRealStatus"](self.fmu.component, FMI2_LAST_SUCCESSFUL_TIME,
-                                                           ctypes.byref(value))
-        return float(value.value) if status <= WARNING else None
+        return self._fmi2_status("fmi2GetRealStatus", FMI2_LAST_SUCCESSFUL_TIME, ctypes.c_double(math.nan))
+
+    def _fmi2_status(self, function: str, kind: int, value):
+        """fmi2Get<Type>Status(kind) straight from the library (fmpy's wrapper raises on a discard, the usual
+        answer to an unsupported inquiry); None if the FMU does not answer it."""
+        call = self.fmu._functions.get(function)
+        if call is None or call(self.fmu.component, kind, ctypes.byref(value)) > WARNING:
+            return None
+        return value.value
 
     # --- state for rollback ------------------------------------------------------------------------------------
     def save_state(self) -> None:
