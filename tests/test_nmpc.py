@@ -1,4 +1,6 @@
 """Kalman estimator, QP solver paths and the LTV-MPC ("NMPC") controller on the coupled ROM."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
@@ -6,21 +8,53 @@ from scipy.linalg import solve_discrete_are
 from conftest import REDUCED
 from flexsat.controllers.control_model import ControlModel, DiscreteModel
 from flexsat.controllers.estimator import KalmanEstimator
-from flexsat.controllers.nmpc import NMPCController, NMPCSettings, NMPCWeights
+from flexsat.controllers.nmpc import TIMING_SAMPLES, NMPCController, NMPCSettings, NMPCWeights
 from flexsat.controllers.pd import PDController
 from flexsat.controllers.qp import QPResult, kkt_residual, make_solver
+from flexsat.core.design_model import DesignModel, DesignStateLayout
 from flexsat.controllers.tuning import SWEPT_BEST_PD as BEST_PD
 from flexsat.controllers.tuning import pd_gain_sweep, run_impulse, tip_rms
 from flexsat.core import metrics
+from flexsat.plant.rom import CoupledROM
 from flexsat.plant.rom_plant import ROMPlant
 
+
+
+# --- design-model interface ------------------------------------------------------------------------------
+class _InterfaceOnly:
+    """Exposes exactly the members of DesignModel of a wrapped model and nothing else."""
+
+    def __init__(self, model):
+        for name in DesignModel.__annotations__:
+            setattr(self, name, getattr(model, name))
+        self.linearize = model.linearize
+
+
+def test_the_rom_implements_the_design_model_interface(params):
+    assert isinstance(CoupledROM(params), DesignModel)
+    assert isinstance(CoupledROM(params).layout, DesignStateLayout)
+    assert not isinstance(object(), DesignModel)
+
+
+def test_controllers_use_only_the_design_model_interface(params):
+    """The NMPC (with its Kalman filter) designed on a model that has the interface's members only gives the same
+    commands, bit for bit, as the one designed on the ROM itself: nothing else of CoupledROM is used."""
+    runs = []
+    for design in (None, _InterfaceOnly(CoupledROM(params))):
+        ctrl = NMPCController(params, design_model=design)
+        runs.append(run_impulse(params, ctrl, 0.2).commands)
+    assert np.abs(runs[0]).max() > 1.0
+    np.testing.assert_array_equal(runs[0], runs[1])
+    for module in ("control_model", "estimator"):
+        source = (Path(__file__).parent.parent / "controllers" / f"{module}.py").read_text()
+        assert "flexsat.plant.rom" not in source and "CoupledROM" not in source, module
 
 
 # --- estimator -------------------------------------------------------------------------------------------
 def test_estimator_converges_from_a_wrong_initial_state(params):
     """Plant deflected (tip ~2 cm, all modes), filter starts at rest; PZT excitation keeps all modes moving."""
-    model = ControlModel(params)
-    rom = model.rom
+    model = ControlModel(CoupledROM(params), params)
+    rom = model.design
     x0 = rom.initial_state(modal=[0.012, 0.002, 4e-4, -0.01, 1e-3, -3e-4], rate=[0.01, 0.0, 0.0])
     x0[rom.layout.modal_rate] = [0.15, -0.05, 0.02, 0.1, 0.04, -0.02]
     plant = ROMPlant(params, initial_state=x0, seed=3)
@@ -52,7 +86,7 @@ def test_estimator_converges_from_a_wrong_initial_state(params):
 
 def test_estimator_covariance_converges_to_steady_state_kalman_filter(params):
     """With the model frozen at rest the time-varying filter's prior covariance tends to the DARE solution."""
-    model = ControlModel(params)
+    model = ControlModel(CoupledROM(params), params)
     est = KalmanEstimator(model)
     dm = model.discrete(np.zeros(model.n_z), np.zeros(3))
     y0 = np.r_[np.zeros(model.n_pzt), 1.0, np.zeros(6)]
@@ -119,19 +153,25 @@ def test_clarabel_is_accurate_on_recorded_closed_loop_qps(params):
 
 
 def test_kkt_residual_rejects_non_minimisers(params):
+    """0 at the minimiser; positive off it along a free direction, inside an active bound, at the unconstrained
+    minimiser (infeasible) and at its projection on the box (feasible, not optimal). The case (seed 4) has both
+    free variables and active bounds (measured 10 free, 35 at a bound)."""
     ctrl, H, f = next(_random_qps(params, 1, seed=4))
-    x = make_solver("daqp", ctrl.n_x, ctrl.lb, ctrl.ub).solve(H, f).x
-    assert kkt_residual(H, f, ctrl.lb, ctrl.ub, x) < 1e-8
-    free = np.flatnonzero((x > ctrl.lb + 1e-3) & (x < ctrl.ub - 1e-3))
-    y = x.copy()
-    if free.size:                      # off the minimiser along a free direction
-        y[free[0]] += 1e-3
-    else:                              # every input at a bound: step inside, against its multiplier
-        k = 0
-        y[k] += 1e-3 if x[k] <= ctrl.lb[k] + 1e-9 else -1e-3
-    assert kkt_residual(H, f, ctrl.lb, ctrl.ub, y) > 1e-6
-    assert kkt_residual(H, f, ctrl.lb, ctrl.ub, np.clip(-np.linalg.solve(H, f), -10, 10)) > 1e-3 or \
-        np.all((x > ctrl.lb) & (x < ctrl.ub))
+    lb, ub = ctrl.lb, ctrl.ub
+    x = make_solver("daqp", ctrl.n_x, lb, ub).solve(H, f).x
+    assert kkt_residual(H, f, lb, ub, x) < 1e-8
+    free = np.flatnonzero((x > lb + 1e-3) & (x < ub - 1e-3))
+    active = np.flatnonzero((x <= lb + 1e-9) | (x >= ub - 1e-9))
+    assert free.size and active.size
+    along_free = x.copy()
+    along_free[free[0]] += 1e-3
+    inside = x.copy()
+    k = active[0]
+    inside[k] += 1e-3 if x[k] <= lb[k] + 1e-9 else -1e-3
+    unconstrained = -np.linalg.solve(H, f)
+    for y in (along_free, inside, np.clip(unconstrained, lb, ub)):
+        assert kkt_residual(H, f, lb, ub, y) > 5e-4
+    assert kkt_residual(H, f, lb, ub, unconstrained) > 1.0
 
 
 class _FailingSolver:
@@ -143,7 +183,7 @@ class _FailingSolver:
 
 def test_failed_solves_fall_back_and_never_stop_the_loop(params):
     ctrl = NMPCController(params)
-    plant = ROMPlant(params, initial_state=ctrl.model.rom.initial_state(modal=[0.02, 0, 0, 0.01, 0, 0]), seed=0)
+    plant = ROMPlant(params, initial_state=ctrl.model.design.initial_state(modal=[0.02, 0, 0, 0.01, 0, 0]), seed=0)
     nm = len(ctrl.input_names)
     for k in range(5):                                   # good solves build a plan
         ctrl.step(0.01 * k, 0.01, plant.step(0.01 * k, 0.01, np.r_[ctrl.outputs(), np.zeros(7)])[:nm])
@@ -163,7 +203,7 @@ def test_failed_solves_fall_back_and_never_stop_the_loop(params):
 
 def test_get_set_state_reproduces_the_next_commands(params):
     ctrl = NMPCController(params)
-    plant = ROMPlant(params, initial_state=ctrl.model.rom.initial_state(modal=[0.02, 0, 0, 0, 0, 0]), seed=0)
+    plant = ROMPlant(params, initial_state=ctrl.model.design.initial_state(modal=[0.02, 0, 0, 0, 0, 0]), seed=0)
     nm = len(ctrl.input_names)
     ys = [plant.step(0.01 * k, 0.01, np.zeros(len(plant.input_names)))[:nm] for k in range(8)]
     for y in ys[:4]:
@@ -175,6 +215,75 @@ def test_get_set_state_reproduces_the_next_commands(params):
     np.testing.assert_array_equal(np.array(first), np.array(again))
 
 
+def _measurements(ctrl, k):
+    """A vibrating, measured satellite at sample k (sensor voltages [V], unit quaternion, rate [rad/s])."""
+    t = 0.01 * k
+    s = 0.5 * np.sin(2 * np.pi * np.array([1.7, 2.1, 2.4, 1.9, 2.2, 2.6]) * t)
+    return np.r_[s[:ctrl.n_pzt], 1.0, 0.0, 0.0, 0.0, 0.01 * np.sin(t), 0.0, 0.0]
+
+
+def test_state_size_does_not_grow_with_the_run(params):
+    """get_state after 3000 steps holds the same arrays as after 10 (pickled, as the FMU serialises it: the same
+    size to a few bytes of larger integer counters), so its cost does not grow either (before: 0.6 ms after 10
+    steps, 17.7 ms after 3000, with every step and solve time in it). The timing diagnostics are outside the
+    state and bounded (TIMING_SAMPLES)."""
+    import pickle
+
+    ctrl = NMPCController(params)
+    sizes, shapes = {}, {}
+    for k in range(3000):
+        ctrl.step(0.01 * k, 0.01, _measurements(ctrl, k))
+        if k + 1 in (10, 3000):
+            state = ctrl.get_state()
+            sizes[k + 1] = len(pickle.dumps(state))
+            shapes[k + 1] = sorted((key, np.shape(v)) for key, v in state["estimator"].items())
+    assert ctrl.stats["steps"] == 3000 and len(ctrl.timings["step_time"]) == 3000
+    assert abs(sizes[3000] - sizes[10]) <= 16, sizes
+    assert sizes[10] < 60_000, sizes
+    assert shapes[3000] == shapes[10]
+    assert ctrl.timings["step_time"].maxlen == TIMING_SAMPLES
+
+
+def test_the_estimate_follows_the_step_length_it_is_given(params):
+    """A master that halves a step gives the controller dt = 0.005: the prediction propagates over that dt. Two
+    halves with the same held command equal one full step (exact for the affine model, ZOH semigroup), and a
+    0.5 s step ends elsewhere than a 0.01 s step (the commands used to be identical)."""
+    runs = {}
+    for steps in ((0.01,), (0.005, 0.005), (0.5,)):
+        ctrl = NMPCController(params)
+        for k in range(5):
+            ctrl.step(0.01 * k, 0.01, _measurements(ctrl, k))
+        est = ctrl.estimator
+        command = ctrl.outputs().copy()
+        for h in steps:                                   # the command of sample 5 held over the steps
+            est.predict(command, ctrl._held_over(h))
+        runs[steps] = est.z.copy(), est.h_w.copy()
+    (z1, h1), (z2, h2), (z5, h5) = runs.values()
+    np.testing.assert_allclose(z2, z1, rtol=0, atol=1e-10 * np.abs(z1).max())
+    np.testing.assert_allclose(h2, h1, rtol=0, atol=1e-15)
+    assert np.abs(z5 - z1).max() > 0.1 * np.abs(z1).max()
+    a, b = NMPCController(params), NMPCController(params)
+    y = [_measurements(a, k) for k in range(3)]
+    a.step(0.0, 0.01, y[0]), b.step(0.0, 0.5, y[0])
+    assert np.abs(a.step(0.01, 0.01, y[1]) - b.step(0.5, 0.01, y[1])).max() > 1e-3
+    with pytest.raises(ValueError, match="dt must be > 0"):
+        a.step(0.02, 0.0, y[2])
+
+
+def test_halved_steps_keep_the_closed_loop(params):
+    """The closed loop on the ROM with every controller and plant step halved (dt = 0.005 s, the controller's
+    QP still on its 0.01 s design grid) damps the impulse as well as the 0.01 s loop: tip RMS within 5 %."""
+    from flexsat.controllers.closed_loop import simulate
+    from flexsat.controllers.tuning import impulse_disturbance
+
+    rms = {}
+    for dt in (0.01, 0.005):
+        tr = simulate(ROMPlant(params, seed=1), NMPCController(params), 1.5, dt, impulse_disturbance(params))
+        rms[dt] = tip_rms(tr, params)
+    print(rms)
+    assert abs(rms[0.005] / rms[0.01] - 1) < 0.05, rms
+
+
 def test_lti_condensing_equals_stage_by_stage_propagation(params):
     """The gathered LTI prediction matrices equal the generic stage-by-stage recursion (distinct copies of the
     same model take the time-varying path) and a brute-force evaluation of the cost, input-rate penalty
@@ -184,7 +293,7 @@ def test_lti_condensing_equals_stage_by_stage_propagation(params):
     z0 = rng.standard_normal(m.n_z)
     dm = m.discrete(z0, 0.1 * rng.standard_normal(3))
     fast = ctrl.condense([dm] * ctrl.settings.prediction_horizon)
-    copies = [DiscreteModel(dm.Ad.copy(), dm.Bd.copy(), dm.cd.copy(), dm.point, dm.h_w)
+    copies = [DiscreteModel(dm.Ad.copy(), dm.Bd.copy(), dm.cd.copy(), dm.point, dm.h_w, dm.dt, dm.continuous)
               for _ in range(ctrl.settings.prediction_horizon)]
     slow = ctrl.condense(copies)
     for a, b in zip(fast, slow):
@@ -305,7 +414,6 @@ def test_rom_sensor_feedthrough_matches_the_truth_plant_statically(params):
     """Static PZT sensor readings under held voltages: the 3-mode ROM plus its residual feedthrough equals the
     closed form (pzt.static_sensor_response) and the Exudyn truth plant's static solution; the kept modes alone
     read 1.10 instead of 3.73 V (collocated, 100 V) and -0.03 instead of -1.87 V (tip patch, -50 V)."""
-    from flexsat.plant.rom import CoupledROM
     from flexsat.plant.truth import TruthPlant
 
     rom = CoupledROM(params)
@@ -355,8 +463,8 @@ def test_estimator_converges_on_truth_plant_data(params):
     10 N impulse it is not told about: its tip-deflection estimate follows the truth's exact tip."""
     from flexsat.plant.disturbances import DisturbanceSet, Impulse
     from flexsat.plant.truth import TruthPlant
-    model = ControlModel(params)
-    rom = model.rom
+    model = ControlModel(CoupledROM(params), params)
+    rom = model.design
     plant = TruthPlant(params, seed=5)
     est = KalmanEstimator(model)
     nm = len(plant.output_names) - len(params.beams) - rom.n_q          # the measurement ports come first
