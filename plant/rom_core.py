@@ -180,7 +180,8 @@ class RomCore:
     """The ROM's functions for dimensions `dims` with the data vector `p` bound (see ROMEquations).
 
     Each of COMPILED runs on CasADi's evaluator for its first HOT_CALLS calls and is then compiled (its own
-    library), unless compiled=False or gcc is missing; compiled=True compiles on the first call. One-off
+    library), unless compiled=False or gcc is missing; compiled=True compiles on the first call. If compiling
+    fails (an unwritable cache folder, a broken compiler) the core warns and stays on the evaluator. One-off
     evaluations (the mass matrix for energies and frequencies, the linear part at rest) never compile.
     """
 
@@ -215,7 +216,16 @@ class RomCore:
                 self._bind(name, f)
                 self._evaluated[name] = f
             return self._evaluated[name]
-        path = compiled_library(self.dims, name)
+        try:
+            path = compiled_library(self.dims, name)
+        except (OSError, CoreBuildError) as exc:       # e.g. a cache folder that cannot be written
+            warnings.warn(f"the ROM core cannot be compiled ({exc}); it stays on CasADi's evaluator",
+                          RuntimeWarning, stacklevel=3)
+            self._compiled = False
+            return self._function(name, evaluated=True)
+        if path is None:
+            self._compiled = False
+            return self._function(name, evaluated=True)
         fn = NativeFunction(_load(str(path)), getattr(equations(self.dims), name.removeprefix("rom_")))
         self._bind(name, fn)
         self._fns[name] = fn

@@ -23,7 +23,6 @@ from flexsat.cosim.resolve import cached_fmu
 from flexsat.fmus import registry
 from flexsat.fmus.build import build_fmu
 
-ROOT = Path(__file__).resolve().parent.parent
 HOST = r"""
 import json, math, sys
 sys.path += json.loads(sys.argv[3])
@@ -88,7 +87,9 @@ def test_every_fmu_runs_on_what_it_bundles(name, tmp_path):
     fmu = _fmu(name, tmp_path)
     empty = tmp_path / "cwd"
     empty.mkdir()
-    installed = [p for p in sys.path if p.endswith("-packages") and not Path(p).resolve().is_relative_to(ROOT)]
+    # Every site-packages folder, a virtual environment's inside the checkout too: with -S no .pth file runs, so
+    # the editable install's finder stays out and flexsat can only come from the FMU's resources (asserted below).
+    installed = [p for p in sys.path if p.endswith("-packages")]
     out = subprocess.run([sys.executable, "-I", "-S", "-c", HOST, str(fmu), str(tmp_path / "unzipped"),
                           json.dumps(installed)], cwd=empty, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, f"{name} in an isolated interpreter:\n{out.stderr[-3000:]}"
