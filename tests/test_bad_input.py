@@ -208,3 +208,16 @@ def test_a_parameter_that_breaks_our_fmu_is_named_before_the_first_step(tmp_path
     assert summary["result"]["status"] == "invalid"
     assert any("beams[1].thickness" in p for p in summary["result"]["problems"])
     assert not (out / "results.csv").exists()
+
+
+def test_a_run_that_fails_at_initialisation_still_says_why_in_summary_json(tmp_path, capsys):
+    """No row was recorded: no metrics, but summary.json with the failure, and exit code 3."""
+    from tests.fmi3probe.build import build_probe
+    probe = build_probe(tmp_path / "probe")
+    system = write(tmp_path, f'[system]\nstep = 0.01\nstop_time = 0.1\n[fmus.p]\nfmu = "{probe}"\n'
+                             "parameters = { get_error = 1 }\n")
+    assert main(["run", str(system), "--out", str(tmp_path / "out")]) == exit_codes.INCOMPLETE
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["result"]["status"] == "failed" and summary["result"]["steps"] == 0
+    assert "fmi3GetInt64 failed" in summary["result"]["failure"]["reason"] and summary["metrics"] == {}
+    assert "fmi3GetInt64 failed" in capsys.readouterr().err
