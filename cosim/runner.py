@@ -52,16 +52,17 @@ def run_system(path, out_dir, fmu_dir=None, progress=None, reference_dir=None, t
     """Run system file `path` into `out_dir` (see the module doc). SystemDescriptionError before anything runs
     (summary.json then holds status "invalid" and the problems); Ctrl-C stops after the current step."""
     out_dir = Path(out_dir)
+    reference = None
     try:
         desc = load_system(path)
         checked = check_system(desc, fmu_dir)
-    except SystemDescriptionError as exc:
+        if twin and desc.metrics.open_loop and reference_dir is None:
+            reference = run_system(desc.base_dir / desc.metrics.open_loop, out_dir / "open_loop", fmu_dir,
+                                   progress, twin=False)
+    except SystemDescriptionError as exc:          # this file's or its twin's: nothing of this run ran
         _write_invalid_summary(out_dir, path, exc)
         raise
-    reference = None
-    if twin and desc.metrics.open_loop and reference_dir is None:
-        reference = run_system(desc.base_dir / desc.metrics.open_loop, out_dir / "open_loop", fmu_dir, progress,
-                               twin=False)
+    if reference is not None:
         if reference.interrupted:
             raise KeyboardInterrupt
         reference_dir = reference.out_dir

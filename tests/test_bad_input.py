@@ -221,3 +221,13 @@ def test_a_run_that_fails_at_initialisation_still_says_why_in_summary_json(tmp_p
     assert summary["result"]["status"] == "failed" and summary["result"]["steps"] == 0
     assert "fmi3GetInt64 failed" in summary["result"]["failure"]["reason"] and summary["metrics"] == {}
     assert "fmi3GetInt64 failed" in capsys.readouterr().err
+
+
+def test_a_broken_open_loop_twin_is_named_before_anything_runs(tmp_path, fmus, capsys):
+    twin = write(tmp_path, lag_system(fmus).replace("stop_time = 1.0", "stop_time = 'ten'"), "twin.toml")
+    system = write(tmp_path, lag_system(fmus, extra='[metrics]\nopen_loop = "twin.toml"\n'))
+    assert main(["run", str(system), "--out", str(tmp_path / "out")]) == exit_codes.USAGE
+    assert f"{twin}: system.stop_time: expected a finite number, found 'ten'" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["result"]["status"] == "invalid" and str(twin) in summary["result"]["message"]
+    assert not (tmp_path / "out" / "results.csv").exists()

@@ -106,7 +106,7 @@ def _write(tmp_path: Path, data, name: str) -> Path:
     return path
 
 
-FIELD = re.compile(r'^[\w"][^\s:]*( \([^)]*\))?: ')   # a problem that starts with its field path
+FIELD = re.compile(r'^[\w"][^\s:]*( \(.*\))?: ')      # a problem that starts with its field path
 PORT = re.compile(r"\w\.\w")                      # or one that names an FMU's port ("plant.beam1.tip")
 
 
