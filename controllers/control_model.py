@@ -14,10 +14,11 @@ Measurements y = C z + D u_held: D the PZT sensors' quasi-static feedthrough of 
 (DesignModel.sensor_feedthrough) of the command held over the sample ending at the measurement.
 
 Dropped from the ROM's state (other design models may not carry them): the hub position r (it feeds no other
-equation: unobservable and irrelevant), the hub velocity v (it enters the other equations only through omega x v terms, second order at small rates; the
-hub's translational reaction to the beams is kept, since M(W)^-1 couples v-dot with the modes) and the wheel
-momentum h_w, which is not estimated but known: h_w(k+1) = h_w(k) - tau_w(k) dt from the commands. All
-other rows are the design model's own (DesignModel.linearize), evaluated at v = 0 and the given h_w.
+equation: unobservable and irrelevant), the hub velocity v (it enters the other equations only through omega x v
+terms, second order at small rates; the hub's translational reaction to the beams is kept, since M(W)^-1 couples
+v-dot with the modes) and the wheel momentum h_w, which is not estimated but known: h_w(k+1) = h_w(k) - tau_w(k) dt
+from the commands. All other rows are the design model's own (DesignModel.linearize), evaluated at v = 0 and the
+given h_w.
 
 Linearisation at z_bar (u enters affinely, so no input point is needed):
 

@@ -3,10 +3,11 @@
 At each sample k (dt = 0.01 s):
 1. Kalman update with the measurements (controllers/estimator.py) -> scaled state estimate z_k.
 2. Linearise the design model (the nonlinear coupled ROM unless another DesignModel is given) at z_k and
-   discretise with a ZOH (controllers/control_model.py, DesignModel.linearize): z(j+1) = Ad z(j) + Bd u(j) + cd (Eq. 22-24, with the affine term of a
-   linearisation away from equilibrium). The linearisation and its condensed QP (H, F, g0) are reused while
-   the estimate stays within `relinearize_tol` (scaled units, max norm; default 2) of the last linearisation
-   point: the affine model's error there is second order in the distance (0: every sample, the paper's scheme).
+   discretise with a ZOH (controllers/control_model.py, DesignModel.linearize): z(j+1) = Ad z(j) + Bd u(j) + cd
+   (Eq. 22-24, with the affine term of a linearisation away from equilibrium). The linearisation and its
+   condensed QP (H, F, g0) are reused while the estimate stays within `relinearize_tol` (scaled units, max norm;
+   default 2) of the last linearisation point: the affine model's error there is second order in the distance
+   (0: every sample, the paper's scheme).
    Optionally (`sqp_iterations` > 0) re-linearise along the predicted trajectory, Eq. 27's A(g(k+j)), and
    re-solve (SQP-style iterations).
 3. Condensed QP over the prediction horizon Np = 10 with control horizon Nc = 5 (u(j) = u(Nc-1) for j >= Nc):
