@@ -38,11 +38,10 @@ its condensed QP, and the counters: a few kB, the same after 10 steps as after 1
 """
 from __future__ import annotations
 
+import copy
 import time
 from collections import deque
 from dataclasses import dataclass, field
-
-import copy
 
 import numpy as np
 from scipy.linalg import solve_discrete_are
