@@ -7,6 +7,11 @@ The modules import only the standard library, numpy and the registry at their to
 Exudyn, matplotlib, fmpy) is imported inside the function that needs it. Only the chosen command's `register`
 runs, so `flexsat --help` and `flexsat run --help` start about as fast as `python -c "import numpy"`
 (bench/cli_startup.py). BLAS runs on one thread (flexsat.core.blas), set before numpy is imported.
+
+Every command exits with the same scheme (app/exit_codes.py, README "Exit codes", at the end of every
+`--help`): 0 success, 1 a check failed, 2 usage or configuration error (nothing ran), 3 a run that could not
+complete, 130 interrupted. A configuration error prints the file, the field, what was expected and what was
+found, never a traceback.
 """
 from __future__ import annotations
 
@@ -15,6 +20,9 @@ import importlib
 import sys
 
 from flexsat.core.blas import pin_blas_threads
+from flexsat.core.schema import ConfigError
+
+from . import exit_codes
 
 COMMANDS = ["modes", "demo", "build-fmus", "run", "validate", "narx"]
 
@@ -25,7 +33,7 @@ def _module(command: str):
 
 def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     """The parser, with the arguments of the command named in `argv` (the first word that is one) only."""
-    parser = argparse.ArgumentParser(prog="flexsat", description=(
+    parser = argparse.ArgumentParser(prog="flexsat", epilog=exit_codes.EPILOG, description=(
         "Design, co-simulate and validate PZT vibration control of flexible satellite appendages."))
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     chosen = next((word for word in argv if not word.startswith("-")), None)
@@ -34,21 +42,35 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
         p = sub.add_parser(command, help=module.HELP, description=module.HELP)
         if command == chosen:
             module.register(p)
+            _add_epilog(p)
     return parser
+
+
+def _add_epilog(parser: argparse.ArgumentParser) -> None:
+    """The exit-code scheme at the end of `--help` of a command and of its subcommands."""
+    parser.epilog = exit_codes.EPILOG
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for command in action.choices.values():
+                _add_epilog(command)
 
 
 def main(argv: list[str] | None = None) -> int:
     pin_blas_threads()
     argv = sys.argv[1:] if argv is None else argv
-    args = build_parser(argv).parse_args(argv)
+    args = build_parser(argv).parse_args(argv)   # argparse exits 2 on a usage error, 0 after --help
+    name = f"flexsat {args.command}"
     try:
         return int(args.run(args) or 0)
     except KeyboardInterrupt:
-        print("flexsat: interrupted", file=sys.stderr)
-        return 130
+        print(f"{name}: interrupted", file=sys.stderr)
+        return exit_codes.INTERRUPTED
+    except (ConfigError, exit_codes.UsageError, FileNotFoundError) as exc:
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        return exit_codes.USAGE
     except (ValueError, KeyError, OSError, RuntimeError) as exc:
-        print(f"flexsat {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        print(f"{name}: could not complete: {exc}", file=sys.stderr)
+        return exit_codes.INCOMPLETE
 
 
 if __name__ == "__main__":
