@@ -12,20 +12,24 @@ field types read from the annotations:
     Any                                any value (checked later by the caller)
 
 and constraints in `Annotated[T, ...]`: `Range(low, high)` (bounds, open or closed), `Choice(values)` (a
-string from a fixed or a late-bound list), `Length(n)` (a list of n items) and `Shape(rows, cols)` (a
-rectangular matrix). A field's TOML key is its name unless `field(metadata={"key": "from"})` says otherwise.
+string from a fixed or a late-bound list), `Length(n)` / `Length(minimum=k)` (a list of n, or at least k,
+items) and `Shape(rows, cols)` (a rectangular matrix). A field's TOML key is its name unless `field(metadata={"key": "from"})` says otherwise.
 A dataclass that derives from `Checked` has its constraints checked on every construction (from TOML or from
 Python) and may add rules between fields in `rules()`, yielding `Problem`s with paths relative to itself.
 
 Every problem is a `Problem(path, expected, found)`: the field path (``beams[0].patches[1].thickness``),
-what a valid value is and what the file holds. `build` collects all of them, in file order, and raises one
-`ConfigError` (or the subclass the caller names) whose message starts with the file:
+what a valid value is and what the file holds. `build` collects all of them and raises one `ConfigError` (or
+the subclass the caller names) whose message starts with the file:
 
-    sat.toml: 2 problems:
+    sat.toml: 2 problems in the parameter set:
       - hub.inertia: expected a 3x3 matrix of numbers, found rows of lengths [3, 2, 3]
       - beams[1].thickness: expected a number > 0, found -0.002
 
 The command line maps ConfigError to exit code 2 (app/exit_codes.py), never a traceback.
+
+Why not a schema library (pydantic, cattrs, jsonschema): the schema here is the dataclasses the code already
+uses (no second model of the same fields), a problem carries the TOML field path, the file and both sides
+of the mismatch in one line, and it adds no dependency to the FMUs, which bundle core/.
 """
 from __future__ import annotations
 
