@@ -271,51 +271,58 @@ def convert(tp, value, path: str, problems: list[Problem]):
     return result
 
 
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+# The scalar types: (accepts the value, its converted form).
+_SCALARS = {
+    bool: (lambda v: isinstance(v, bool), lambda v: v),
+    int: (lambda v: isinstance(v, int) and not isinstance(v, bool), lambda v: v),
+    float: (_is_number, float),
+    str: (lambda v: isinstance(v, str), lambda v: v),
+}
+
+
 def _convert_base(tp, value, path: str, problems: list[Problem], expected: str | None = None):
-    origin = get_origin(tp)
+    """`value` as the bare (unannotated) type `tp`; `expected` words the type with its constraints."""
     if dataclasses.is_dataclass(tp):
         return value if isinstance(value, tp) else _build(tp, value, path, problems)   # built: checked there
     if tp is Any:
         return value
+    origin = get_origin(tp)
     if origin is Literal:
         options = get_args(tp)
         if value in options and type(value) in {type(o) for o in options}:
             return value
         problems.append(problem(path, one_of(options, value), value))
         return _INVALID
-    if origin is list:
-        if not isinstance(value, list):
-            problems.append(problem(path, type_text(tp), value))
-            return _INVALID
-        (item,) = get_args(tp)
-        items = [convert(item, v, f"{path}[{k}]", problems) for k, v in enumerate(value)]
-        return _INVALID if any(i is _INVALID for i in items) else items
-    if origin is dict:
-        if not isinstance(value, dict):
-            problems.append(problem(path, type_text(tp), value))
-            return _INVALID
-        _, item = get_args(tp)
-        items = {k: convert(item, v, _join(path, k), problems) for k, v in value.items()}
-        return _INVALID if any(i is _INVALID for i in items.values()) else items
-    if tp is bool:
-        if isinstance(value, bool):
-            return value
-    elif tp is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-    elif tp is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
-            return float(value)
-    elif tp is str:
-        if isinstance(value, str):
-            return value
-    else:
+    if origin in (list, dict):
+        return _convert_container(tp, value, path, problems)
+    if tp not in _SCALARS:
         raise TypeError(f"schema: unsupported field type {tp!r} at {path}")
+    accepts, as_type = _SCALARS[tp]
+    if accepts(value):
+        return as_type(value)
     expected = expected or type_text(tp)
     if isinstance(value, float) and not math.isfinite(value) and expected.startswith("a number"):
         expected = "a finite number" + expected[len("a number"):]
     problems.append(problem(path, expected, value))
     return _INVALID
+
+
+def _convert_container(tp, value, path: str, problems: list[Problem]):
+    """A list[T] or dict[str, T], item by item (every bad item is reported)."""
+    kind = get_origin(tp)
+    if not isinstance(value, kind):
+        problems.append(problem(path, type_text(tp), value))
+        return _INVALID
+    item = get_args(tp)[-1]
+    if kind is list:
+        items = [convert(item, v, f"{path}[{k}]", problems) for k, v in enumerate(value)]
+        return _INVALID if any(i is _INVALID for i in items) else items
+    items = {k: convert(item, v, _join(path, k), problems) for k, v in value.items()}
+    return _INVALID if any(i is _INVALID for i in items.values()) else items
 
 
 def _join(path: str, key: str) -> str:
