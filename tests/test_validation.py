@@ -8,6 +8,7 @@ import pytest
 from flexsat.app.cli import main
 from flexsat.app.validation import Validation
 from flexsat.app.validation_config import ConfigError, ValidationConfig, config_from_dict
+from flexsat.core import schema
 from flexsat.core.params import save
 
 SHORT = dict(open_loop_duration=1.0, closed_loop_duration=1.5, amplitudes={"impulse": [5.0, 20.0]},
@@ -40,6 +41,16 @@ def test_open_loop_fidelity_and_the_rom_validity_limit(nominal):
     # Geometric nonlinearity: at 400 N (tip ~0.7 m) the small-deflection ROM departs from the truth.
     assert large > 0.2 and large > 10 * small
     assert m["validity"]["largest_valid_impulse_n"] == 20.0
+
+
+def test_a_run_identical_to_an_earlier_one_is_not_repeated(nominal):
+    """The 20 N validity run is the large open-loop impulse run: same system but its name, same results."""
+    out, _, m = nominal
+    for plant in ("rom", "truth"):
+        assert (out / "runs" / f"validity_20_{plant}" / "results_in.txt").read_text().strip() == \
+            f"open_impulse_large_{plant}"
+        assert not (out / "runs" / f"validity_20_{plant}" / "results.csv").exists()
+    assert m["validity"]["tip_nrmse"][0] == m["open_loop"]["impulse_large"]["tip_nrmse"]
 
 
 def test_closed_loop_pd_performs_alike_on_rom_and_truth(nominal):
@@ -114,5 +125,6 @@ def test_a_layout_the_validation_cannot_drive_is_refused_by_name(params, tmp_pat
     bare = params.replace(beams=[dataclasses.replace(params.beams[0], patches=[])] + params.beams[1:])
     path = tmp_path / "bare.toml"
     save(bare, path)
-    with pytest.raises(ValueError, match=r"bare.toml: .* beams\[0\] \(.*\) has no PZT patch"):
+    with pytest.raises(schema.ConfigError, match=r"bare.toml: beams\[0\].patches: expected at least one PZT patch on "
+                                                 r"beam 1 .*, found none"):
         Validation(ValidationConfig(params=str(path)), tmp_path / "out")
