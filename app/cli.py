@@ -24,7 +24,7 @@ from flexsat.core.schema import ConfigError
 
 from . import exit_codes
 
-COMMANDS = ["modes", "demo", "build-fmus", "run", "validate", "narx"]
+COMMANDS = ["modes", "demo", "build-fmus", "run", "export-ssp", "validate", "narx"]
 
 
 def _module(command: str):

@@ -32,6 +32,7 @@ from . import scenarios
 from .interrupt import InterruptGuard
 from .master import Master, RunResult
 from .recorder import Recorder, package_versions
+from .ssp.read import load_ssp
 from .system import CheckedSystem, SystemDescriptionError, check_system, load_system
 
 
@@ -49,11 +50,11 @@ class RunOutcome:
 
 
 def run_system(path, out_dir, fmu_dir=None, progress=None, reference_dir=None, twin: bool = True) -> RunOutcome:
-    """Run system file `path` into `out_dir` (see the module doc). SystemDescriptionError before anything runs
+    """Run system file `path` (TOML, or an SSP archive `.ssp`: cosim/ssp) into `out_dir` (see the module doc). SystemDescriptionError before anything runs
     (summary.json then holds status "invalid" and the problems); Ctrl-C stops after the current step."""
     out_dir = Path(out_dir)
     try:
-        desc = load_system(path)
+        desc = load_ssp(path, out_dir / "ssp") if Path(path).suffix == ".ssp" else load_system(path)
         checked = check_system(desc, fmu_dir)
     except SystemDescriptionError as exc:
         _write_invalid_summary(out_dir, path, exc)

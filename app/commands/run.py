@@ -1,4 +1,4 @@
-"""`flexsat run SYSTEM.toml --out DIR`: co-simulate a system file (docs/cosim.md).
+"""`flexsat run SYSTEM.toml --out DIR`: co-simulate a system file (docs/cosim.md) or an SSP archive (docs/ssp.md).
 
 Checks the options and the system before anything runs (exit 2 with every problem listed), runs it with a
 progress bar on a terminal, prints a summary table and writes DIR/results.csv, DIR/results.mat and
@@ -18,7 +18,7 @@ HELP = "co-simulate a system description file (FMUs, connections, scenario)"
 
 
 def register(p) -> None:
-    p.add_argument("system", metavar="SYSTEM.toml", help="system description file")
+    p.add_argument("system", metavar="SYSTEM.toml", help="system description file, or an SSP 1.0 archive (.ssp)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder for results and summary.json")
     p.add_argument("--fmu-cache", metavar="DIR", default=None,
                    help="where our FMUs are built (default: $FLEXSAT_FMU_CACHE or ~/.cache/flexsat/fmus)")
