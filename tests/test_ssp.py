@@ -77,6 +77,18 @@ def test_fmpy_reads_our_archive(tmp_path, fmu_cache):
     assert len(ssd.system.connections) == 22
 
 
+def test_fmpy_simulate_ssp_runs_our_archive_without_the_annotated_disturbance(tmp_path, fmu_cache):
+    """docs/ssp.md: a plain importer runs the archive but not the disturbance of the flexsat annotation."""
+    from fmpy.ssp.simulation import simulate_ssp
+    system = shortened(SCENARIO_DIR / "pd_rom_impulse.toml", tmp_path, 0.3)
+    path = export_ssp(system, tmp_path / "pd.ssp", embed_fmus=True, fmu_dir=fmu_cache).path
+    rows = simulate_ssp(str(path), stop_time=0.3, step_size=0.01)
+    assert len(rows) == 30
+    run_system(path, tmp_path / "ours", fmu_cache)
+    ours = load_results(tmp_path / "ours")[1]["plant.beam1.tip_deflection"]
+    assert np.max(np.abs(rows["plant.beam1.tip_deflection"])) < 1e-3 * np.max(np.abs(ours))
+
+
 # --- round trip ------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("scenario", SCENARIOS, ids=[s.stem for s in SCENARIOS])
 @pytest.mark.parametrize("embed", [True, False])

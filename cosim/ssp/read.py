@@ -218,8 +218,7 @@ class _SsdReader:
                 continue
             parameter_set = self.parameter_set(b, here)
             if parameter_set is not None:
-                values.update({b.get("prefix", "") + name: value
-                               for name, value in self.parameters(parameter_set, here, element).items()})
+                values.update(self.parameters(parameter_set, here, element, b.get("prefix", "")))
         return values
 
     def parameter_set(self, binding, where: str):
@@ -232,11 +231,12 @@ class _SsdReader:
             self.problems.append(f"{where}: neither a source nor an inline ssv:ParameterSet")
         return inline
 
-    def parameters(self, parameter_set, where: str, element) -> dict:
+    def parameters(self, parameter_set, where: str, element, prefix: str) -> dict:
+        """{prefix + name: value} of an ssv:ParameterSet bound to `element` (a component or the system)."""
         values = {}
         component = element.get("name") if element.tag == tag("ssd", "Component") else None
         for p in parameter_set.findall("ssv:Parameters/ssv:Parameter", NAMESPACES):
-            name = p.get("name")
+            name = prefix + p.get("name", "")
             value = next((v for v in p if etree.QName(v).localname in VALUE_TYPES), None)
             if value is None:
                 kinds = [etree.QName(v).localname for v in p if isinstance(v.tag, str)]
