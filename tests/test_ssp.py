@@ -148,12 +148,12 @@ def component(name: str, bindings: str = "", unit: str = "V") -> str:
 
 
 def chain_ssd(first_binding='<ssd:ParameterBinding source="resources/first.ssv"/>', connection=None,
-              second_unit="V", system_binding=True, extra_elements="") -> str:
+              second_unit="V", system_set=None, extra_elements="") -> str:
     second_binding = (f'<ssd:ParameterBinding><ssd:ParameterValues>{parameter_set({"gain": 2.0})}'
                       '</ssd:ParameterValues></ssd:ParameterBinding>')
     system = (f'<ssd:ParameterBindings><ssd:ParameterBinding prefix="second."><ssd:ParameterValues>'
-              f'{parameter_set({"damping_ratio": 0.5})}</ssd:ParameterValues></ssd:ParameterBinding>'
-              '</ssd:ParameterBindings>') if system_binding else ""
+              f'{system_set or parameter_set({"damping_ratio": 0.5})}</ssd:ParameterValues></ssd:ParameterBinding>'
+              '</ssd:ParameterBindings>')
     connection = connection or '<ssd:Connection startElement="first" startConnector="y" endElement="second" ' \
                                'endConnector="u"/>'
     return (f'{HEAD}<ssd:System name="chain">{system}<ssd:Elements>'
@@ -206,6 +206,8 @@ def test_a_hand_built_ssp_runs_with_its_parameters_and_connection(tmp_path, ampl
                      'endConnector="u"/>'), "unknown connector 'out' of 'first'; its connectors are ['u', 'y']"),
     (dict(first_ssv=parameter_set({"gian": 1.0})), "fmus.first.parameters: FMU 'first' has no variable 'gian'; did you mean gain?"),
     (dict(first_ssv=parameter_set({"u": 1.0}, {"u": "mV"})), "parameter 'u' in 'mV' but the variable is in 'V'"),
+    (dict(system_set=parameter_set({"u": 1.0}, {"u": "mV"})),
+     "parameter 'second.u' in 'mV' but the variable is in 'V'"),
     (dict(connection='<ssd:Connection startElement="first" startConnector="y" endElement="second" '
                      'endConnector="u"><ssc:LinearTransformation factor="2"/></ssd:Connection>'),
      "LinearTransformation is not supported"),
