@@ -45,6 +45,10 @@ class PatchParams:
     permittivity: float = 1.5e-8      # eps33^T [F/m], PZT-5A (~1700 eps0); not in the paper
     voltage_min: float = -100.0       # [V], assumption: below the depolarisation field of a 0.5 mm patch
     voltage_max: float = 100.0        # [V]
+    density: float = 7750.0           # rho_p [kg/m^3], PZT-5A class; not in the paper (assumption)
+    structural: bool = True           # the patch's own mass and bending stiffness are part of the beam
+                                      # (composite section over its span); False: the bare-beam model
+                                      # (`SatelliteParams.bare`, `flexsat modes --bare`)
 
     @property
     def length(self) -> float:
@@ -178,6 +182,12 @@ class SatelliteParams:
         return self.replace(beams=[dataclasses.replace(b, youngs_modulus=b.youngs_modulus * factor)
                                    for b in self.beams])
 
+    def bare(self) -> "SatelliteParams":
+        """The same satellite with the patches' passive mass and stiffness left out of the beams (they still
+        actuate and sense): the uniform beams Euler-Bernoulli theory describes exactly."""
+        return self.replace(beams=[dataclasses.replace(b, patches=[dataclasses.replace(p, structural=False)
+                                                                   for p in b.patches]) for b in self.beams])
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
@@ -268,7 +278,7 @@ def validate(p: SatelliteParams) -> None:
                 raise ParameterError(f"{where}.force_stations[{k}]: {s} m is off the beam [0, {b.length}]")
         for j, pz in enumerate(b.patches):
             pw = f"{where}.patches[{j}]"
-            for name in ("width", "thickness", "youngs_modulus", "permittivity"):
+            for name in ("width", "thickness", "youngs_modulus", "permittivity", "density"):
                 _positive(getattr(pz, name), f"{pw}.{name}")
             if not (0 <= pz.start < pz.end <= b.length + 1e-12):
                 raise ParameterError(f"{pw}: span [{pz.start}, {pz.end}] m must lie on the beam [0, {b.length}]")
@@ -310,6 +320,10 @@ def _convert(tp, value, where: str):
             raise ParameterError(f"{where}: expected a list, got {value!r}")
         (item,) = get_args(tp)
         return [_convert(item, v, f"{where}[{k}]") for k, v in enumerate(value)]
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ParameterError(f"{where}: expected true or false, got {value!r}")
+        return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(f"{where}: expected a number, got {value!r}")

@@ -1,4 +1,5 @@
-"""PZT patch laws shared by the ROM and the truth plant: actuator moment, modal force, sensor output.
+"""The ROM's PZT patch laws: actuator moment, modal force, sensor output (the truth plant has its own,
+plant/truth_pzt.py: the exact composite section; docs/truth.md gives both and their difference).
 
 Actuator (pin-force model of one bonded patch, Crawley & de Luis 1987, with the patch's axial stiffness):
 the free strain of the patch is Lambda = d31 V / t_p (the paper's Eq. 9, d31 V h / b, is dimensionally wrong).
@@ -15,7 +16,12 @@ two edges,
 
 which tends to the thin-patch value -E_p b_p d31 z_m V as psi -> inf. Sign: positive M gives positive
 curvature w'' of the deflection w along the beam's `deflection` vector. For Table I (psi = 12, alpha = 5.69)
-the stiffness factor psi/(psi+alpha) is 0.678 and P_y = 1.02e-3 N m/V.
+the stiffness factor psi/(psi+alpha) is 0.678 and P_y = 1.024e-3 N m/V.
+
+On the bare beam layer P_y gives the curvature kappa = P_y V / EI_b under the patch. The ROM's beam carries the
+composite section EI_s over a structural patch (plant/section.py: the patch's own bending stiffness), so the
+edge moment pair that produces this curvature on it is M = EI_s kappa = P_y (EI_s / EI_b) V (`moment_per_volt`;
+EI_s = EI_b for a non-structural patch, the bare-beam model).
 
 Modal force of a patch spanning y1..y2 on mode s (the paper's Eq. 16-17, corrected):
     F_s = M (psi_s'(y2) - psi_s'(y1)) = M int_{y1}^{y2} psi_s'' dy.
@@ -29,8 +35,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .modes import CantileverModes
 from flexsat.core.params import BeamParams, PatchParams
+from .section import composite_section
 
 
 def lever_arm(beam: BeamParams, patch: PatchParams) -> float:
@@ -46,9 +52,19 @@ def stiffness_factor(beam: BeamParams, patch: PatchParams) -> float:
     return psi / (psi + alpha)
 
 
-def moment_per_volt(beam: BeamParams, patch: PatchParams) -> float:
-    """P_y [N m / V]: the edge moment M = P_y V of the patch."""
+def pin_force_moment_per_volt(beam: BeamParams, patch: PatchParams) -> float:
+    """P_y [N m / V]: the bending moment the patch exerts on the bare beam layer per volt."""
     return -patch.youngs_modulus * patch.width * patch.d31 * lever_arm(beam, patch) * stiffness_factor(beam, patch)
+
+
+def curvature_per_volt(beam: BeamParams, patch: PatchParams) -> float:
+    """kappa / V = P_y / EI_b [1 / (m V)]: the curvature the patch's voltage gives the span under it."""
+    return pin_force_moment_per_volt(beam, patch) / beam.bending_stiffness
+
+
+def moment_per_volt(beam: BeamParams, patch: PatchParams) -> float:
+    """M / V = EI_s kappa / V [N m / V]: the edge moment pair on the beam's section under the patch."""
+    return composite_section(beam, patch).bending_stiffness * curvature_per_volt(beam, patch)
 
 
 def free_strain(patch: PatchParams, voltage: float) -> float:
@@ -56,13 +72,13 @@ def free_strain(patch: PatchParams, voltage: float) -> float:
     return patch.d31 * voltage / patch.thickness
 
 
-def slope_difference_shapes(modes: CantileverModes, patch: PatchParams) -> np.ndarray:
+def slope_difference_shapes(modes, patch: PatchParams) -> np.ndarray:
     """psi_s'(y2) - psi_s'(y1) for every mode s [kg^-1/2 m^-1]: modal influence of the patch (Eq. 17)."""
     slopes = modes.slope([patch.start, patch.end])
     return slopes[1] - slopes[0]
 
 
-def modal_force_per_volt(beam: BeamParams, patch: PatchParams, modes: CantileverModes) -> np.ndarray:
+def modal_force_per_volt(beam: BeamParams, patch: PatchParams, modes) -> np.ndarray:
     """dF_s/dV = P_y (psi_s'(y2) - psi_s'(y1))  [N m / V per unit modal coordinate]."""
     return moment_per_volt(beam, patch) * slope_difference_shapes(modes, patch)
 
@@ -70,12 +86,12 @@ def modal_force_per_volt(beam: BeamParams, patch: PatchParams, modes: Cantilever
 def static_sensor_response(beam: BeamParams, sensor: PatchParams, actuator: PatchParams) -> float:
     """Exact quasi-static sensor voltage per actuator volt [V/V] of two patches on one clamped beam.
 
-    The actuator's edge moment pair M = P_y V bends only the span under it: w'' = M / EI on [y1, y2], 0 elsewhere
+    The actuator's edge moment pair bends only the span under it: w'' = kappa on [y1, y2], 0 elsewhere
     (statically determinate cantilever, self-equilibrated load). The sensor reads G (w'(y2s) - w'(y1s)) =
-    G M / EI * |overlap of the two spans|: P_y G l / EI for a collocated patch of length l, 0 for disjoint ones.
+    G kappa |overlap of the two spans|: G kappa l for a collocated patch of length l, 0 for disjoint ones.
     """
     overlap = max(0.0, min(sensor.end, actuator.end) - max(sensor.start, actuator.start))
-    return sensor_gain(beam, sensor) * moment_per_volt(beam, actuator) / beam.bending_stiffness * overlap
+    return sensor_gain(beam, sensor) * curvature_per_volt(beam, actuator) * overlap
 
 
 def sensor_gain(beam: BeamParams, patch: PatchParams) -> float:
@@ -90,10 +106,10 @@ def mean_surface_strain(beam: BeamParams, patch: PatchParams, slope_difference: 
 
 
 def static_tip_deflection(beam: BeamParams, patch: PatchParams, voltage: float) -> float:
-    """Closed-form tip deflection [m] of a clamped-free beam under the patch's moment pair.
+    """Closed-form tip deflection [m] of the clamped-free (stepped) beam under the patch's moment pair.
 
-    Curvature M/EI on [y1, y2] and zero elsewhere: w(L) = M/EI * ((L - y1)^2 - (L - y2)^2) / 2.
+    Curvature kappa = M / EI_s on [y1, y2] and zero elsewhere: w(L) = kappa ((L - y1)^2 - (L - y2)^2) / 2.
     """
-    m = moment_per_volt(beam, patch) * voltage
+    kappa = curvature_per_volt(beam, patch) * voltage
     L = beam.length
-    return m / beam.bending_stiffness * ((L - patch.start) ** 2 - (L - patch.end) ** 2) / 2.0
+    return kappa * ((L - patch.start) ** 2 - (L - patch.end) ** 2) / 2.0

@@ -31,7 +31,9 @@ q the attitude quaternion (scalar first, body -> inertial), v the hub velocity [
 beam and station, distributed-load amplitudes p_i [N/m] per beam (load p_i s_i(y), s_i from BeamParams.load_shape),
 hub torque (3) [N m]], in the order of plant/ports.py.
 
-Integrals over the beams are Gauss-Legendre sums (exact to round-off for the products of mode shapes).
+The mode shapes are those of the stepped beam (plant/modes.beam_modes: the composite section over every patch,
+finite-element eigen-analysis); integrals over the beams are Gauss-Legendre sums per element of that mesh with
+the section's rhoA (exact to round-off for the products of mode shapes).
 Time integration (`integrate`) is an exponential integrator (ETDRK4) that is stable for any modal frequency.
 """
 from __future__ import annotations
@@ -43,7 +45,7 @@ from scipy.linalg import eigh, expm
 
 from . import pzt
 from .kinematics import quaternion_rate, rotation_matrix, skew
-from .modes import CantileverModes, modal_damping_ratios
+from .modes import beam_modes, modal_damping_ratios
 from flexsat.core.params import SatelliteParams
 
 
@@ -121,10 +123,9 @@ class CoupledROM:
     `linear_momentum`, `angular_momentum`, `natural_frequencies` and `initial_state`.
     """
 
-    def __init__(self, params: SatelliteParams, quadrature_points: int | None = None):
+    def __init__(self, params: SatelliteParams):
         self.params = params
-        self.modes = [CantileverModes(b.n_modes, b.length, b.mass_per_length, b.bending_stiffness)
-                      for b in params.beams]
+        self.modes = [beam_modes(b) for b in params.beams]
         sizes = [b.n_modes for b in params.beams]
         self.n_q = sum(sizes)
         offsets = np.concatenate([[0], np.cumsum(sizes)])
@@ -141,13 +142,11 @@ class CoupledROM:
         # deflection directions n (N, 3), load weights w (N) [m] and beam index.
         p0, mass, shapes, normals, weights, owner = [], [], [], [], [], []
         for i, (b, md, sl) in enumerate(zip(params.beams, self.modes, self.modal_slices)):
-            nk = quadrature_points or 20 + 4 * b.n_modes
-            xi, wi = np.polynomial.legendre.leggauss(nk)
-            y = 0.5 * b.length * (xi + 1.0)
-            w = 0.5 * b.length * wi
+            y, w, rho_a = md.quadrature()
+            nk = len(y)
             e, n = np.asarray(b.axis, float), np.asarray(b.deflection, float)
             p0.append(np.asarray(b.root, float) + np.outer(y, e))
-            mass.append(b.mass_per_length * w)
+            mass.append(rho_a * w)
             full = np.zeros((nk, self.n_q))
             full[:, sl] = md.psi(y)
             shapes.append(full)
@@ -204,6 +203,12 @@ class CoupledROM:
         self.tip_matrix = np.zeros((len(params.beams), self.n_q))
         for i, (b, md, sl) in enumerate(zip(params.beams, self.modes, self.modal_slices)):
             self.tip_matrix[i, sl] = md.psi([b.length])[0]
+        # The same static correction on the tip output: each patch's closed-form static tip deflection minus the
+        # kept modes' share, T K^-1 B. Without it the tip patch's static tip is 65 % low with 3 modes.
+        exact_tip = np.zeros((len(params.beams), self.n_pzt))
+        for k, (i, _, patch) in enumerate(params.patches()):
+            exact_tip[i, k] = pzt.static_tip_deflection(params.beams[i], patch, 1.0)
+        self.tip_feedthrough = exact_tip - self.tip_matrix @ (self.pzt_modal_force / omega[:, None] ** 2)
 
         # Point-force stations, in port order: undeformed body-frame position p0, direction n, shapes psi there.
         p0_st, n_st, psi_st = [], [], []
@@ -363,9 +368,11 @@ class CoupledROM:
         v = self.sensor_matrix @ x[self.layout.modal]
         return v if voltages is None else v + self.sensor_feedthrough @ voltages
 
-    def tip_deflections(self, x) -> np.ndarray:
-        """Tip deflection of each beam in the hub frame [m]."""
-        return self.tip_matrix @ x[self.layout.modal]
+    def tip_deflections(self, x, voltages=None) -> np.ndarray:
+        """Tip deflection of each beam in the hub frame [m]: T W + D_t V, D_t = `tip_feedthrough` the truncated
+        modes' quasi-static tip deflection under the PZT voltages V held at the moment (omitted when V is None)."""
+        w = self.tip_matrix @ x[self.layout.modal]
+        return w if voltages is None else w + self.tip_feedthrough @ voltages
 
     # --- linear analysis -------------------------------------------------------------------------------------
     def jacobians(self, x, u, d=None, eps: float = 1e-6):

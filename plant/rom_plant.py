@@ -37,8 +37,9 @@ class MeasurementModel:
 class ROMPlant(Block):
     """Coupled ROM plant with the ports of plant/ports.py.
 
-    PZT sensors read S W + D_r V (CoupledROM.sensor_voltages) with V the voltages held over the last step: the
-    truncated modes' quasi-static response, as the truth plant's sensors show it.
+    PZT sensors read S W + D_r V (CoupledROM.sensor_voltages) and the tips T W + D_t V (CoupledROM.tip_deflections)
+    with V the voltages held over the last step: the truncated modes' quasi-static response, as the truth plant
+    shows it.
 
     Args:
         params: the satellite.
@@ -74,7 +75,7 @@ class ROMPlant(Block):
         v, q, w = m.sensor_voltages(self.x, self._voltages), self.x[L.quaternion], self.x[L.rate]
         if self.noise:
             v, q, w = self._noise.measure(v, q, w)
-        return np.concatenate([v, q, w, m.tip_deflections(self.x), self.x[L.modal]])
+        return np.concatenate([v, q, w, m.tip_deflections(self.x, self._voltages), self.x[L.modal]])
 
     def step(self, t: float, dt: float, u) -> np.ndarray:
         u = np.asarray(u, dtype=float)

@@ -16,10 +16,11 @@ follows dh_w/dt = -tau_w, as in the ROM. Planar: only the component along the pl
 held in the plane). 3D: the hub also feels the gyroscopic torque -omega x h_w (held over the step).
 
 Outputs (same signals as plant/rom_plant.py, noise from its MeasurementModel):
-    sensor   v = plant.pzt.sensor_gain * (phi(y2) - phi(y1)), phi the hub-frame tangent angle at the nodes
+    sensor   v = plant.truth_pzt.sensor_gain * (phi(y2) - phi(y1)), phi the hub-frame tangent angle at the nodes
+             (the composite-section law, independent of the ROM's plant/pzt.py)
     q, rate  planar: rotation by theta about a, rate a dtheta/dt; 3D: the hub node's Euler parameters, body rate
     tip      hub-frame deflection of the tip node along the beam's deflection direction [m]
-    modes    W_s = int rhoA psi_s w dy over the hub-frame deflection (ROM's mass-normalised shapes)
+    modes    W_s = int rhoA psi_s w dy over the hub-frame deflection (the ROM's mass-normalised stepped-beam shapes)
 
 State for rollback: ODE2 coordinates, velocities and accelerations, the generalized-alpha algorithmic
 accelerations, the algebraic (Lagrange multiplier) coordinates, time, wheel momentum, noise generator.
@@ -32,7 +33,7 @@ import exudyn as exu
 import numpy as np
 
 from flexsat.core import ports
-from . import pzt
+from . import truth_pzt
 from flexsat.core.block import Block
 from flexsat.core.params import SatelliteParams
 from .rom_plant import MeasurementModel
@@ -128,7 +129,7 @@ class TruthPlant(Block):
         self.input_names, self.input_units = ports.names(inputs), [p.unit for p in inputs]
         self.output_names, self.output_units = ports.names(outputs), [p.unit for p in outputs]
         self._index_inputs()
-        self._sensor_gains = [np.array([pzt.sensor_gain(b.params, p) for p in b.params.patches])
+        self._sensor_gains = [np.array([truth_pzt.sensor_gain(b.params, p) for p in b.params.patches])
                               for b in self.model.beams]
         self._patch_nodes = [(np.searchsorted(b.stations, [p.start - 1e-9 for p in b.params.patches]),
                               np.searchsorted(b.stations, [p.end - 1e-9 for p in b.params.patches]))

@@ -10,15 +10,17 @@ Bodies.
   mass at the body origin. Products of inertia coupling a with the other axes are outside the plane and are
   dropped (docs/truth.md).
 - Beams: `ObjectANCFCable2D` elements (Euler-Bernoulli, geometrically exact axial and bending strain) on
-  `NodePoint2DSlope1` nodes at `truth_mesh.node_stations`, EI = beam.bending_stiffness, EA = E w t_b,
-  rhoA = beam.mass_per_length. Bending damping c_b = 2 zeta EI / omega_1 (bending moment EI kappa + c_b
-  dkappa/dt): stiffness-proportional, zeta at the first cantilever mode, zeta omega_n / omega_1 above.
+  `NodePoint2DSlope1` nodes at `truth_mesh.node_stations` (every patch edge is a node), each element with the
+  section of its span (plant/section.py: the bare strip, or the composite section EI_c, EA_c, rhoA_c under a
+  structural patch). Bending damping c_b = beta EI, beta = 2 zeta / omega_1 (bending moment EI kappa + c_b
+  dkappa/dt): stiffness-proportional, zeta at the first clamped mode of the stepped beam, zeta omega_n / omega_1
+  above.
 - Clamp: a `GenericJoint` between a `MarkerBodyRigid` on the hub at the root (x axis along the beam) and a
   `MarkerNodeRigid` on the root node, constraining plane translation and rotation ([1,1,0,0,0,1]).
   `clamped=True` also locks the hub to ground (cantilever check).
 
 Loads (all at nodes, so nodal slopes and curvatures stay exact).
-- PZT patch on [y1, y2]: moment M = plant.pzt.moment_per_volt * V about e x n at y2 and -M at y1
+- PZT patch on [y1, y2]: moment M = plant.truth_pzt.moment_per_volt * V about e x n at y2 and -M at y1
   (positive M gives positive curvature w''); in plane components the torque is s M with s = (e x n).a.
 - Point force f at a force station: f along the beam's deflection direction in the hub frame, R(theta) n.
 - Distributed load p s(y) [N/m]: the consistent nodal loads of each element (`consistent_load_vectors`,
@@ -37,8 +39,9 @@ from exudyn.itemInterface import (GenericJoint, LoadForceVector, LoadTorqueVecto
                                   MarkerNodePosition, MarkerNodeRigid, NodePoint2DSlope1, NodeRigidBody2D,
                                   ObjectANCFCable2D, ObjectGround, ObjectRigidBody2D)
 
-from .modes import CantileverModes
+from .modes import beam_modes
 from flexsat.core.params import BeamParams, ParameterError, SatelliteParams
+from .section import section_at
 from .truth_kinematics import cross_2d, rotation_2d
 from .truth_mesh import DEFAULT_ELEMENTS, node_stations
 from .truth_readout import HubFrameReadout, TruthBeam, make_beam
@@ -75,14 +78,15 @@ def planar_basis(params: SatelliteParams, tol: float = 1e-9) -> PlanarBasis:
     return PlanarBasis(X, Y, a)
 
 
-def bending_damping(beam: BeamParams) -> float:
-    """c_b = 2 zeta EI / omega_1 [N m^2 s]: damping ratio zeta at the first cantilever mode, proportional to
-    stiffness above it (plant.modes.modal_damping_ratios, model "stiffness": the only one the element has)."""
+def bending_damping(beam: BeamParams, bending_stiffness: float) -> float:
+    """c_b = 2 zeta EI / omega_1 [N m^2 s] of a span with bending stiffness EI: damping ratio zeta at the first
+    clamped mode of the stepped beam (omega_1 of plant.modes.beam_modes, the ROM's), proportional to stiffness
+    above it (plant.modes.modal_damping_ratios, model "stiffness": the only one the element has)."""
     if beam.damping_model != "stiffness":
         raise ParameterError(f"beam {beam.name}: damping_model {beam.damping_model!r} is not available in the "
                              "truth plant (ANCF bending damping is stiffness-proportional); use 'stiffness'")
-    omega1 = CantileverModes(1, beam.length, beam.mass_per_length, beam.bending_stiffness).omega[0]
-    return 2.0 * beam.damping_ratio * beam.bending_stiffness / omega1
+    omega1 = beam_modes(beam).omega[0]
+    return 2.0 * beam.damping_ratio * bending_stiffness / omega1
 
 
 class PlanarModel(HubFrameReadout):
@@ -131,12 +135,11 @@ class PlanarModel(HubFrameReadout):
         root, e, n = basis.to_plane(b.root), basis.to_plane(b.axis), basis.to_plane(b.deflection)
         sign = float(np.sign(np.cross(np.asarray(b.axis, float), np.asarray(b.deflection, float)) @ basis.axis))
         nodes = [mbs.AddNode(NodePoint2DSlope1(referenceCoordinates=[*(root + y * e), *e])) for y in stations]
-        axial = b.youngs_modulus * b.width * b.thickness
-        damping = bending_damping(b)
-        for k in range(len(stations) - 1):
-            mbs.AddObject(ObjectANCFCable2D(length=stations[k + 1] - stations[k], massPerLength=b.mass_per_length,
-                                            bendingStiffness=b.bending_stiffness, axialStiffness=axial,
-                                            bendingDamping=damping, nodeNumbers=[nodes[k], nodes[k + 1]]))
+        for k, sec in enumerate(section_at(b, 0.5 * (stations[:-1] + stations[1:]))):
+            mbs.AddObject(ObjectANCFCable2D(length=stations[k + 1] - stations[k], massPerLength=sec.mass_per_length,
+                                            bendingStiffness=sec.bending_stiffness, axialStiffness=sec.axial_stiffness,
+                                            bendingDamping=bending_damping(b, sec.bending_stiffness),
+                                            nodeNumbers=[nodes[k], nodes[k + 1]]))
         angle = np.arctan2(e[1], e[0])
         c, s = np.cos(angle), np.sin(angle)
         clamp_rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -222,5 +225,5 @@ class PlanarModel(HubFrameReadout):
             M = beam.interpolation.matrix
             r = M @ self.nodal(beam, q).reshape(-1, 2)
             rdot = M @ v[beam.ode2].reshape(-1, 2)
-            H += beam.params.mass_per_length * float(beam.interpolation.weights @ cross_2d(r, rdot))
+            H += float(beam.point_masses @ cross_2d(r, rdot))
         return H

@@ -35,6 +35,7 @@ from exudyn.itemInterface import (GenericJoint, LoadForceVector, LoadTorqueVecto
 
 from .kinematics import rotation_matrix
 from flexsat.core.params import BeamParams, SatelliteParams
+from .section import Section, section_at
 from .truth_build import bending_damping
 from .truth_kinematics import euler_parameter_rates, first_columns, global_angular_velocities
 from .truth_mesh import node_stations
@@ -45,28 +46,47 @@ DEFAULT_ELEMENTS_3D = 40      # uniform 0.025 m elements on the Table I patch ed
 SHEAR_CORRECTION = 5.0 / 6.0
 
 
-def strip_section_constants(beam: BeamParams) -> dict[str, float]:
-    """Sectional constants of the rectangular strip w x t [SI], section frame as in the module docstring."""
+def strip_section_constants(beam: BeamParams, section: Section | None = None) -> dict[str, float]:
+    """Sectional constants [SI] of the rectangular strip w x t, or of the composite `section` over a structural
+    patch (plant/section.py), section frame as in the module docstring.
+
+    Composite (patch b_p x t_p centred across the width, at z_m - z_n above the composite neutral axis):
+    EA, EI_y and rhoA from `section`; GA = k (G w t + G_p b_p t_p) and GJ = (G w t^3 + G_p b_p t_p^3) / 3 with
+    G_p = E_p / (2 (1 + nu)) (the beam's nu: the parameter set has no PZT Poisson ratio; GJ leaves out the
+    layers' offset, a lower bound); EI_z = E t w^3 / 12 + E_p t_p b_p^3 / 12; rotary inertias layer by layer.
+    """
     w, t, E = beam.width, beam.thickness, beam.youngs_modulus
     G = E / (2.0 * (1.0 + beam.poisson))
     Iy, Iz = w * t**3 / 12.0, t * w**3 / 12.0
-    return {"EA": E * w * t, "GA": SHEAR_CORRECTION * G * w * t, "GJ": G * w * t**3 / 3.0,
-            "EIy": beam.bending_stiffness, "EIz": E * Iz,
-            "rhoIy": beam.density * Iy, "rhoIz": beam.density * Iz, "rhoIp": beam.density * (Iy + Iz)}
+    c = {"EA": E * w * t, "GA": SHEAR_CORRECTION * G * w * t, "GJ": G * w * t**3 / 3.0,
+         "EIy": beam.bending_stiffness, "EIz": E * Iz, "rhoA": beam.mass_per_length,
+         "rhoIy": beam.density * Iy, "rhoIz": beam.density * Iz}
+    patch = None if section is None else section.patch
+    if patch is not None:
+        zn, zp = section.neutral_axis, 0.5 * (t + patch.thickness) - section.neutral_axis
+        bp, tp, Ep, rp = patch.width, patch.thickness, patch.youngs_modulus, patch.density
+        Gp = Ep / (2.0 * (1.0 + beam.poisson))
+        c.update(EA=section.axial_stiffness, GA=c["GA"] + SHEAR_CORRECTION * Gp * bp * tp,
+                 GJ=c["GJ"] + Gp * bp * tp**3 / 3.0, EIy=section.bending_stiffness,
+                 EIz=c["EIz"] + Ep * tp * bp**3 / 12.0, rhoA=section.mass_per_length,
+                 rhoIy=beam.density * (Iy + w * t * zn**2) + rp * (bp * tp**3 / 12.0 + bp * tp * zp**2),
+                 rhoIz=c["rhoIz"] + rp * tp * bp**3 / 12.0)
+    c["rhoIp"] = c["rhoIy"] + c["rhoIz"]
+    return c
 
 
-def beam_section(beam: BeamParams) -> exu.BeamSection:
-    """exudyn.BeamSection of the strip: stiffness diag(EA, GA, GA, GJ, EI_y, EI_z), damping beta on the
-    torsion and bending entries (beta = c_b / EI, c_b the planar model's bending damping)."""
-    c = strip_section_constants(beam)
+def beam_section(beam: BeamParams, section: Section | None = None) -> exu.BeamSection:
+    """exudyn.BeamSection of the strip (or the composite `section`): stiffness diag(EA, GA, GA, GJ, EI_y, EI_z),
+    damping beta on the torsion and bending entries (beta = c_b / EI, c_b the planar model's bending damping)."""
+    c = strip_section_constants(beam, section)
     stiffness = np.diag([c["EA"], c["GA"], c["GA"], c["GJ"], c["EIy"], c["EIz"]])
-    beta = bending_damping(beam) / beam.bending_stiffness
-    section = exu.BeamSection()
-    section.massPerLength = beam.mass_per_length
-    section.inertia = np.diag([c["rhoIp"], c["rhoIy"], c["rhoIz"]])
-    section.stiffnessMatrix = stiffness
-    section.dampingMatrix = np.diag([0.0, 0.0, 0.0, beta * c["GJ"], beta * c["EIy"], beta * c["EIz"]])
-    return section
+    beta = bending_damping(beam, 1.0)
+    out = exu.BeamSection()
+    out.massPerLength = c["rhoA"]
+    out.inertia = np.diag([c["rhoIp"], c["rhoIy"], c["rhoIz"]])
+    out.stiffnessMatrix = stiffness
+    out.dampingMatrix = np.diag([0.0, 0.0, 0.0, beta * c["GJ"], beta * c["EIy"], beta * c["EIz"]])
+    return out
 
 
 def section_frame(beam: BeamParams) -> np.ndarray:
@@ -89,6 +109,19 @@ def linear_interpolation(stations: np.ndarray, y: np.ndarray) -> np.ndarray:
     M[np.arange(len(y)), k] = 1.0 - xi
     M[np.arange(len(y)), k + 1] = xi
     return M
+
+
+def nodal_rotary_inertia(beam: TruthBeam) -> np.ndarray:
+    """(n_nodes, 3, 3) section rotary inertia lumped at the nodes [kg m^2]: half of each adjacent element's
+    l_e diag(rho I_p, rho I_y, rho I_z) (section frame)."""
+    out = np.zeros((len(beam.stations), 3, 3))
+    mid = 0.5 * (beam.stations[:-1] + beam.stations[1:])
+    for k, (h, sec) in enumerate(zip(np.diff(beam.stations), section_at(beam.params, mid))):
+        c = strip_section_constants(beam.params, sec)
+        J = 0.5 * h * np.diag([c["rhoIp"], c["rhoIy"], c["rhoIz"]])
+        out[k] += J
+        out[k + 1] += J
+    return out
 
 
 class SpatialModel(HubFrameReadout):
@@ -126,6 +159,7 @@ class SpatialModel(HubFrameReadout):
             beam.reference = np.array([mbs.GetNodeParameter(n, "referenceCoordinates") for n in beam.nodes])
         self._hub_reference = np.array(mbs.GetNodeParameter(self.hub_node, "referenceCoordinates"))
         self._linear = {id(beam): linear_interpolation(beam.stations, beam.interpolation.y) for beam in self.beams}
+        self._nodal_rotary_inertia = {id(beam): nodal_rotary_inertia(beam) for beam in self.beams}
 
     def _add_beam(self, b: BeamParams) -> TruthBeam:
         mbs = self.mbs
@@ -134,9 +168,9 @@ class SpatialModel(HubFrameReadout):
         C = section_frame(b)
         ep = euler_parameters(C)
         nodes = [mbs.AddNode(NodeRigidBodyEP(referenceCoordinates=[*(root + y * e), *ep])) for y in stations]
-        section = beam_section(b)
-        for k in range(len(stations) - 1):
-            mbs.AddObject(ObjectBeamGeometricallyExact(length=stations[k + 1] - stations[k], sectionData=section,
+        for k, sec in enumerate(section_at(b, 0.5 * (stations[:-1] + stations[1:]))):
+            mbs.AddObject(ObjectBeamGeometricallyExact(length=stations[k + 1] - stations[k],
+                                                       sectionData=beam_section(b, sec),
                                                        nodeNumbers=[nodes[k], nodes[k + 1]]))
         hub_clamp = mbs.AddMarker(MarkerBodyRigid(bodyNumber=self.hub_body,
                                                   localHT=exu.HT(rotation=C, translation=list(root))))
@@ -226,12 +260,8 @@ class SpatialModel(HubFrameReadout):
             w = global_angular_velocities(eps, v[beam.ode2[:, 3:]])
             M = self._linear[id(beam)]
             r, rdot = M @ self.node_positions(beam, q), M @ v[beam.ode2[:, :3]]
-            H += beam.params.mass_per_length * (beam.interpolation.weights @ np.cross(r, rdot))
-            c = strip_section_constants(beam.params)
-            Jc = np.diag([c["rhoIp"], c["rhoIy"], c["rhoIz"]])
-            lengths = np.diff(beam.stations)
-            l_k = np.concatenate([[0.0], lengths]) / 2 + np.concatenate([lengths, [0.0]]) / 2
+            H += beam.point_masses @ np.cross(r, rdot)
             for k in range(len(beam.nodes)):
                 Ak = rotation_matrix(eps[k] / np.linalg.norm(eps[k]))
-                H += l_k[k] * Ak @ Jc @ Ak.T @ w[k]
+                H += Ak @ self._nodal_rotary_inertia[id(beam)][k] @ Ak.T @ w[k]
         return H

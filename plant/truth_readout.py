@@ -7,22 +7,25 @@ Everything below is the same in both configurations:
     hub frame      p_h = R^T (p - c)            (row form (p - c) @ R), tangents t_h = R^T t
     slope angle    phi_k = atan2(t_h.n, t_h.e)  (= w' for small slopes; a patch's strain integral is phi(y2) - phi(y1))
     deflection     w(p) = (p_h - root).n
-    modal          W_s = int rhoA psi_s(y) w(y) dy at Gauss points of the cubic Hermite interpolation of (r_k, t_k)
+    modal          W_s = int rhoA psi_s(y) w(y) dy at Gauss points of the cubic Hermite interpolation of (r_k, t_k),
+                   psi_s the ROM's stepped-beam modes (plant/modes.beam_modes), rhoA(y) the section's
 
 Load maps (`load_maps`): the nodal loads are linear in the inputs. PZT patch on [y1, y2]: +M at y2 and -M at y1
-about e x n, M = plant.pzt.moment_per_volt * V. Point force at a force station: 1 N per N along the hub-frame
+about e x n, M = plant.truth_pzt.moment_per_volt * V (the composite-section law, not the ROM's). Point force at a force station: 1 N per N along the hub-frame
 deflection direction. Uniform load p [N/m]: p h/2 at both nodes of an element of length h and +-p h^2/12 moments
 (work-equivalent for the Hermite cubic; on a uniform mesh the moments cancel at interior nodes).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
-from . import pzt
-from .modes import CantileverModes
+from . import truth_pzt
+from .modes import SteppedBeamModes, beam_modes
 from flexsat.core.params import BeamParams
+from .section import section_at
 from .truth_kinematics import BeamInterpolation
 from .truth_mesh import node_index
 
@@ -54,7 +57,7 @@ def load_maps(b: BeamParams, stations: np.ndarray, sign: float = 1.0) -> tuple[n
     torque_map = np.zeros((n_nodes, len(b.patches) + 1))
     force_map = np.zeros((n_nodes, len(b.force_stations) + 1))
     for j, patch in enumerate(b.patches):
-        m = pzt.moment_per_volt(b, patch)
+        m = truth_pzt.moment_per_volt(b, patch)
         torque_map[node_index(stations, patch.end), j] += sign * m
         torque_map[node_index(stations, patch.start), j] -= sign * m
     for k, y in enumerate(b.force_stations):
@@ -75,7 +78,7 @@ class TruthBeam:
     normal: np.ndarray          # unit vector n
     sign: float                 # planar: s = (e x n).a = +-1; 3D: 1
     nodes: list[int]
-    modes: CantileverModes
+    modes: SteppedBeamModes
     interpolation: BeamInterpolation
     torque_map: np.ndarray
     force_map: np.ndarray
@@ -84,18 +87,23 @@ class TruthBeam:
     ode2: np.ndarray | None = None          # (n_nodes, coordinates per node) ODE2 indices, set after Assemble
     reference: np.ndarray | None = None     # (n_nodes, coordinates per node) reference coordinates
 
-    @property
-    def modal_projection(self) -> np.ndarray:
-        """(n_modes, n_points): W_s = sum_g rhoA w_g psi_s(y_g) w(y_g) [kg^0.5 m per m]."""
+    @cached_property
+    def point_masses(self) -> np.ndarray:
+        """rhoA(y_g) w_g [kg] at the interpolation's Gauss points (the section of each element)."""
         it = self.interpolation
-        return (self.params.mass_per_length * it.weights[:, None] * self.modes.psi(it.y)).T
+        return np.array([s.mass_per_length for s in section_at(self.params, it.y)]) * it.weights
+
+    @cached_property
+    def modal_projection(self) -> np.ndarray:
+        """(n_modes, n_points): W_s = sum_g rhoA(y_g) w_g psi_s(y_g) w(y_g) [kg^0.5 m per m]."""
+        return (self.point_masses[:, None] * self.modes.psi(self.interpolation.y)).T
 
 
 def make_beam(b: BeamParams, stations: np.ndarray, root, axis, normal, sign: float, nodes: list[int]) -> TruthBeam:
-    """A TruthBeam with the ROM's cantilever modes, the Hermite interpolation and the load maps."""
+    """A TruthBeam with the ROM's modes (for the modal projection), the Hermite interpolation and the load maps."""
     torque_map, force_map = load_maps(b, stations, sign)
     return TruthBeam(b, stations, np.asarray(root, float), np.asarray(axis, float), np.asarray(normal, float),
-                     sign, nodes, CantileverModes(b.n_modes, b.length, b.mass_per_length, b.bending_stiffness),
+                     sign, nodes, beam_modes(b),
                      BeamInterpolation(stations), torque_map, force_map)
 
 

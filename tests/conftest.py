@@ -8,6 +8,14 @@ from flexsat.core.params import default_params
 REDUCED = os.environ.get("FLEXSAT_REDUCED") == "1"
 
 
+def beam_rotary_inertia(beam, radius: float) -> float:
+    """int rhoA(y) (r + y)^2 dy [kg m^2] of a beam whose root sits at radius r from the rotation axis, over its
+    spans of constant section (plant/section.py): sum rhoA_s ((r + b)^3 - (r + a)^3) / 3."""
+    from flexsat.plant.section import segments
+    return sum(s.section.mass_per_length * ((radius + s.end) ** 3 - (radius + s.start) ** 3) / 3
+               for s in segments(beam))
+
+
 @pytest.fixture
 def params():
     """Table I satellite, two beams, three modes each."""

@@ -6,15 +6,22 @@ import pytest
 
 from flexsat.plant import pzt
 from flexsat.plant.modes import CantileverModes
+from flexsat.plant.section import composite_section
 
 
 def test_moment_is_the_thin_patch_value_reduced_by_the_patch_stiffness(params):
     b = params.beams[0]
     p = b.patches[0]
     thin = -p.youngs_modulus * p.width * p.d31 * 0.5 * (b.thickness + p.thickness)
-    assert pzt.moment_per_volt(b, p) == pytest.approx(thin * 12 / (12 + 1 + 12 * 0.625**2))
+    assert pzt.pin_force_moment_per_volt(b, p) == pytest.approx(thin * 12 / (12 + 1 + 12 * 0.625**2))
+    assert pzt.pin_force_moment_per_volt(b, p) == pytest.approx(1.024e-3, rel=1e-3)    # physics.md
     # Authority of the order of 0.1-0.2 N m per patch at 100 V (Crawley & de Luis class of models).
-    assert 0.08 < pzt.moment_per_volt(b, p) * 100 < 0.2
+    assert 0.08 < pzt.pin_force_moment_per_volt(b, p) * 100 < 0.2
+    # On the composite section the same curvature needs EI_c / EI_b times the moment; bare: the pin force itself.
+    ei_c = composite_section(b, p).bending_stiffness
+    assert pzt.moment_per_volt(b, p) == pytest.approx(pzt.pin_force_moment_per_volt(b, p) * ei_c / b.bending_stiffness)
+    bare = dataclasses.replace(p, structural=False)
+    assert pzt.moment_per_volt(b, bare) == pytest.approx(pzt.pin_force_moment_per_volt(b, p), rel=1e-12)
     # Thin-patch limit: a stiff beam under a vanishingly thin patch recovers E_p b_p d31 z_m V.
     stiff = dataclasses.replace(b, youngs_modulus=1e6 * b.youngs_modulus)
     assert pzt.stiffness_factor(stiff, p) == pytest.approx(1.0, abs=1e-5)
@@ -49,9 +56,9 @@ def test_modal_force_equals_moment_times_integrated_curvature(params):
 def test_static_tip_deflection_closed_form(params):
     b = params.beams[0]
     p = b.patches[0]
-    m = pzt.moment_per_volt(b, p) * 50.0
-    # Curvature M/EI over the patch, then a straight line to the tip.
-    slope = m / b.bending_stiffness * p.length
-    w_end = 0.5 * m / b.bending_stiffness * (p.end**2 - p.start**2) - m / b.bending_stiffness * p.start * p.length
+    kappa = pzt.moment_per_volt(b, p) * 50.0 / composite_section(b, p).bending_stiffness
+    # Curvature M / EI_c over the patch, then a straight line to the tip.
+    slope = kappa * p.length
+    w_end = 0.5 * kappa * (p.end**2 - p.start**2) - kappa * p.start * p.length
     expected = w_end + slope * (b.length - p.end)
     assert pzt.static_tip_deflection(b, p, 50.0) == pytest.approx(expected, rel=1e-12)

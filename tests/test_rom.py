@@ -45,17 +45,18 @@ def single_axis_frequencies(J, r, n_modes, EI=13.8, rhoA=1.62, L=1.0):
 
 @pytest.mark.parametrize("J, r", [(1.2, 0.25), (8.02, 0.0), (3.02, 0.5)])
 def test_free_hub_frequencies_match_independent_single_axis_model(J, r):
-    p = default_params(radius=r)
+    p = default_params(radius=r).bare()          # uniform beams: the independent model's textbook shapes
     p.hub.inertia = [[J, 0, 0], [0, 3.02, 0], [0, 0, 8.02]]
     p.hub.mass = 1e9  # no translation: the independent model has none
     rom = np.sort(CoupledROM(p).natural_frequencies())
-    # Rotation-coupled set and the mirror set (which stays at the clamped values without translation).
-    assert np.allclose(rom, single_axis_frequencies(J, r, 3), rtol=1e-6)
+    # Rotation-coupled set and the mirror set (which stays at the clamped values without translation). The ROM's
+    # shapes are finite-element ones (plant/modes.py): 4.7e-6 measured on mode 3, the element error.
+    assert np.allclose(rom, single_axis_frequencies(J, r, 3), rtol=1e-5)
 
 
 def test_free_hub_frequencies_match_reference_table():
-    """Reference values from shared/notes/physics.md (independent assumed-modes computations)."""
-    p = default_params()
+    """Reference values from shared/notes/physics.md (independent assumed-modes computations, bare beams)."""
+    p = default_params().bare()
     p.hub.inertia = [[1.2, 0, 0], [0, 3.02, 0], [0, 0, 8.02]]
     p.hub.mass = 1e9
     assert np.allclose(CoupledROM(p).natural_frequencies()[1::2], [2.502, 10.757, 29.009], atol=2e-3)
@@ -189,17 +190,36 @@ def test_integrator_is_stable_and_accurate_with_stiff_upper_modes():
     assert abs(rom.energy(coarse) - rom.energy(x)) / rom.energy(x) < 1e-6
 
 
+def stepped_tip_force(beam):
+    """Unit tip force on the stepped cantilever: w(L) = int (L - y)^2 / EI(y) dy = sum ((L-a)^3 - (L-b)^3) / 3 EI_s
+    over the spans [a, b] of constant section (unit-load method; P L^3 / 3 EI for a uniform beam)."""
+    from flexsat.plant.section import segments
+    L = beam.length
+    return sum(((L - s.start) ** 3 - (L - s.end) ** 3) / (3 * s.section.bending_stiffness) for s in segments(beam))
+
+
+def stepped_uniform_load(beam):
+    """Unit uniform load: M(y) = (L - y)^2 / 2, w(L) = sum ((L-a)^4 - (L-b)^4) / 8 EI_s (q L^4 / 8 EI uniform)."""
+    from flexsat.plant.section import segments
+    L = beam.length
+    return sum(((L - s.start) ** 4 - (L - s.end) ** 4) / (8 * s.section.bending_stiffness) for s in segments(beam))
+
+
+@pytest.mark.parametrize("bare", [True, False])
 @pytest.mark.parametrize("port, closed_form", [
-    ("beam1.force1", lambda EI, L: L**3 / (3 * EI)),          # unit tip force: P L^3 / (3 EI)
-    ("beam1.distributed_load", lambda EI, L: L**4 / (8 * EI)),  # unit uniform load: q L^4 / (8 EI)
-    ("beam2.force1", lambda EI, L: L**3 / (3 * EI)),
-    ("beam2.distributed_load", lambda EI, L: L**4 / (8 * EI)),
+    ("beam1.force1", stepped_tip_force), ("beam1.distributed_load", stepped_uniform_load),
+    ("beam2.force1", stepped_tip_force), ("beam2.distributed_load", stepped_uniform_load),
 ])
-def test_external_loads_reach_their_beam_with_the_cantilever_static_deflection(port, closed_form):
+def test_external_loads_reach_their_beam_with_the_cantilever_static_deflection(port, closed_form, bare):
     """Each disturbance port loads its own beam (port order of plant/ports.py) and, on the clamped modes,
-    gives the closed-form static tip deflection."""
+    gives the closed-form static tip deflection of the stepped cantilever (patches in) and of the bare one
+    (P L^3 / 3 EI, q L^4 / 8 EI)."""
     from flexsat.core import ports
     p = default_params(n_modes=12)
+    p = p.bare() if bare else p
+    if bare:
+        assert closed_form(p.beams[0]) == pytest.approx(
+            {stepped_tip_force: 1 / 3, stepped_uniform_load: 1 / 8}[closed_form] / p.beams[0].bending_stiffness)
     rom = CoupledROM(p)
     d = np.zeros(rom.n_d)
     d[ports.names(ports.disturbance_ports(p)).index(port)] = 1.0
@@ -208,7 +228,7 @@ def test_external_loads_reach_their_beam_with_the_cantilever_static_deflection(p
     tips = rom.tip_matrix @ static_modal
     loaded = int(port[4]) - 1
     b = p.beams[loaded]
-    assert tips[loaded] == pytest.approx(closed_form(b.bending_stiffness, b.length), rel=1e-3)
+    assert tips[loaded] == pytest.approx(closed_form(b), rel=1e-3)
     assert tips[1 - loaded] == 0.0
     _, E = rom.input_matrices(rom.initial_state())
     _, _, E_fd = rom.jacobians(rom.initial_state(), np.zeros(rom.n_u))
@@ -222,7 +242,7 @@ def test_stiffness_proportional_damping_matches_the_truth_plants_bending_damping
     p = default_params()
     rom = CoupledROM(p)
     b = p.beams[0]
-    beta = bending_damping(b) / b.bending_stiffness          # c_b / EI [s]
+    beta = bending_damping(b, b.bending_stiffness) / b.bending_stiffness          # c_b / EI [s]
     assert np.allclose(rom.damping, beta * rom.stiffness, rtol=1e-12)
     p.beams[0].damping_model = "modal"
     p.beams[1].damping_model = "modal"
@@ -234,7 +254,7 @@ def test_a_triangular_distributed_load_gives_its_closed_form_static_deflection()
     """p(y) = p0 (1 - y/L) (load_profile [1, -1], largest at the root): w(L) = p0 L^4 / (30 EI) on the clamped
     modes (and 11 p0 L^4 / (120 EI) for the mirrored load p0 y/L: the two add up to the uniform p0 L^4 / (8 EI))."""
     from flexsat.core import ports
-    p = default_params(n_modes=12)
+    p = default_params(n_modes=12).bare()
     p.beams[0].load_profile = [1.0, -1.0]
     rom = CoupledROM(p)
     d = np.zeros(rom.n_d)
@@ -249,3 +269,28 @@ def test_a_triangular_distributed_load_gives_its_closed_form_static_deflection()
     assert tip == pytest.approx(11 * 2.0 * b.length**4 / (120 * b.bending_stiffness), rel=1e-3)
     # Total force of the load (linear momentum rows): p0 L / 2.
     assert Q[2] == pytest.approx(2.0 * b.length / 2, rel=1e-12)
+
+
+@pytest.mark.parametrize("j", [0, 1, 2])
+def test_static_tip_per_patch_within_one_percent_with_three_modes(j):
+    """A held voltage on each patch of beam 1, heavy damping, 15 s: the ROM plant's tip output (3 modes, with the
+    residual flexibility of the truncated modes) within 1 % of the stepped cantilever's closed form; the kept
+    modes alone give the tip patch's deflection 65 % low (physics.md, measured on the bare beam)."""
+    from flexsat.plant.rom_plant import ROMPlant
+    p = default_params()
+    for b in p.beams:
+        b.damping_ratio = 0.3
+    plant = ROMPlant(p, noise=False)
+    u = plant.input_vector({f"beam1.pzt{j + 1}.voltage": 100.0})
+    for k in range(150):
+        y = plant.step(0.1 * k, 0.1, u)
+    b = p.beams[0]
+    expected = pzt.static_tip_deflection(b, b.patches[j], 100.0)
+    assert plant.output_dict(y)["beam1.tip_deflection"] == pytest.approx(expected, rel=0.01)
+    modes_only = plant.model.tip_deflections(plant.x)[0]
+    if j == 2:
+        assert modes_only / expected < 0.5
+    bare = CoupledROM(default_params().bare())
+    W = np.linalg.solve(bare.stiffness, bare.pzt_modal_force[:, 2] * 100.0)
+    assert bare.tip_matrix[0] @ W / pzt.static_tip_deflection(bare.params.beams[0], b.patches[2], 100.0) == \
+        pytest.approx(0.35, abs=0.01)

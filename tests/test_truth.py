@@ -7,7 +7,7 @@ import pytest
 
 from flexsat.app.cli import main
 from flexsat.core.metrics import nrmse
-from flexsat.plant import pzt
+from flexsat.plant import pzt, truth_pzt
 from flexsat.plant.modes import cantilever_frequencies
 from flexsat.core.params import default_params
 from flexsat.plant.rom import CoupledROM
@@ -15,7 +15,7 @@ from flexsat.plant.rom_plant import ROMPlant
 from flexsat.plant.truth import TruthPlant, truth_frequencies
 from flexsat.plant.truth_build import PlanarConfigurationError
 from flexsat.plant.truth_mesh import DEFAULT_ELEMENTS, node_stations
-from tests.conftest import REDUCED
+from tests.conftest import REDUCED, beam_rotary_inertia
 
 
 def undamped(params):
@@ -55,6 +55,7 @@ def test_nodes_fall_on_patch_edges_and_force_stations(params, elements):
 
 # --- frequencies ---------------------------------------------------------------------------------------------
 def test_clamped_frequencies_converge_to_euler_bernoulli(params):
+    params = params.bare()                    # uniform beams: Euler-Bernoulli's closed form applies
     b = params.beams[0]
     exact = cantilever_frequencies(3, b.length, b.bending_stiffness, b.mass_per_length) / (2 * np.pi)
     errors = []
@@ -77,9 +78,26 @@ def test_free_hub_frequencies_agree_with_rom():
 
 
 def test_cli_modes_truth_prints_frequencies(capsys):
-    assert main(["modes", "--plant", "truth", "--clamped", "--json"]) == 0
+    assert main(["modes", "--plant", "truth", "--clamped", "--bare", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["plant"] == "truth" and abs(out["frequencies_hz"][0] - 1.6333) < 1e-3
+    assert out["plant"] == "truth" and out["bare"] and abs(out["frequencies_hz"][0] - 1.6333) < 1e-3
+    assert main(["modes", "--plant", "truth", "--clamped", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)          # patches in: -0.74 % on the first clamped mode
+    assert not out["bare"] and out["frequencies_hz"][0] / 1.6333 - 1 == pytest.approx(-0.0074, abs=2e-4)
+
+
+def test_free_and_clamped_frequencies_with_patches_agree_with_rom_and_drop_as_measured():
+    """Patches in both models (composite sections): the ROM's stepped-beam modes and the truth agree to 0.2 % on
+    the first six free and three clamped modes (measured 0.023 %), and the clamped modes sit -0.74 / -1.42 /
+    -2.10 % below the bare beam's (physics.md, an independent FE model)."""
+    params = diagonal_inertia(default_params())
+    for clamped in (True, False):
+        truth = truth_frequencies(params, clamped=clamped)
+        rom = CoupledROM(params).natural_frequencies(clamped=clamped)
+        np.testing.assert_allclose(truth, rom, rtol=2e-3)
+        assert np.max(np.abs(truth / rom - 1)) < 5e-4
+    shift = truth_frequencies(params, clamped=True)[::2] / truth_frequencies(params.bare(), clamped=True)[::2] - 1
+    np.testing.assert_allclose(shift, [-0.0074, -0.0142, -0.0210], atol=1e-4)
 
 
 # --- ports and state -----------------------------------------------------------------------------------------
@@ -123,8 +141,8 @@ def test_angular_momentum_held_without_external_torque(params):
         plant.step(k * 0.01, 0.01, plant.input_vector({"beam1.pzt1.voltage": 100.0, "beam2.pzt2.voltage": -80.0,
                                                        "hub.wheel_torque_x": 0.05 * np.sin(k / 10)}))
         H.append(plant.angular_momentum())
-    rhoA = params.beams[0].mass_per_length
-    assert H0 == pytest.approx(0.05 * (plant.model.hub_inertia + 2 * rhoA * (1.25**3 - 0.25**3) / 3), rel=1e-9)
+    J_beams = sum(beam_rotary_inertia(b, params.hub.radius) for b in params.beams)    # patches' mass in
+    assert H0 == pytest.approx(0.05 * (plant.model.hub_inertia + J_beams), rel=1e-9)
     band = 2e-5 * abs(H0) + 0.5 * 0.05 * plant.time_step
     assert np.max(np.abs(np.array(H) - H0)) < band, np.max(np.abs(np.array(H) - H0))
 
@@ -135,31 +153,46 @@ def test_pzt_pairs_exert_no_net_torque(params):
     rate = y[:, plant.output_names.index("hub.rate_x")]
     assert abs(plant.angular_momentum()) < 1e-9
     # The same moment as an external hub torque would spin the hub up to M t / J_total after 1 s.
-    M = pzt.moment_per_volt(params.beams[0], params.beams[0].patches[0]) * 100.0
-    J_total = plant.model.hub_inertia + 2 * params.beams[0].mass_per_length * (1.25**3 - 0.25**3) / 3
+    M = truth_pzt.moment_per_volt(params.beams[0], params.beams[0].patches[0]) * 100.0
+    J_total = plant.model.hub_inertia + sum(beam_rotary_inertia(b, params.hub.radius) for b in params.beams)
     assert np.max(np.abs(rate)) < 0.02 * M * 1.0 / J_total
     assert abs(rate.mean()) < 0.2 * np.max(np.abs(rate))
 
 
 # --- statics -------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("j", [0, 1, 2])
-def test_static_pzt_deflection_matches_closed_form_and_rom(params, j):
+@pytest.mark.parametrize("bare", [False, True])
+def test_static_pzt_deflection_matches_closed_form_and_rom(params, j, bare):
+    """Composite beam (and bare): the truth's static tip and own sensor under 100 V against the closed form of the
+    stepped cantilever with its own law (curvature kappa_t = M_c / EI_c under the patch only), and the ROM's
+    closed form (pin-force law) within the two laws' measured difference, 0.33 % (tip 0.631 / 0.334 / 0.037 mm)."""
+    params = params.bare() if bare else params
     plant = TruthPlant(params, noise=False, clamped=True)
     beam, patch = params.beams[0], params.beams[0].patches[j]
-    y = plant.output_dict(plant.static_outputs(plant.input_vector({f"beam1.pzt{j + 1}.voltage": 100.0})))
-    assert y["beam1.tip_deflection"] == pytest.approx(pzt.static_tip_deflection(beam, patch, 100.0), rel=1e-5)
-    # Own sensor: slope jump M l / EI across the patch, exactly.
-    expected = pzt.sensor_gain(beam, patch) * pzt.moment_per_volt(beam, patch) * 100.0 * patch.length / \
-        beam.bending_stiffness
-    assert y[f"beam1.pzt{j + 1}.sensor"] == pytest.approx(expected, rel=1e-5)
-    # ROM statics K W = B V: the projection of the exact static shape gives exactly these W.
+    u = plant.input_vector({f"beam1.pzt{j + 1}.voltage": 100.0})
+    y = plant.output_dict(plant.static_outputs(u))
+    kappa = truth_pzt.curvature_per_volt(beam, patch) * 100.0
+    L = beam.length
+    assert y["beam1.tip_deflection"] == pytest.approx(kappa * ((L - patch.start)**2 - (L - patch.end)**2) / 2,
+                                                      rel=1e-5)
+    # physics.md's tips at 100 V with the pin-force law: 0.631 / 0.334 / 0.037 mm
+    assert pzt.static_tip_deflection(beam, patch, 100.0) == pytest.approx([0.631e-3, 0.334e-3, 0.037e-3][j],
+                                                                          rel=[1e-3, 1e-3, 1.5e-2][j])
+    # Own sensor: tangent-angle jump kappa l across the patch, exactly.
+    assert y[f"beam1.pzt{j + 1}.sensor"] == pytest.approx(truth_pzt.sensor_gain(beam, patch) * kappa * patch.length,
+                                                          rel=1e-5)
+    law_ratio = truth_pzt.curvature_per_volt(beam, patch) / pzt.curvature_per_volt(beam, patch)
+    assert law_ratio == pytest.approx(1.020 / 1.024, abs=5e-4)              # physics.md: 1.020e-3 vs 1.024e-3
+    assert y["beam1.tip_deflection"] / pzt.static_tip_deflection(beam, patch, 100.0) == pytest.approx(law_ratio,
+                                                                                                      rel=1e-5)
+    # ROM statics K W = B V: the projection of the exact static shape gives these W, scaled by the laws' ratio.
     rom = CoupledROM(params)
-    W = np.linalg.solve(rom.stiffness, rom.pzt_modal_force @ plant.input_vector(
-        {f"beam1.pzt{j + 1}.voltage": 100.0})[:rom.n_pzt])
-    np.testing.assert_allclose([y[f"beam1.mode{s}"] for s in (1, 2, 3)], W[:3], rtol=1e-4, atol=1e-12)
-    if j == 0:   # the root patch: the 3-mode ROM's tip is within 1 % of the truth (truncation)
-        assert rom.tip_deflections(rom.initial_state(modal=W))[0] == pytest.approx(y["beam1.tip_deflection"],
-                                                                                      rel=0.01)
+    V = u[:rom.n_pzt]
+    W = np.linalg.solve(rom.stiffness, rom.pzt_modal_force @ V)
+    np.testing.assert_allclose([y[f"beam1.mode{s}"] for s in (1, 2, 3)], law_ratio * W[:3], rtol=3e-4, atol=1e-12)
+    # The ROM's outputs with its static correction: the tip and the sensor of the closed form, 3 modes.
+    x = rom.initial_state(modal=W)
+    assert rom.tip_deflections(x, V)[0] * law_ratio == pytest.approx(y["beam1.tip_deflection"], rel=1e-4)
 
 
 # --- dynamics against the ROM --------------------------------------------------------------------------------

@@ -6,7 +6,7 @@ import pytest
 
 from flexsat.app.cli import main
 from flexsat.core.metrics import nrmse
-from flexsat.plant import pzt
+from flexsat.plant import truth_pzt
 from flexsat.plant.modes import cantilever_frequencies
 from flexsat.core.params import default_params
 from flexsat.plant.rom import CoupledROM
@@ -25,6 +25,7 @@ def nearest_errors(found, expected):
 
 
 def test_clamped_frequencies_converge_to_euler_bernoulli_and_torsion(params):
+    params = params.bare()                    # uniform beams: the closed forms apply
     b = params.beams[0]
     soft = cantilever_frequencies(3, b.length, b.bending_stiffness, b.mass_per_length) / (2 * np.pi)
     c = strip_section_constants(b)
@@ -92,7 +93,7 @@ def test_pzt_pairs_exert_no_net_torque():
     y = run(plant, lambda k: {"beam1.pzt1.voltage": 100.0, "beam2.pzt1.voltage": 100.0}, 50)
     rates = y[:, [plant.output_names.index(f"hub.rate_{a}") for a in "xyz"]]
     assert np.linalg.norm(plant.angular_momentum()) < 1e-8
-    M = pzt.moment_per_volt(params.beams[0], params.beams[0].patches[0]) * 100.0
+    M = truth_pzt.moment_per_volt(params.beams[0], params.beams[0].patches[0]) * 100.0
     assert np.max(np.abs(rates)) < 0.02 * M * 0.5 / params.hub.inertia[0][0]
 
 
@@ -101,10 +102,12 @@ def test_static_pzt_deflection_matches_closed_form(params, j):
     plant = TruthPlant(params, configuration="3d", noise=False, clamped=True)
     beam, patch = params.beams[1], params.beams[1].patches[j]
     y = plant.output_dict(plant.static_outputs(plant.input_vector({f"beam2.pzt{j + 1}.voltage": 100.0})))
-    assert y["beam2.tip_deflection"] == pytest.approx(pzt.static_tip_deflection(beam, patch, 100.0), rel=1e-5)
-    expected = pzt.sensor_gain(beam, patch) * pzt.moment_per_volt(beam, patch) * 100.0 * patch.length / \
-        beam.bending_stiffness
-    assert y[f"beam2.pzt{j + 1}.sensor"] == pytest.approx(expected, rel=1e-5)
+    kappa = truth_pzt.curvature_per_volt(beam, patch) * 100.0       # composite section, patches in
+    L = beam.length
+    assert y["beam2.tip_deflection"] == pytest.approx(kappa * ((L - patch.start)**2 - (L - patch.end)**2) / 2,
+                                                      rel=1e-5)
+    assert y[f"beam2.pzt{j + 1}.sensor"] == pytest.approx(truth_pzt.sensor_gain(beam, patch) * kappa * patch.length,
+                                                          rel=1e-5)
     assert abs(y["beam1.tip_deflection"]) < 1e-12
 
 
@@ -144,7 +147,7 @@ def test_small_impulse_agrees_with_rom_and_planar_truth(validation):
 
 def test_cli_modes_truth_3d(capsys):
     import json
-    assert main(["modes", "--plant", "truth", "--truth-config", "3d", "--clamped", "--json"]) == 0
+    assert main(["modes", "--plant", "truth", "--truth-config", "3d", "--clamped", "--bare", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["configuration"] == "3d" and abs(out["frequencies_hz"][0] - 1.6333) < 2e-3
 

@@ -16,6 +16,9 @@ def register(sub) -> None:
     p.add_argument("--truth-config", choices=["planar", "3d"], default="planar",
                    help="truth plant configuration (default: planar)")
     p.add_argument("--clamped", action="store_true", help="beams clamped to a fixed hub")
+    p.add_argument("--bare", action="store_true",
+                   help="leave the PZT patches' passive mass and stiffness out of the beams (uniform beams, "
+                        "the case of Euler-Bernoulli's closed form)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(run=run)
 
@@ -29,13 +32,14 @@ def frequencies(plant: str, params, clamped: bool, configuration: str = "planar"
 
 def run(args) -> int:
     params = load_params(args.config)
+    params = params.bare() if args.bare else params
     configuration = args.truth_config if args.plant == "truth" else None
     freqs = frequencies(args.plant, params, args.clamped, configuration or "planar")
     if args.json:
         print(json.dumps({"plant": args.plant, "configuration": configuration, "clamped": args.clamped,
-                          "frequencies_hz": freqs}))
+                          "bare": args.bare, "frequencies_hz": freqs}))
     else:
-        kind = "clamped beams" if args.clamped else "free-floating hub"
+        kind = ("clamped beams" if args.clamped else "free-floating hub") + (", bare beams" if args.bare else "")
         name = f"{args.plant} ({configuration})" if configuration else args.plant
         print(f"{name} natural frequencies ({kind}):")
         print(format_table(["mode", "frequency [Hz]"], [[k + 1, f] for k, f in enumerate(freqs)]))
