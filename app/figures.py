@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flexsat.plant.modes import CantileverModes  # noqa: E402
+from flexsat.plant.modes import SteppedBeamModes  # noqa: E402
 
 
 def _png(fig) -> bytes:
@@ -25,8 +25,8 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def mode_shapes(modes: CantileverModes, count: int = 4) -> bytes:
-    """Fig. 4: psi_s(y) of the clamped-free beam, scaled to unit tip deflection."""
+def mode_shapes(modes: SteppedBeamModes, count: int = 4) -> bytes:
+    """Fig. 4: psi_s(y) of the clamped-free beam (plant/modes.py), scaled to unit tip deflection."""
     y = np.linspace(0.0, modes.length, 201)
     psi = modes.psi(y)[:, :count]
     fig, ax = plt.subplots(figsize=(6, 3.2))

@@ -48,6 +48,11 @@ CONTROLLER_PARAMETERS = {"pd": {name: getattr(SWEPT_BEST_PD, name) for name in
                                 ("pzt_kp", "pzt_kd", "attitude_kp", "attitude_kd", "derivative_filter")},
                          "narx": {"adaptation": True}}
 IMPULSE_CLOSED_LOOP = 10.0  # [N], the paper's mid-range impulse for the controller comparison
+# The plants every controller runs on: the ROM it was designed on, the nominal truth, and the perturbed truth
+# (the model-uncertainty case, ValidationConfig.truth_perturbation).
+CLOSED_LOOP_PLANTS = ("rom", "truth", "truth_perturbed")
+PLANT_LABELS = {"rom": "ROM", "truth": "truth", "truth_perturbed": "perturbed truth"}
+BOUND_FRACTION = 0.5       # a controller whose commands sit at a voltage bound this long "sits at its bounds"
 
 
 def rom_params(nominal: parameters.SatelliteParams, stiffness_factor: float) -> parameters.SatelliteParams:
@@ -72,9 +77,11 @@ class Validation:
         self.out = Path(out_dir).resolve()
         self.nominal = parameters.load(config.params) if config.params else parameters.default_params()
         self.rom_params = rom_params(self.nominal, config.rom_stiffness_factor)
+        self.perturbed = config.truth_perturbation.apply(self.nominal)
         self.rom = CoupledROM(self.rom_params)
-        n_runs = 2 * (2 * len(config.amplitudes) + len(config.validity_amplitudes) + 1 + len(config.controllers))
-        self._total, self._done = n_runs + 2 + len(config.controllers), 0
+        n_runs = (2 * (2 * len(config.amplitudes) + len(config.validity_amplitudes))
+                  + len(CLOSED_LOOP_PLANTS) * (1 + len(config.controllers)))
+        self._total, self._done = n_runs + len(CLOSED_LOOP_PLANTS) + len(config.controllers), 0
         self._bar = ProgressBar("flexsat validate", stream)
         self.report = Report("flexsat model-fidelity validation")
         self.metrics: dict = {"config": dataclasses.asdict(config)}
@@ -92,6 +99,8 @@ class Validation:
         self._advance("ROM FMU")
         self.fmus["truth"] = build_fmu("truth_plant", fmu_dir / "truth", self.nominal)
         self._advance("truth FMU")
+        self.fmus["truth_perturbed"] = build_fmu("truth_plant", fmu_dir / "truth_perturbed", self.perturbed)
+        self._advance("perturbed truth FMU")
         for name in self.config.controllers:
             self.fmus[name] = prepare_controller_fmu(name, self.rom_params, fmu_dir / name, self.config.seed)
             self._advance(f"{name} controller FMU")
@@ -101,7 +110,7 @@ class Validation:
         folder = self.out / "runs" / name
         folder.mkdir(parents=True, exist_ok=True)
         plant_parameters = {"noise": noise, "seed": self.config.seed}
-        if plant == "truth":
+        if plant.startswith("truth"):
             plant_parameters["elements_per_beam"] = self.config.truth_elements
         system = {
             "system": {"name": name, "step": self.config.step, "stop_time": duration, "order": "gauss-seidel",
@@ -123,40 +132,55 @@ class Validation:
 
     # --- sections ---------------------------------------------------------------------------------------------
     def frequencies(self) -> None:
+        """Bare beams (the patches' passive mass and stiffness left out, `SatelliteParams.bare`): each model's own
+        eigen-analysis against Euler-Bernoulli's closed form. Patches in: the ROM against the truth, clamped and
+        free-floating."""
         cfg, tol, r = self.config, self.config.tolerances, self.report
         beam = self.nominal.beams[0]
-        analytic = cantilever_frequencies(beam.n_modes, beam.length, beam.bending_stiffness,
-                                          beam.mass_per_length) / (2 * np.pi)
-        rom_c = np.unique(np.round(self.rom.natural_frequencies(clamped=True), 9))[:beam.n_modes]
+        n = beam.n_modes
+        analytic = cantilever_frequencies(n, beam.length, beam.bending_stiffness, beam.mass_per_length) / (2 * np.pi)
+        bare_rom = CoupledROM(self.rom_params.bare())
+        rom_bare = np.unique(np.round(bare_rom.natural_frequencies(clamped=True), 9))[:n]
+        truth_bare = np.asarray(truth_frequencies(self.nominal.bare(), clamped=True,
+                                                  elements_per_beam=cfg.truth_elements))[::2][:n]
+        rom_c = np.unique(np.round(self.rom.natural_frequencies(clamped=True), 9))[:n]
         truth_c = np.asarray(truth_frequencies(self.nominal, clamped=True,
-                                               elements_per_beam=cfg.truth_elements))[::2][:beam.n_modes]
-        n_free = 4
+                                               elements_per_beam=cfg.truth_elements))[::2][:n]
+        n_free = self.nominal.n_modes
         rom_f = self.rom.natural_frequencies()[:n_free]
         truth_f = np.asarray(truth_frequencies(self.nominal, clamped=False,
                                                elements_per_beam=cfg.truth_elements))[:n_free]
         err = lambda a, b: 100 * np.abs(np.asarray(a) - b) / b  # noqa: E731
         self.metrics["frequencies"] = {
-            "analytic_clamped_hz": analytic.tolist(), "rom_clamped_hz": rom_c.tolist(),
+            "analytic_clamped_hz": analytic.tolist(), "rom_bare_clamped_hz": rom_bare.tolist(),
+            "truth_bare_clamped_hz": truth_bare.tolist(), "rom_clamped_hz": rom_c.tolist(),
             "truth_clamped_hz": truth_c.tolist(), "rom_free_hz": rom_f.tolist(), "truth_free_hz": truth_f.tolist(),
-            "rom_clamped_error_percent": err(rom_c, analytic).tolist(),
-            "truth_clamped_error_percent": err(truth_c, analytic).tolist(),
+            "rom_clamped_error_percent": err(rom_bare, analytic).tolist(),
+            "truth_clamped_error_percent": err(truth_bare, analytic).tolist(),
+            "clamped_gap_percent": err(rom_c, truth_c).tolist(),
             "free_gap_percent": err(rom_f, truth_f).tolist()}
-        r.check("ROM clamped frequencies vs Euler-Bernoulli", err(rom_c, analytic).max(),
+        r.check("ROM clamped frequencies vs Euler-Bernoulli, bare beams", err(rom_bare, analytic).max(),
                 tol.rom_clamped_frequency_error_percent, "%")
-        r.check("truth clamped frequencies vs Euler-Bernoulli", err(truth_c, analytic).max(),
+        r.check("truth clamped frequencies vs Euler-Bernoulli, bare beams", err(truth_bare, analytic).max(),
                 tol.truth_clamped_frequency_error_percent, "%")
-        r.check("free-floating frequencies, ROM vs truth", err(rom_f, truth_f).max(),
+        r.check("clamped frequencies with patches, ROM vs truth", err(rom_c, truth_c).max(),
+                tol.clamped_frequency_gap_percent, "%")
+        r.check("free-floating frequencies with patches, ROM vs truth", err(rom_f, truth_f).max(),
                 tol.free_frequency_gap_percent, "%")
         r.heading("Natural frequencies")
         r.paragraph("Clamped: the beams on a fixed hub; free: the hub floating free (rigid-body modes dropped). "
-                    "Errors of the ROM and the truth against Euler-Bernoulli theory, and the ROM against the truth.")
-        r.table(["mode", "Euler-Bernoulli [Hz]", "ROM clamped [Hz]", "truth clamped [Hz]", "ROM err [%]",
-                 "truth err [%]"],
-                [[k + 1, analytic[k], rom_c[k], truth_c[k], err(rom_c, analytic)[k], err(truth_c, analytic)[k]]
-                 for k in range(len(analytic))])
+                    "Bare beams: the patches' passive mass and stiffness left out, so that Euler-Bernoulli's closed "
+                    "form applies; each model's own eigen-analysis is compared with it. With patches (the models "
+                    "as run): the composite section over each patch span; ROM against truth.")
+        r.table(["mode", "Euler-Bernoulli [Hz]", "ROM bare [Hz]", "truth bare [Hz]", "ROM err [%]", "truth err [%]",
+                 "ROM with patches [Hz]", "truth with patches [Hz]", "gap [%]"],
+                [[k + 1, analytic[k], rom_bare[k], truth_bare[k], err(rom_bare, analytic)[k],
+                  err(truth_bare, analytic)[k], rom_c[k], truth_c[k], err(rom_c, truth_c)[k]] for k in range(n)])
         r.table(["mode", "ROM free [Hz]", "truth free [Hz]", "gap [%]"],
                 [[k + 1, rom_f[k], truth_f[k], err(rom_f, truth_f)[k]] for k in range(n_free)])
-        r.figure(figures.mode_shapes(self.rom.modes[0], 4), "Fig. 4: clamped-free mode shapes of the beam")
+        r.figure(figures.mode_shapes(self.rom.modes[0], 4),
+                 "Fig. 4: clamped-free mode shapes of beam 1 with the patches (stepped beam), psi_s / psi_s(L) "
+                 "(dimensionless) against the station along the beam [m]")
 
     def open_loop(self) -> None:
         cfg, r = self.config, self.report
@@ -214,58 +238,78 @@ class Validation:
         cfg, tol, r = self.config, self.config.tolerances, self.report
         src = _source("impulse", IMPULSE_CLOSED_LOOP, self.nominal)
         runs: dict[tuple[str, str], tuple] = {}
-        for plant in ("rom", "truth"):
+        for plant in CLOSED_LOOP_PLANTS:
             runs[(plant, "open")] = self.run(f"closed_open_{plant}", plant, None, src, cfg.closed_loop_duration, True)
             for ctrl in cfg.controllers:
                 runs[(plant, ctrl)] = self.run(f"closed_{ctrl}_{plant}", plant, ctrl, src,
                                                cfg.closed_loop_duration, True)
         lower, upper = self.rom_params.voltage_bounds()
-        table, results = [], {}
+        table, results, at_bounds = [], {}, []
         for ctrl in cfg.controllers:
             results[ctrl] = {}
-            for plant in ("rom", "truth"):
+            for plant in CLOSED_LOOP_PLANTS:
                 t, sig = runs[(plant, ctrl)]
                 _, ref = runs[(plant, "open")]
-                results[ctrl][plant] = _performance(t, sig, ref, lower, upper, cfg.settling_fraction)
-            rom_rms, truth_rms = results[ctrl]["rom"]["rms_tip_m"], results[ctrl]["truth"]["rms_tip_m"]
-            gap = 100 * abs(truth_rms / rom_rms - 1)
-            results[ctrl]["rms_gap_percent"] = gap
+                results[ctrl][plant] = e = _performance(t, sig, ref, lower, upper, cfg.settling_fraction)
+                table.append([ctrl, PLANT_LABELS[plant], e["rms_tip_m"] * 1e3, e["peak_tip_m"] * 1e3,
+                              e["reduction_percent"], e["settling_time_s"], e["effort_rms_v"],
+                              e["saturation_time_s"], e["attitude_rms_rad"] * 1e3])
+                if e["saturation_time_s"] >= BOUND_FRACTION * t[-1]:
+                    at_bounds.append(f"{ctrl} on the {PLANT_LABELS[plant]} ({e['saturation_time_s']:.2g} s of "
+                                     f"{t[-1]:.2g} s)")
+            rom_rms = results[ctrl]["rom"]["rms_tip_m"]
+            for plant in ("truth", "truth_perturbed"):
+                results[ctrl][f"{plant}_rms_gap_percent"] = 100 * abs(results[ctrl][plant]["rms_tip_m"] / rom_rms - 1)
+            gap = results[ctrl]["rms_gap_percent"] = results[ctrl]["truth_rms_gap_percent"]
             r.check(f"{ctrl}: truth RMS tip vs ROM prediction", gap, tol.closed_loop_rms_gap_percent, "%")
-            r.check(f"{ctrl}: RMS tip reduction on the truth plant", results[ctrl]["truth"]["reduction_percent"],
-                    tol.closed_loop_min_reduction_percent, "%", at_least=True)
-            for plant in ("rom", "truth"):
-                e = results[ctrl][plant]
-                table.append([ctrl, plant, e["rms_tip_m"] * 1e3, e["peak_tip_m"] * 1e3, e["reduction_percent"],
-                              e["settling_time_s"], e["effort_rms_v"], e["saturation_time_s"],
-                              e["attitude_rms_rad"] * 1e3])
+            for plant in ("truth", "truth_perturbed"):
+                r.check(f"{ctrl}: RMS tip reduction on the {PLANT_LABELS[plant]} plant",
+                        results[ctrl][plant]["reduction_percent"], tol.closed_loop_min_reduction_percent, "%",
+                        at_least=True)
         self.metrics["closed_loop"] = results
-        r.heading("Closed loop: controllers designed on the ROM, run on the ROM and on the truth")
+        r.heading("Closed loop: controllers designed on the ROM, run on the ROM, the truth and the perturbed truth")
         r.paragraph(f"{IMPULSE_CLOSED_LOOP:g} N impulse for {self.nominal.disturbances.impulse_duration:g} s at "
-                    f"the tip of beam 1, sensor noise on. Settling: the time after which the tip stays within "
-                    f"{100 * cfg.settling_fraction:g} % of the open-loop peak on the same plant (inf: not within the run). "
-                    "Reduction: of the RMS tip deflection against open loop on the same plant.")
+                    f"the tip of beam 1, sensor noise on. Perturbed truth (model uncertainty): the truth plant with "
+                    f"{cfg.truth_perturbation.describe() or 'no factor'}; the ROM and every controller stay nominal. "
+                    f"Settling: the time after which the tip stays within {100 * cfg.settling_fraction:g} % of the "
+                    "open-loop peak on the same plant (inf: not within the run). Reduction: of the RMS tip "
+                    "deflection against open loop on the same plant. Saturated: time with a command at a voltage "
+                    "bound.")
         r.table(["controller", "plant", "RMS tip [mm]", "peak tip [mm]", "reduction [%]", "settling [s]",
                  "effort RMS [V]", "saturated [s]", "attitude RMS [mrad]"], table)
+        if at_bounds:
+            r.paragraph(f"At its voltage bounds (saturated at least {100 * BOUND_FRACTION:g} % of the run, bang-bang "
+                        "rather than the linear law it was designed as): " + "; ".join(at_bounds) + ".")
+        for ctrl in cfg.controllers:
+            t, rom_sig = runs[("rom", ctrl)]
+            tips = {PLANT_LABELS[p]: 1e3 * runs[(p, ctrl)][1]["plant.beam1.tip_deflection"] for p in CLOSED_LOOP_PLANTS}
+            errors = {f"{PLANT_LABELS[p]} - ROM": tips[PLANT_LABELS[p]] - tips["ROM"] for p in ("truth", "truth_perturbed")}
+            r.figure(figures.panels(t, [("tip deflection [mm]", tips), ("truth - ROM [mm]", errors)],
+                                    f"{ctrl.upper()}: closed loop on the three plants"),
+                     f"{ctrl.upper()} in closed loop, {IMPULSE_CLOSED_LOOP:g} N x "
+                     f"{self.nominal.disturbances.impulse_duration:g} s impulse: beam 1 tip deflection [mm] against "
+                     "time [s] on the ROM, the nominal truth and the perturbed truth; below, each truth minus the "
+                     "ROM [mm]")
         self._paper_figures(runs)
 
     def _paper_figures(self, runs) -> None:
         r = self.report
-        pairs = [("nmpc", "Fig. 5 / 6", "NMPC vs PD"),
-                 ("narx", "Fig. 7 / 8", "NARX-NND vs PD, truth plant (model uncertainty)")]
-        for ctrl, fig, title in pairs:
+        pairs = [("nmpc", "truth", "Fig. 5 / 6", "NMPC vs PD, nominal truth plant"),
+                 ("narx", "truth_perturbed", "Fig. 7 / 8", "NARX-NND vs PD, perturbed truth plant (model uncertainty)")]
+        for ctrl, plant, fig, title in pairs:
             if ctrl not in self.config.controllers or "pd" not in self.config.controllers:
                 continue
-            t, _ = runs[("truth", "pd")]
-            sigs = {name.upper(): runs[("truth", name)][1] for name in ("pd", ctrl)}
+            t, _ = runs[(plant, "pd")]
+            sigs = {name.upper(): runs[(plant, name)][1] for name in ("pd", ctrl)}
             coeff = {k: _modal_coefficients(v, 3) for k, v in sigs.items()}
             force = {k: self._modal_force(v, 3) for k, v in sigs.items()}
             r.figure(figures.panels(t, [(f"W{s + 1} [kg^0.5 m]", {k: v[:, s] for k, v in coeff.items()})
                                         for s in range(3)], f"{title}: modal coefficients"),
-                     f"{fig}: first three modal coefficients of beam 1 on the truth plant, {title}")
+                     f"{fig}: first three modal coefficients W_s [kg^0.5 m] of beam 1 against time [s], {title}")
             r.figure(figures.panels(t, [(f"F_c{s + 1} [N m kg^-0.5]", {k: v[:, s] for k, v in force.items()})
                                         for s in range(3)], f"{title}: PZT modal force"),
-                     f"{fig}: PZT modal force F_c = sum_j P_y (psi'(y2) - psi'(y1)) V_j on beam 1's first modes, "
-                     f"{title}")
+                     f"{fig}: PZT modal force F_c = sum_j M_j (psi'(y2) - psi'(y1)) [N m kg^-0.5] on beam 1's first "
+                     f"modes against time [s], {title}")
 
     def _patch_strain(self, sig: dict) -> np.ndarray:
         """Mean surface strain under beam 1's patch 1 from its sensor voltage (plant/pzt.py)."""

@@ -19,6 +19,12 @@ A TOML file may override any field; unknown keys are rejected by name:
     random = [0.1, 1.0]              # [N] standard deviation, band-limited to 5 Hz
     [tolerances]
     ...                              # see `Tolerances`
+    [truth_perturbation]             # the model-uncertainty case: a truth plant built from perturbed parameters
+    youngs_modulus = 0.8             # x E of every beam        (the ROM and every controller stay nominal)
+    density = 1.0                    # x rho of every beam
+    hub_inertia = 0.8                # x the hub's inertia tensor
+    d31 = 0.9                        # x d31 of every patch
+    damping = 1.0                    # x the damping ratio of every beam
 """
 from __future__ import annotations
 
@@ -26,7 +32,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from flexsat.core.params import read_toml
+from flexsat.core.params import SatelliteParams, read_toml
 
 
 class ConfigError(ValueError):
@@ -35,12 +41,38 @@ class ConfigError(ValueError):
 
 @dataclass
 class Tolerances:
-    rom_clamped_frequency_error_percent: float = 0.05    # ROM vs Euler-Bernoulli (modes kept)
-    truth_clamped_frequency_error_percent: float = 0.1   # truth vs Euler-Bernoulli, first three modes
-    free_frequency_gap_percent: float = 1.0             # ROM vs truth, free-floating hub, first four modes
+    rom_clamped_frequency_error_percent: float = 0.05    # ROM vs Euler-Bernoulli, bare beams (modes kept)
+    truth_clamped_frequency_error_percent: float = 0.1   # truth vs Euler-Bernoulli, bare beams, first three modes
+    clamped_frequency_gap_percent: float = 0.2          # ROM vs truth with patches, clamped beams, kept modes
+    free_frequency_gap_percent: float = 0.2             # ROM vs truth with patches, free-floating hub, kept modes
     open_loop_tip_nrmse_small: float = 0.1              # ROM vs truth tip deflection at small amplitude
     closed_loop_rms_gap_percent: float = 10.0           # |RMS tip (truth) / RMS tip (ROM) - 1| per controller
     closed_loop_min_reduction_percent: float = 10.0     # RMS tip reduction vs open loop, on the truth plant
+
+
+@dataclass
+class TruthPerturbation:
+    """Factors on the truth plant's parameters for the model-uncertainty case (the paper's Figs. 7-8: the designs
+    run on a plant that differs from their model). Defaults: a 20 % softer beam, 20 % less hub inertia and 10 %
+    less piezoelectric coupling."""
+    youngs_modulus: float = 0.8
+    density: float = 1.0
+    hub_inertia: float = 0.8
+    d31: float = 0.9
+    damping: float = 1.0
+
+    def apply(self, params: SatelliteParams) -> SatelliteParams:
+        """The perturbed parameter set (a copy; `params` is unchanged)."""
+        beams = [dataclasses.replace(
+            b, youngs_modulus=b.youngs_modulus * self.youngs_modulus, density=b.density * self.density,
+            damping_ratio=b.damping_ratio * self.damping,
+            patches=[dataclasses.replace(p, d31=p.d31 * self.d31) for p in b.patches]) for b in params.beams]
+        hub = dataclasses.replace(params.hub, inertia=[[self.hub_inertia * v for v in row] for row in params.hub.inertia])
+        return params.replace(beams=beams, hub=hub)
+
+    def describe(self) -> str:
+        return ", ".join(f"{name} x {getattr(self, name):g}" for name in
+                         ("youngs_modulus", "density", "hub_inertia", "d31", "damping") if getattr(self, name) != 1.0)
 
 
 @dataclass
@@ -58,6 +90,7 @@ class ValidationConfig:
     validity_amplitudes: list[float] = field(default_factory=lambda: [5.0, 20.0, 50.0, 100.0, 200.0, 400.0])  # [N]
     settling_fraction: float = 0.1   # settling band: this fraction of the open-loop peak tip deflection
     tolerances: Tolerances = field(default_factory=Tolerances)
+    truth_perturbation: TruthPerturbation = field(default_factory=TruthPerturbation)
 
     def reduced(self) -> "ValidationConfig":
         """A shorter run of the same checks (CI): 2 s runs, small amplitudes only where that suffices."""
@@ -87,6 +120,13 @@ def config_from_dict(data: dict, base: Path = Path(".")) -> ValidationConfig:
     for key in tol:
         if key not in tol_names:
             raise ConfigError(f"tolerances.{key}: unknown key (known: {sorted(tol_names)})")
+    perturbation = data.pop("truth_perturbation", {})
+    perturbation_names = {f.name for f in dataclasses.fields(TruthPerturbation)}
+    for key, value in perturbation.items():
+        if key not in perturbation_names:
+            raise ConfigError(f"truth_perturbation.{key}: unknown key (known: {sorted(perturbation_names)})")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value <= 0:
+            raise ConfigError(f"truth_perturbation.{key}: must be a positive factor, got {value!r}")
     amplitudes = data.pop("amplitudes", ValidationConfig().amplitudes)   # a table replaces the default set
     if not isinstance(amplitudes, dict) or not amplitudes:
         raise ConfigError("amplitudes: expected a table of scenario = [small, large]")
@@ -102,7 +142,8 @@ def config_from_dict(data: dict, base: Path = Path(".")) -> ValidationConfig:
     if data.get("params") is not None:
         data["params"] = str((base / data["params"]).resolve())
     try:
-        cfg = ValidationConfig(**data, amplitudes=amplitudes, tolerances=Tolerances(**tol))
+        cfg = ValidationConfig(**data, amplitudes=amplitudes, tolerances=Tolerances(**tol),
+                               truth_perturbation=TruthPerturbation(**perturbation))
     except TypeError as exc:
         raise ConfigError(str(exc)) from None
     for name in ("step", "open_loop_duration", "closed_loop_duration", "rom_stiffness_factor", "settling_fraction"):

@@ -303,8 +303,11 @@ def test_pd_sweep_best_is_the_documented_baseline(params):
 
 def test_rom_sensor_feedthrough_matches_the_truth_plant_statically(params):
     """Static PZT sensor readings under held voltages: the 3-mode ROM plus its residual feedthrough equals the
-    closed form (pzt.static_sensor_response) and the Exudyn truth plant's static solution; the kept modes alone
-    read 1.10 instead of 3.73 V (collocated, 100 V) and -0.03 instead of -1.87 V (tip patch, -50 V)."""
+    closed form (pzt.static_sensor_response), and the Exudyn truth plant's static solution equals it times the
+    ratio of the two PZT laws (the truth's composite section, plant/truth_pzt.py: 0.9196 = 0.9962 curvature x
+    0.9231 sensor lever, docs/truth.md); the kept modes alone read 1.10 instead of 3.73 V (collocated, 100 V) and
+    -0.03 instead of -1.87 V (tip patch, -50 V)."""
+    from flexsat.plant import pzt, truth_pzt
     from flexsat.plant.rom import CoupledROM
     from flexsat.plant.truth import TruthPlant
 
@@ -316,7 +319,14 @@ def test_rom_sensor_feedthrough_matches_the_truth_plant_statically(params):
     W = np.linalg.solve(rom.stiffness, rom.pzt_modal_force @ V)
     rom_static = rom.sensor_voltages(rom.initial_state(modal=W), V)
     truth_static = truth.static_outputs(u)[:6]
-    np.testing.assert_allclose(rom_static, truth_static, atol=1e-6 * np.abs(truth_static).max())
+    patches = [(params.beams[i], p) for i, _, p in params.patches()]
+    closed = [sum(pzt.static_sensor_response(b, p, q) * V[k] for k, (b2, q) in enumerate(patches) if b2 is b)
+              for b, p in patches]
+    np.testing.assert_allclose(rom_static, closed, atol=1e-9 * np.abs(closed).max())
+    law = np.array([truth_pzt.sensor_gain(b, p) * truth_pzt.curvature_per_volt(b, p)
+                    / (pzt.sensor_gain(b, p) * pzt.curvature_per_volt(b, p)) for b, p in patches])
+    assert law == pytest.approx(0.9196, abs=2e-4)
+    np.testing.assert_allclose(law * rom_static, truth_static, atol=1e-6 * np.abs(truth_static).max())
     modes_only = rom.sensor_matrix @ W
     assert abs(modes_only[0]) < 0.4 * abs(truth_static[0]) and abs(modes_only[2]) < 0.05 * abs(truth_static[2])
 
@@ -374,6 +384,8 @@ def test_estimator_converges_on_truth_plant_data(params):
         est.predict(u)
         y = plant.step(t, 0.01, np.r_[u, kick.vector(t, dist_names)])
     errors, tips = np.array(errors[40:]), np.array(tips[40:])
-    # Stated bound: from 0.4 s on, the RMS tip-estimate error is below 2 % of the RMS tip deflection (0.4 % measured).
+    # Stated bound: from 0.4 s on, the RMS tip-estimate error is below 10 % of the RMS tip deflection (7.4 %
+    # measured; 0.4 % when the truth shared the ROM's PZT law: its own composite-section law reads 8 % less sensor
+    # voltage per curvature, docs/truth.md, which the ROM's filter takes for less vibration).
     ratio = np.sqrt(np.mean(errors**2)) / np.sqrt(np.mean(tips**2))
-    assert ratio < 0.02, ratio
+    assert ratio < 0.1, ratio

@@ -1,13 +1,17 @@
 import json
 
+import pytest
+
 from flexsat.app.cli import main
 
 
 def test_modes_json_clamped_gives_euler_bernoulli(capsys):
-    assert main(["modes", "--clamped", "--json"]) == 0
+    assert main(["modes", "--clamped", "--bare", "--json"]) == 0       # bare beams: Euler-Bernoulli's closed form
     out = json.loads(capsys.readouterr().out)
-    assert out["plant"] == "rom" and out["clamped"] is True
-    assert abs(out["frequencies_hz"][0] - 1.6333) < 1e-3
+    assert out["plant"] == "rom" and out["clamped"] is True and out["bare"] is True
+    assert abs(out["frequencies_hz"][0] - 1.6333) < 1e-4
+    assert main(["modes", "--clamped", "--json"]) == 0                 # patches in: 0.74 % lower
+    assert json.loads(capsys.readouterr().out)["frequencies_hz"][0] == pytest.approx(1.6333 * (1 - 0.00735), rel=1e-4)
 
 
 def test_help_lists_every_subcommand(capsys):

@@ -1,6 +1,7 @@
 """`flexsat validate`: the report's numbers checked against physics, and a wrong ROM caught."""
 import json
 
+import numpy as np
 import pytest
 
 from flexsat.app.cli import main
@@ -22,10 +23,14 @@ def test_frequencies_in_the_report_are_those_of_euler_bernoulli_and_of_each_othe
     _, _, m = nominal
     f = m["frequencies"]
     assert f["analytic_clamped_hz"] == pytest.approx([1.6333, 10.2354, 28.6594], rel=5e-4)
-    assert max(f["rom_clamped_error_percent"]) < 1e-4
+    # Bare beams: each model's own eigen-analysis against the closed form (ROM: finite elements, 5e-4 %).
+    assert 0 < max(f["rom_clamped_error_percent"]) < 2e-3
     assert max(f["truth_clamped_error_percent"]) < 0.1
-    # Free-floating hub: the coupled frequencies sit above the clamped ones, and both models agree.
-    assert f["rom_free_hz"][0] > f["rom_clamped_hz"][0] and max(f["free_gap_percent"]) < 0.1
+    # Patches in: 0.7-2.1 % below the bare beam, ROM and truth within 0.05 % of each other, clamped and free.
+    assert np.allclose(np.array(f["rom_clamped_hz"]) / f["rom_bare_clamped_hz"] - 1, [-0.0074, -0.0142, -0.0210],
+                       atol=2e-4)
+    assert max(f["clamped_gap_percent"]) < 0.05 and len(f["free_gap_percent"]) == 6
+    assert f["rom_free_hz"][0] > f["rom_clamped_hz"][0] and max(f["free_gap_percent"]) < 0.05
 
 
 def test_open_loop_fidelity_and_the_rom_validity_limit(nominal):
@@ -49,7 +54,8 @@ def test_closed_loop_pd_performs_alike_on_rom_and_truth(nominal):
 def test_report_and_metrics_are_written_and_agree(nominal):
     out, report, m = nominal
     html = (out / "report.html").read_text()
-    assert "Verdict" in html and html.count("<img") == 4 and "Fig. 4" in html
+    # Fig. 4, open loop (impulse small and large), validity, PD closed loop on the three plants
+    assert "Verdict" in html and html.count("<img") == 5 and "Fig. 4" in html
     on_disk = json.loads((out / "metrics.json").read_text())
     assert on_disk["passed"] == report.passed == all(c["passed"] for c in on_disk["checks"])
     assert report.passed, [c for c in on_disk["checks"] if not c["passed"]]
@@ -62,8 +68,8 @@ def test_a_wrong_rom_fails_the_fidelity_checks(tmp_path, capsys):
     assert main(["validate", "--config", str(config), "--out", str(tmp_path / "out")]) == 1
     failed = {c["name"] for c in json.loads((tmp_path / "out" / "metrics.json").read_text())["checks"]
               if not c["passed"]}
-    assert "ROM clamped frequencies vs Euler-Bernoulli" in failed
-    assert "free-floating frequencies, ROM vs truth" in failed
+    assert "ROM clamped frequencies vs Euler-Bernoulli, bare beams" in failed
+    assert "free-floating frequencies with patches, ROM vs truth" in failed
     assert "open-loop tip NRMSE, impulse small" in failed
     assert "FAIL" in capsys.readouterr().out
 
