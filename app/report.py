@@ -66,6 +66,9 @@ class Report:
     def paragraph(self, text: str) -> None:
         self._body.append(f"<p>{html.escape(text)}</p>")
 
+    def preformatted(self, text: str) -> None:
+        self._body.append(f"<pre>{html.escape(text)}</pre>")
+
     def table(self, header: list[str], rows: list[list]) -> None:
         head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
         body = "".join("<tr>" + "".join(f"<td>{_fmt(c)}</td>" for c in row) + "</tr>" for row in rows)

@@ -2,7 +2,7 @@
 
 Every time response is a co-simulation run of FMUs through the master (cosim/runner.py): the ROM plant FMU and
 the truth plant FMU get the same disturbance inputs, alone (open loop) and with each controller designed on the
-ROM. The report (cosim/report.py) and metrics.json hold:
+ROM. The report (app/report.py) and metrics.json hold:
 
 1. frequencies: Euler-Bernoulli clamped values, ROM and truth, clamped and free-floating, relative errors;
 2. open loop: each of the paper's disturbances at a small and a large amplitude; ROM vs truth NRMSE and peak
@@ -14,20 +14,22 @@ ROM. The report (cosim/report.py) and metrics.json hold:
    NARX vs PD on the truth plant, i.e. under model uncertainty (Fig. 7, 8); truth modal coefficients are the
    projection of its deflection on the ROM's mode shapes.
 
-Checks against `Tolerances` (cosim/validation_config.py) are listed at the top; `passed` is their conjunction.
+Checks against `Tolerances` (app/validation_config.py) are listed at the top; `passed` is their conjunction.
 """
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import tomli_w
 
-from flexsat.controllers.tuning import SWEPT_BEST_PD
-from flexsat.fmus.build import build_fmu
 from flexsat.core import params as parameters
+from flexsat.cosim.resolve import cache_dir, cached_fmu
+from flexsat.fmus import registry
 from flexsat.plant import pzt
 from flexsat.plant.modes import cantilever_frequencies
 from flexsat.plant.rom import CoupledROM
@@ -35,18 +37,11 @@ from flexsat.plant.truth import truth_frequencies
 
 from . import figures
 from flexsat.core import metrics
-from .controller_assets import prepare_controller_fmu
 from .report import Report
 from .commands.common import ProgressBar
 from flexsat.cosim.runner import json_safe, load_results, run_system
 from .validation_config import ValidationConfig
 
-# PD runs with the best gains of its documented sweep (never detuned to lose, docs/nmpc.md). NARX-NND runs with
-# its online adaptation on (docs/validation.md: in runs shorter than the adaptation window, 10 s, no update
-# can happen, and it acts as the fixed NARX inverse).
-CONTROLLER_PARAMETERS = {"pd": {name: getattr(SWEPT_BEST_PD, name) for name in
-                                ("pzt_kp", "pzt_kd", "attitude_kp", "attitude_kd", "derivative_filter")},
-                         "narx": {"adaptation": True}}
 IMPULSE_CLOSED_LOOP = 10.0  # [N], the paper's mid-range impulse for the controller comparison
 # The plants every controller runs on: the ROM it was designed on, the nominal truth, and the perturbed truth
 # (the model-uncertainty case, ValidationConfig.truth_perturbation).
@@ -55,9 +50,10 @@ PLANT_LABELS = {"rom": "ROM", "truth": "truth", "truth_perturbed": "perturbed tr
 BOUND_FRACTION = 0.5       # a controller whose commands sit at a voltage bound this long "sits at its bounds"
 
 
-def rom_params(nominal: parameters.SatelliteParams, stiffness_factor: float) -> parameters.SatelliteParams:
-    """The parameter set the ROM (and every controller designed on it) is built from."""
-    return nominal.with_beam_stiffness(stiffness_factor)
+def rom_params(nominal: parameters.SatelliteParams, config: ValidationConfig) -> parameters.SatelliteParams:
+    """The parameter set the ROM (and every controller designed on it) is built from: the nominal one with
+    `rom_stiffness_factor` and the `rom_perturbation` factors (1 by default)."""
+    return config.rom_perturbation.apply(nominal.with_beam_stiffness(config.rom_stiffness_factor))
 
 
 def _source(kind: str, amplitude: float, params: parameters.SatelliteParams) -> dict:
@@ -72,11 +68,18 @@ def _source(kind: str, amplitude: float, params: parameters.SatelliteParams) -> 
 
 
 class Validation:
-    def __init__(self, config: ValidationConfig, out_dir: str | Path, stream=None):
+    """`fresh`: rebuild every FMU (and design) instead of taking it from the FMU cache `fmu_dir`
+    (cosim/resolve.py; default $FLEXSAT_FMU_CACHE or ~/.cache/flexsat/fmus)."""
+
+    def __init__(self, config: ValidationConfig, out_dir: str | Path, stream=None, fresh: bool = False,
+                 fmu_dir=None):
         self.config = config
+        self.fresh, self.fmu_dir = fresh, fmu_dir
+        self.reused: list[str] = []          # FMUs (with their designs) taken from the cache
         self.out = Path(out_dir).resolve()
         self.nominal = parameters.load(config.params) if config.params else parameters.default_params()
-        self.rom_params = rom_params(self.nominal, config.rom_stiffness_factor)
+        _check_layout(self.nominal, config.params or "the default parameter set")
+        self.rom_params = rom_params(self.nominal, config)
         self.perturbed = config.truth_perturbation.apply(self.nominal)
         self.rom = CoupledROM(self.rom_params)
         n_runs = (2 * (2 * len(config.amplitudes) + len(config.validity_amplitudes))
@@ -94,16 +97,31 @@ class Validation:
 
     # --- FMUs and runs ----------------------------------------------------------------------------------------
     def build(self) -> None:
-        fmu_dir = self.out / "fmus"
-        self.fmus = {"rom": build_fmu("rom_plant", fmu_dir / "rom", self.rom_params)}   # keys: plant kinds
-        self._advance("ROM FMU")
-        self.fmus["truth"] = build_fmu("truth_plant", fmu_dir / "truth", self.nominal)
-        self._advance("truth FMU")
-        self.fmus["truth_perturbed"] = build_fmu("truth_plant", fmu_dir / "truth_perturbed", self.perturbed)
-        self._advance("perturbed truth FMU")
-        for name in self.config.controllers:
-            self.fmus[name] = prepare_controller_fmu(name, self.rom_params, fmu_dir / name, self.config.seed)
-            self._advance(f"{name} controller FMU")
+        """The FMUs of the runs, from the FMU cache (built there when missing or `fresh`), copied with their
+        design files into out/fmus/<plant or controller>/: the ROM plant and every controller from the ROM's
+        parameter set (the controllers are designed on the ROM), the truth plant from the nominal one and, as
+        "truth_perturbed", from the perturbed one (the model-uncertainty case)."""
+        wanted = [("rom", registry.plant("rom"), self.rom_params), ("truth", registry.plant("truth"), self.nominal),
+                  ("truth_perturbed", registry.plant("truth"), self.perturbed)]
+        wanted += [(name, registry.controller(name), self.rom_params) for name in self.config.controllers]
+        self.fmus = {}                                   # keys: plant kinds and controller names
+        for key, spec, params in wanted:
+            entry = cached_fmu(spec.fmu, params, self.config.seed, self.fmu_dir, fresh=self.fresh)
+            folder = self.out / "fmus" / key
+            folder.mkdir(parents=True, exist_ok=True)
+            self.fmus[key] = Path(shutil.copy2(entry.path, folder / entry.path.name))
+            if entry.design_dir is not None:
+                shutil.copytree(entry.design_dir, folder / entry.design_dir.name, dirs_exist_ok=True)
+            if entry.reused:
+                self.reused.append(spec.fmu + (" (with its design)" if spec.design else ""))
+            self._advance(f"{key} FMU")
+
+    def cache_note(self) -> str | None:
+        """What was taken from the FMU cache, for the user (None: everything was built now)."""
+        if not self.reused:
+            return None
+        return (f"reused from the FMU cache {cache_dir(self.fmu_dir)} (same sources, parameters and seed): "
+                f"{', '.join(self.reused)}; --fresh rebuilds")
 
     def run(self, name: str, plant: str, controller: str | None, source: dict, duration: float,
             noise: bool) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -120,7 +138,7 @@ class Validation:
         }
         if controller:
             system["fmus"]["ctrl"] = {"fmu": str(self.fmus[controller]),
-                                      "parameters": CONTROLLER_PARAMETERS.get(controller, {})}
+                                      "parameters": registry.controller(controller).options_for_validation()}
             system["connections"] = [{"from": "plant", "to": "ctrl"}, {"from": "ctrl", "to": "plant"}]
         path = folder / "system.toml"
         path.write_text(tomli_w.dumps(system))
@@ -131,27 +149,48 @@ class Validation:
         return load_results(folder)
 
     # --- sections ---------------------------------------------------------------------------------------------
+    def run_information(self) -> None:
+        """What produced this report: flexsat version, date, seeds, the configuration and the parameter sets."""
+        import flexsat
+        cfg, r = self.config, self.report
+        info = {"flexsat_version": flexsat.__version__,
+                "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                "seed": cfg.seed, "parameters": cfg.params or "default_params() (Table I)"}
+        self.metrics["run"] = info
+        r.heading("Run")
+        r.table(["item", "value"], [[k, v] for k, v in info.items()]
+                + [["truth perturbation", cfg.truth_perturbation.describe() or "none"],
+                   ["ROM perturbation", cfg.rom_perturbation.describe() or "none"]])
+        r.paragraph("Seed: the sensor noise of every run, the random disturbances and the controllers' designs "
+                    "(NARX training). The configuration of this run (TOML, `flexsat validate --config`):")
+        r.preformatted(tomli_w.dumps({k: v for k, v in dataclasses.asdict(cfg).items() if v is not None}))
+
     def frequencies(self) -> None:
-        """Bare beams (the patches' passive mass and stiffness left out, `SatelliteParams.bare`): each model's own
-        eigen-analysis against Euler-Bernoulli's closed form. Patches in: the ROM against the truth, clamped and
-        free-floating."""
+        """Bare beams (the patches' passive mass and stiffness left out, `SatelliteParams.bare`): on a fixed hub the
+        beams decouple, so the clamped spectrum is the union of every beam's Euler-Bernoulli cantilever frequencies
+        (n_modes of each, any number and layout of beams); each model's own eigen-analysis (the ROM's stepped-beam
+        finite elements, the truth's mesh), sorted, is compared with that union, each labelled with its beam and
+        mode. Patches in (the models as run): the ROM against the truth, clamped and free-floating (the kept
+        modes)."""
         cfg, tol, r = self.config, self.config.tolerances, self.report
-        beam = self.nominal.beams[0]
-        n = beam.n_modes
-        analytic = cantilever_frequencies(n, beam.length, beam.bending_stiffness, beam.mass_per_length) / (2 * np.pi)
-        bare_rom = CoupledROM(self.rom_params.bare())
-        rom_bare = np.unique(np.round(bare_rom.natural_frequencies(clamped=True), 9))[:n]
-        truth_bare = np.asarray(truth_frequencies(self.nominal.bare(), clamped=True,
-                                                  elements_per_beam=cfg.truth_elements))[::2][:n]
-        rom_c = np.unique(np.round(self.rom.natural_frequencies(clamped=True), 9))[:n]
-        truth_c = np.asarray(truth_frequencies(self.nominal, clamped=True,
-                                               elements_per_beam=cfg.truth_elements))[::2][:n]
-        n_free = self.nominal.n_modes
-        rom_f = self.rom.natural_frequencies()[:n_free]
-        truth_f = np.asarray(truth_frequencies(self.nominal, clamped=False,
-                                               elements_per_beam=cfg.truth_elements))[:n_free]
+        analytic, labels = _clamped_spectrum(self.nominal)
+        n = len(analytic)
+        rom_bare = np.sort(CoupledROM(self.rom_params.bare()).natural_frequencies(clamped=True))
+        truth_bare = np.sort(truth_frequencies(self.nominal.bare(), clamped=True,
+                                               elements_per_beam=cfg.truth_elements))
+        rom_c = np.sort(self.rom.natural_frequencies(clamped=True))
+        truth_c = np.sort(truth_frequencies(self.nominal, clamped=True, elements_per_beam=cfg.truth_elements))
+        if len(rom_bare) != n or len(truth_bare) < n or len(truth_c) < n:
+            raise ValueError(f"clamped spectra: {n} Euler-Bernoulli modes ({', '.join(labels)}), "
+                             f"{len(rom_bare)} ROM and {len(truth_bare)} truth frequencies")
+        truth_bare, truth_c = truth_bare[:n], truth_c[:n]
+        rom_f = self.rom.natural_frequencies()
+        truth_f = np.asarray(truth_frequencies(self.nominal, clamped=False, elements_per_beam=cfg.truth_elements))
+        n_free = min(self.nominal.n_modes, len(rom_f), len(truth_f))
+        rom_f, truth_f = rom_f[:n_free], truth_f[:n_free]
         err = lambda a, b: 100 * np.abs(np.asarray(a) - b) / b  # noqa: E731
         self.metrics["frequencies"] = {
+            "clamped_modes": labels,
             "analytic_clamped_hz": analytic.tolist(), "rom_bare_clamped_hz": rom_bare.tolist(),
             "truth_bare_clamped_hz": truth_bare.tolist(), "rom_clamped_hz": rom_c.tolist(),
             "truth_clamped_hz": truth_c.tolist(), "rom_free_hz": rom_f.tolist(), "truth_free_hz": truth_f.tolist(),
@@ -174,13 +213,39 @@ class Validation:
                     "as run): the composite section over each patch span; ROM against truth.")
         r.table(["mode", "Euler-Bernoulli [Hz]", "ROM bare [Hz]", "truth bare [Hz]", "ROM err [%]", "truth err [%]",
                  "ROM with patches [Hz]", "truth with patches [Hz]", "gap [%]"],
-                [[k + 1, analytic[k], rom_bare[k], truth_bare[k], err(rom_bare, analytic)[k],
+                [[labels[k], analytic[k], rom_bare[k], truth_bare[k], err(rom_bare, analytic)[k],
                   err(truth_bare, analytic)[k], rom_c[k], truth_c[k], err(rom_c, truth_c)[k]] for k in range(n)])
         r.table(["mode", "ROM free [Hz]", "truth free [Hz]", "gap [%]"],
                 [[k + 1, rom_f[k], truth_f[k], err(rom_f, truth_f)[k]] for k in range(n_free)])
         r.figure(figures.mode_shapes(self.rom.modes[0], 4),
                  "Fig. 4: clamped-free mode shapes of beam 1 with the patches (stepped beam), psi_s / psi_s(L) "
                  "(dimensionless) against the station along the beam [m]")
+
+    def pzt_statics(self) -> None:
+        """Static tip deflection per volt of each patch of beam 1, clamped hub: the ROM (its modes and static
+        correction, i.e. its PZT law) against the truth's static solution (its own composite-section law)."""
+        from flexsat.plant.truth import TruthPlant      # Exudyn only when the validation runs
+        r, tol = self.report, self.config.tolerances
+        truth = TruthPlant(self.nominal, elements_per_beam=self.config.truth_elements, noise=False, clamped=True)
+        tip = truth.output_names.index("beam1.tip_deflection")
+        rows, gaps = [], []
+        for k, (i, j, _) in enumerate(self.rom_params.patches()):
+            if i != 0:
+                continue
+            V = np.zeros(self.rom.n_pzt)
+            V[k] = 1.0
+            W = np.linalg.solve(self.rom.stiffness, self.rom.pzt_modal_force @ V)
+            rom_tip = float(self.rom.tip_deflections(self.rom.initial_state(modal=W), V)[0])
+            truth_tip = float(truth.static_outputs(truth.input_vector({f"beam1.pzt{j + 1}.voltage": 1.0}))[tip])
+            gaps.append(100 * abs(rom_tip / truth_tip - 1))
+            rows.append([f"beam1 pzt{j + 1}", 1e6 * rom_tip, 1e6 * truth_tip, gaps[-1]])
+        self.metrics["pzt_statics"] = {"rows": rows, "gap_percent": gaps}
+        r.check("PZT static tip per volt, ROM vs truth", max(gaps), tol.pzt_static_gap_percent, "%")
+        r.heading("PZT authority")
+        r.paragraph("Static tip deflection of beam 1 per volt on each of its patches, hub clamped: the ROM (pin-force "
+                    "law, its modes with the static correction of the truncated ones) against the truth (the exact "
+                    "composite section, its own static solution).")
+        r.table(["patch", "ROM [um/V]", "truth [um/V]", "gap [%]"], rows)
 
     def open_loop(self) -> None:
         cfg, r = self.config, self.report
@@ -250,7 +315,8 @@ class Validation:
             for plant in CLOSED_LOOP_PLANTS:
                 t, sig = runs[(plant, ctrl)]
                 _, ref = runs[(plant, "open")]
-                results[ctrl][plant] = e = _performance(t, sig, ref, lower, upper, cfg.settling_fraction)
+                results[ctrl][plant] = e = _performance(t, sig, ref, len(self.nominal.beams), lower, upper,
+                                                        cfg.settling_fraction)
                 table.append([ctrl, PLANT_LABELS[plant], e["rms_tip_m"] * 1e3, e["peak_tip_m"] * 1e3,
                               e["reduction_percent"], e["settling_time_s"], e["effort_rms_v"],
                               e["saturation_time_s"], e["attitude_rms_rad"] * 1e3])
@@ -271,10 +337,11 @@ class Validation:
         r.paragraph(f"{IMPULSE_CLOSED_LOOP:g} N impulse for {self.nominal.disturbances.impulse_duration:g} s at "
                     f"the tip of beam 1, sensor noise on. Perturbed truth (model uncertainty): the truth plant with "
                     f"{cfg.truth_perturbation.describe() or 'no factor'}; the ROM and every controller stay nominal. "
-                    f"Settling: the time after which the tip stays within {100 * cfg.settling_fraction:g} % of the "
-                    "open-loop peak on the same plant (inf: not within the run). Reduction: of the RMS tip "
-                    "deflection against open loop on the same plant. Saturated: time with a command at a voltage "
-                    "bound.")
+                    "RMS and peak tip: of the worst beam (the RMS over time of each beam's tip deflection, the "
+                    f"largest of them). Settling: the time after which every tip stays within "
+                    f"{100 * cfg.settling_fraction:g} % of the open-loop peak on the same plant (inf: not within the "
+                    "run). Reduction: of the RMS tip against open loop on the same plant. Saturated: time with a "
+                    "command at a voltage bound.")
         r.table(["controller", "plant", "RMS tip [mm]", "peak tip [mm]", "reduction [%]", "settling [s]",
                  "effort RMS [V]", "saturated [s]", "attitude RMS [mrad]"], table)
         if at_bounds:
@@ -301,13 +368,14 @@ class Validation:
                 continue
             t, _ = runs[(plant, "pd")]
             sigs = {name.upper(): runs[(plant, name)][1] for name in ("pd", ctrl)}
-            coeff = {k: _modal_coefficients(v, 3) for k, v in sigs.items()}
-            force = {k: self._modal_force(v, 3) for k, v in sigs.items()}
+            n = min(3, self.rom_params.beams[0].n_modes)
+            coeff = {k: _modal_coefficients(v, n) for k, v in sigs.items()}
+            force = {k: self._modal_force(v, n) for k, v in sigs.items()}
             r.figure(figures.panels(t, [(f"W{s + 1} [kg^0.5 m]", {k: v[:, s] for k, v in coeff.items()})
-                                        for s in range(3)], f"{title}: modal coefficients"),
-                     f"{fig}: first three modal coefficients W_s [kg^0.5 m] of beam 1 against time [s], {title}")
+                                        for s in range(n)], f"{title}: modal coefficients"),
+                     f"{fig}: first {n} modal coefficients W_s [kg^0.5 m] of beam 1 against time [s], {title}")
             r.figure(figures.panels(t, [(f"F_c{s + 1} [N m kg^-0.5]", {k: v[:, s] for k, v in force.items()})
-                                        for s in range(3)], f"{title}: PZT modal force"),
+                                        for s in range(n)], f"{title}: PZT modal force"),
                      f"{fig}: PZT modal force F_c = sum_j M_j (psi'(y2) - psi'(y1)) [N m kg^-0.5] on beam 1's first "
                      f"modes against time [s], {title}")
 
@@ -329,7 +397,9 @@ class Validation:
     def execute(self) -> tuple[Report, dict]:
         self.out.mkdir(parents=True, exist_ok=True)
         self.build()
+        self.run_information()
         self.frequencies()
+        self.pzt_statics()
         self.open_loop()
         self.validity()
         self.closed_loop()
@@ -338,6 +408,26 @@ class Validation:
         self.report.write(self.out / "report.html")
         (self.out / "metrics.json").write_text(json.dumps(json_safe(self.metrics), indent=2))
         return self.report, self.metrics
+
+
+def _check_layout(params: parameters.SatelliteParams, source: str) -> None:
+    """Any number and layout of beams is validated; the disturbances act at beam 1's first force station and the
+    open-loop sensor comparison reads its first patch, so beam 1 needs both (refused before anything runs)."""
+    beam = params.beams[0]
+    missing = [what for what, present in (("a force station (force_stations)", beam.force_stations),
+                                          ("a PZT patch (patches)", beam.patches)) if not present]
+    if missing:
+        raise ValueError(f"{source}: flexsat validate applies its disturbances at beam 1's first force station "
+                         f"and compares its first patch's sensor; beams[0] ({beam.name}) has no "
+                         + " and no ".join(m.removeprefix("a ") for m in missing))
+
+
+def _clamped_spectrum(params: parameters.SatelliteParams) -> tuple[np.ndarray, list[str]]:
+    """Every beam's Euler-Bernoulli cantilever frequencies [Hz] (its n_modes), sorted, and their labels."""
+    entries = sorted((f / (2 * np.pi), f"beam{i + 1} mode{k + 1}") for i, b in enumerate(params.beams)
+                     for k, f in enumerate(cantilever_frequencies(b.n_modes, b.length, b.bending_stiffness,
+                                                                  b.mass_per_length)))
+    return np.array([f for f, _ in entries]), [label for _, label in entries]
 
 
 def _modal_coefficients(sig: dict, n_modes: int) -> np.ndarray:
@@ -356,12 +446,22 @@ def _fidelity(rom: dict, truth: dict) -> dict:
             "attitude_nrmse": metrics.nrmse(_attitude(truth), _attitude(rom))}
 
 
-def _performance(t, sig: dict, reference: dict, lower, upper, settling_fraction: float) -> dict:
-    tip, ref_tip = sig["plant.beam1.tip_deflection"], reference["plant.beam1.tip_deflection"]
+def _tips(sig: dict, n_beams: int) -> np.ndarray:
+    """Tip deflections [m] of every beam, samples x beams."""
+    return np.column_stack([sig[f"plant.beam{i + 1}.tip_deflection"] for i in range(n_beams)])
+
+
+def _performance(t, sig: dict, reference: dict, n_beams: int, lower, upper, settling_fraction: float) -> dict:
+    """Closed-loop performance against the open-loop `reference` on the same plant. The tip figures are the
+    headline ones of core/metrics.py (worst beam); the settling time is the last beam's to settle into
+    `settling_fraction` of the open-loop peak."""
+    tips, ref_tips = _tips(sig, n_beams), _tips(reference, n_beams)
+    band = settling_fraction * metrics.tip_peak(ref_tips)
     commands = np.column_stack([sig[k] for k in sorted(sig) if k.startswith("plant.") and k.endswith(".voltage")])
-    return {"rms_tip_m": metrics.rms(tip), "peak_tip_m": metrics.peak(tip),
-            "reduction_percent": metrics.reduction_percent(metrics.rms(tip), metrics.rms(ref_tip)),
-            "settling_time_s": metrics.settling_time(t, tip, settling_fraction * metrics.peak(ref_tip)),
+    return {"rms_tip_m": metrics.tip_rms(tips), "rms_tip_per_beam_m": metrics.tip_rms_per_beam(tips).tolist(),
+            "peak_tip_m": metrics.tip_peak(tips),
+            "reduction_percent": metrics.reduction_percent(metrics.tip_rms(tips), metrics.tip_rms(ref_tips)),
+            "settling_time_s": max(metrics.settling_time(t, tip, band) for tip in tips.T),
             "effort_rms_v": metrics.control_effort(t, commands),
             "saturation_time_s": metrics.saturation_time(t, commands, lower, upper),
             "attitude_rms_rad": metrics.rms(_attitude(sig))}

@@ -8,7 +8,8 @@ A TOML file may override any field; unknown keys are rejected by name:
     step = 0.01                      # communication step = controller sample time [s]
     open_loop_duration = 4.0         # [s]
     closed_loop_duration = 4.0       # [s]
-    controllers = ["pd", "nmpc", "narx"]   # of "pd", "nmpc", "narx" (NARX-NND: trained on the ROM first)
+    controllers = ["pd", "nmpc", "narx"]   # registered controllers (flexsat.fmus.registry; NARX-NND: trained on
+                                           # the ROM first)
     seed = 1                         # sensor noise and random disturbances
     validity_amplitudes = [5.0, 20.0, 50.0, 100.0, 200.0, 400.0]   # [N] impulses for the ROM's validity limit
     settling_fraction = 0.1          # settling band as a fraction of the open-loop peak tip deflection
@@ -25,6 +26,8 @@ A TOML file may override any field; unknown keys are rejected by name:
     hub_inertia = 0.8                # x the hub's inertia tensor
     d31 = 0.9                        # x d31 of every patch
     damping = 1.0                    # x the damping ratio of every beam
+    [rom_perturbation]               # the same factors on the ROM (and the controllers designed on it), all 1 by
+    d31 = 1.05                       # default: a deliberately wrong ROM, e.g. a 5 % PZT gain error
 """
 from __future__ import annotations
 
@@ -33,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from flexsat.core.params import SatelliteParams, read_toml
+from flexsat.fmus import registry
 
 
 class ConfigError(ValueError):
@@ -46,19 +50,19 @@ class Tolerances:
     clamped_frequency_gap_percent: float = 0.2          # ROM vs truth with patches, clamped beams, kept modes
     free_frequency_gap_percent: float = 0.2             # ROM vs truth with patches, free-floating hub, kept modes
     open_loop_tip_nrmse_small: float = 0.1              # ROM vs truth tip deflection at small amplitude
+    pzt_static_gap_percent: float = 1.0                 # ROM vs truth static tip per volt, each patch of beam 1
     closed_loop_rms_gap_percent: float = 10.0           # |RMS tip (truth) / RMS tip (ROM) - 1| per controller
     closed_loop_min_reduction_percent: float = 10.0     # RMS tip reduction vs open loop, on the truth plant
 
 
 @dataclass
-class TruthPerturbation:
-    """Factors on the truth plant's parameters for the model-uncertainty case (the paper's Figs. 7-8: the designs
-    run on a plant that differs from their model). Defaults: a 20 % softer beam, 20 % less hub inertia and 10 %
-    less piezoelectric coupling."""
-    youngs_modulus: float = 0.8
+class ParameterFactors:
+    """Factors on a parameter set: `truth_perturbation` (the model-uncertainty case, the paper's Figs. 7-8: the
+    designs run on a plant that differs from their model) and `rom_perturbation` (a deliberately wrong ROM)."""
+    youngs_modulus: float = 1.0
     density: float = 1.0
-    hub_inertia: float = 0.8
-    d31: float = 0.9
+    hub_inertia: float = 1.0
+    d31: float = 1.0
     damping: float = 1.0
 
     def apply(self, params: SatelliteParams) -> SatelliteParams:
@@ -90,7 +94,10 @@ class ValidationConfig:
     validity_amplitudes: list[float] = field(default_factory=lambda: [5.0, 20.0, 50.0, 100.0, 200.0, 400.0])  # [N]
     settling_fraction: float = 0.1   # settling band: this fraction of the open-loop peak tip deflection
     tolerances: Tolerances = field(default_factory=Tolerances)
-    truth_perturbation: TruthPerturbation = field(default_factory=TruthPerturbation)
+    # The perturbed truth: a 20 % softer beam, 20 % less hub inertia and 10 % less piezoelectric coupling.
+    truth_perturbation: ParameterFactors = field(
+        default_factory=lambda: ParameterFactors(youngs_modulus=0.8, hub_inertia=0.8, d31=0.9))
+    rom_perturbation: ParameterFactors = field(default_factory=ParameterFactors)
 
     def reduced(self) -> "ValidationConfig":
         """A shorter run of the same checks (CI): 2 s runs, small amplitudes only where that suffices."""
@@ -98,7 +105,6 @@ class ValidationConfig:
                                    closed_loop_duration=min(self.closed_loop_duration, 2.0))
 
 
-KNOWN_CONTROLLERS = ("pd", "nmpc", "narx")
 KNOWN_SCENARIOS = ("impulse", "sine", "random")
 
 
@@ -120,13 +126,19 @@ def config_from_dict(data: dict, base: Path = Path(".")) -> ValidationConfig:
     for key in tol:
         if key not in tol_names:
             raise ConfigError(f"tolerances.{key}: unknown key (known: {sorted(tol_names)})")
-    perturbation = data.pop("truth_perturbation", {})
-    perturbation_names = {f.name for f in dataclasses.fields(TruthPerturbation)}
-    for key, value in perturbation.items():
-        if key not in perturbation_names:
-            raise ConfigError(f"truth_perturbation.{key}: unknown key (known: {sorted(perturbation_names)})")
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or value <= 0:
-            raise ConfigError(f"truth_perturbation.{key}: must be a positive factor, got {value!r}")
+    factors = {}
+    for table in ("truth_perturbation", "rom_perturbation"):
+        given = data.pop(table, None)
+        if given is None:
+            continue
+        known = {f.name for f in dataclasses.fields(ParameterFactors)}
+        for key, value in given.items():
+            if key not in known:
+                raise ConfigError(f"{table}.{key}: unknown key (known: {sorted(known)})")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or value <= 0:
+                raise ConfigError(f"{table}.{key}: must be a positive factor, got {value!r}")
+        base = getattr(ValidationConfig(), table)
+        factors[table] = dataclasses.replace(base, **{k: float(v) for k, v in given.items()})
     amplitudes = data.pop("amplitudes", ValidationConfig().amplitudes)   # a table replaces the default set
     if not isinstance(amplitudes, dict) or not amplitudes:
         raise ConfigError("amplitudes: expected a table of scenario = [small, large]")
@@ -136,14 +148,14 @@ def config_from_dict(data: dict, base: Path = Path(".")) -> ValidationConfig:
         if not (isinstance(value, list) and len(value) == 2 and all(isinstance(v, (int, float)) for v in value)):
             raise ConfigError(f"amplitudes.{key}: expected [small, large], got {value!r}")
         amplitudes[key] = [float(v) for v in value]
+    known = list(registry.controllers())
     for key in data.get("controllers", []):
-        if key not in KNOWN_CONTROLLERS:
-            raise ConfigError(f"controllers: unknown controller {key!r} (known: {list(KNOWN_CONTROLLERS)})")
+        if key not in known:
+            raise ConfigError(f"controllers: unknown controller {key!r} (known: {known})")
     if data.get("params") is not None:
         data["params"] = str((base / data["params"]).resolve())
     try:
-        cfg = ValidationConfig(**data, amplitudes=amplitudes, tolerances=Tolerances(**tol),
-                               truth_perturbation=TruthPerturbation(**perturbation))
+        cfg = ValidationConfig(**data, amplitudes=amplitudes, tolerances=Tolerances(**tol), **factors)
     except TypeError as exc:
         raise ConfigError(str(exc)) from None
     for name in ("step", "open_loop_duration", "closed_loop_duration", "rom_stiffness_factor", "settling_fraction"):
