@@ -4,14 +4,18 @@ Every time response is a co-simulation run of FMUs through the master (cosim/run
 the truth plant FMU get the same disturbance inputs, alone (open loop) and with each controller designed on the
 ROM. The report (app/report.py) and metrics.json hold:
 
-1. frequencies: Euler-Bernoulli clamped values, ROM and truth, clamped and free-floating, relative errors;
-2. open loop: each of the paper's disturbances at a small and a large amplitude; ROM vs truth NRMSE and peak
-   error of the tip deflection, a patch sensor and the attitude angle;
-3. closed loop: each controller on the ROM and on the truth under the paper's impulse: RMS / peak tip deflection,
-   reduction against open loop, settling time, control effort, time in saturation, attitude error, and the gap
-   between ROM-predicted and truth performance;
-4. the paper's figures: mode shapes (Fig. 4), modal coefficients and PZT modal force of NMPC vs PD (Fig. 5, 6) and
-   NARX vs PD on the truth plant, i.e. under model uncertainty (Fig. 7, 8); truth modal coefficients are the
+0. run: flexsat version, date, seed and the configuration;
+1. frequencies: bare beams, Euler-Bernoulli clamped values against each model's own eigen-analysis; with the
+   patches, ROM against truth, clamped and free-floating;
+2. PZT authority: static tip per volt of each patch, the ROM's law against the truth's;
+3. open loop: each of the paper's disturbances at a small and a large amplitude; ROM vs truth NRMSE and peak
+   error of the tip deflection, a patch sensor and the attitude angle; the validity sweep in impulse amplitude;
+4. closed loop: each controller on the ROM, the nominal truth and the perturbed truth (`truth_perturbation`, the
+   model-uncertainty case; ROM and controllers stay nominal) under the paper's impulse: RMS / peak tip
+   deflection, reduction against open loop, settling time, control effort, time in saturation, attitude error,
+   the gap between ROM-predicted and truth performance, tip traces and truth-ROM error traces;
+5. the paper's figures: mode shapes (Fig. 4), modal coefficients and PZT modal force of NMPC vs PD on the nominal
+   truth (Fig. 5, 6) and of NARX vs PD on the perturbed truth (Fig. 7, 8); truth modal coefficients are the
    projection of its deflection on the ROM's mode shapes.
 
 Checks against `Tolerances` (app/validation_config.py) are listed at the top; `passed` is their conjunction.
@@ -269,7 +273,9 @@ class Validation:
                     ("patch strain [1e-6]", {k: 1e6 * self._patch_strain(v) for k, v in both.items()}),
                     ("attitude [mrad]", {k: 1e3 * _attitude(v) for k, v in both.items()})],
                     f"{kind} {amp:g} ({label}): ROM vs truth"),
-                    f"Open loop, {kind} disturbance, {label} amplitude {amp:g}: beam 1 tip, patch 1 strain, attitude")
+                    f"Open loop, {kind} disturbance, {label} amplitude {amp:g} N{' std' if kind == 'random' else ''}: "
+                    "beam 1 tip deflection [mm], patch 1 mean surface strain [1e-6] and attitude angle [mrad] "
+                    "against time [s], ROM and nominal truth")
                 if label == "small":
                     r.check(f"open-loop tip NRMSE, {kind} small", entry["tip_nrmse"],
                             cfg.tolerances.open_loop_tip_nrmse_small)
@@ -297,7 +303,9 @@ class Validation:
                     f"{limit:g} NRMSE up to {max(valid) if valid else 'none'} N of the amplitudes tried.")
         r.table(["impulse [N]", "tip NRMSE"], [[a, e] for a, e in zip(amps, nrmse)])
         r.figure(figures.amplitude_sweep(amps, {"tip deflection": np.array(nrmse)}, limit, "impulse amplitude [N]",
-                                         "ROM validity"), "Tip-deflection NRMSE, ROM vs truth, against impulse amplitude")
+                                         "ROM validity"),
+                 "Tip-deflection NRMSE, ROM vs truth (dimensionless), against the impulse amplitude [N] of a "
+                 f"{self.nominal.disturbances.impulse_duration:g} s pulse")
 
     def closed_loop(self) -> None:
         cfg, tol, r = self.config, self.config.tolerances, self.report

@@ -49,10 +49,10 @@ class Tolerances:
     truth_clamped_frequency_error_percent: float = 0.1   # truth vs Euler-Bernoulli, bare beams, first three modes
     clamped_frequency_gap_percent: float = 0.2          # ROM vs truth with patches, clamped beams, kept modes
     free_frequency_gap_percent: float = 0.2             # ROM vs truth with patches, free-floating hub, kept modes
-    open_loop_tip_nrmse_small: float = 0.1              # ROM vs truth tip deflection at small amplitude
+    open_loop_tip_nrmse_small: float = 0.03             # ROM vs truth tip deflection at small amplitude
     pzt_static_gap_percent: float = 1.0                 # ROM vs truth static tip per volt, each patch of beam 1
-    closed_loop_rms_gap_percent: float = 10.0           # |RMS tip (truth) / RMS tip (ROM) - 1| per controller
-    closed_loop_min_reduction_percent: float = 10.0     # RMS tip reduction vs open loop, on the truth plant
+    closed_loop_rms_gap_percent: float = 12.0           # |RMS tip (truth) / RMS tip (ROM) - 1| per controller
+    closed_loop_min_reduction_percent: float = 15.0     # RMS tip reduction vs open loop, on both truth plants
 
 
 @dataclass

@@ -114,8 +114,9 @@ def test_static_pzt_deflection_matches_closed_form(params, j):
 IMPULSE_OUTPUTS = ["beam1.tip_deflection", "beam2.tip_deflection", "beam1.mode1", "beam2.mode1"]
 
 
-def impulse_outputs(plant, steps):
-    return run(plant, lambda k: {"beam1.force1": 1.0 if k == 10 else 0.0}, steps)
+def impulse_outputs(plant, steps, amplitude=1.0):
+    """Outputs after a 10 ms pulse of `amplitude` [N] at beam 1's tip at t = 0.1 s."""
+    return run(plant, lambda k: {"beam1.force1": amplitude if k == 10 else 0.0}, steps)
 
 
 @pytest.mark.parametrize("validation", [False, pytest.param(True, marks=pytest.mark.validation)])
@@ -145,6 +146,27 @@ def test_small_impulse_agrees_with_rom_and_planar_truth(validation):
     assert np.max(np.abs(y3[:, off])) < 1e-9
 
 
+@pytest.mark.validation
+def test_rom_validity_limit_sweep_3d():
+    """As the planar sweep (tests/test_truth.py): 10 ms tip pulses of growing amplitude on the 3D truth (default
+    mesh, undamped, diagonal hub), tip NRMSE of the ROM against it. It grows monotonically with the amplitude: the
+    ROM is as good as the 3D element allows at 1 N and departs past 10 % at large amplitude, where the 3D
+    truth's geometric nonlinearity (large rotations of the sections, axial shortening) shows (docs/truth.md)."""
+    params = diagonal_inertia(undamped(default_params()))
+    amplitudes = [1.0, 50.0, 150.0] if REDUCED else [1.0, 20.0, 50.0, 100.0, 150.0, 200.0]
+    steps = 100 if REDUCED else 200
+    errors = []
+    for a in amplitudes:
+        truth = TruthPlant(params, configuration="3d", noise=False)
+        tip = truth.output_names.index("beam1.tip_deflection")
+        y3 = impulse_outputs(truth, steps, a)
+        yr = impulse_outputs(ROMPlant(params, noise=False), steps, a)
+        errors.append(nrmse(yr[:, tip], y3[:, tip]))
+    print("3D: amplitude [N] -> tip NRMSE:", dict(zip(amplitudes, np.round(errors, 4))))
+    assert np.all(np.diff(errors) > 0), errors
+    assert errors[0] < 0.05 and errors[-1] > 0.1, errors
+
+
 def test_cli_modes_truth_3d(capsys):
     import json
     assert main(["modes", "--plant", "truth", "--truth-config", "3d", "--clamped", "--bare", "--json"]) == 0
@@ -169,3 +191,35 @@ def test_truth_fmu_3d_option_matches_the_block(tmp_path, params):
     for name in ("beam1.tip_deflection", "hub.rate_y"):
         np.testing.assert_allclose(result[name][1:], y[:, plant.output_names.index(name)], rtol=1e-9, atol=1e-14)
     assert abs(result["hub.rate_y"][-1]) > 1e-4          # a 3-axis hub: the planar plant ignores torque about y
+
+
+@pytest.mark.parametrize("bare", [True, False])
+def test_stiff_plane_bending_matches_the_timoshenko_cantilever(bare):
+    """A 100 N tip force across the width (the stiff plane, EI_z = E t w^3 / 12 = 3.1e5 N m^2) on the clamped 3D
+    truth, bare strip and composite sections: the static tip deflection of the shear-deformable cantilever,
+    unit-load method over the spans of constant section, sum ((L-a)^3 - (L-b)^3) / (3 EI_z) + (b - a) / (k G A)
+    (bare: P L^3 / 3 EI_z + P L / k G A, shear 7 % of it): 1.5e-4 measured at the default 40 elements (bound 1e-3);
+    nothing moves in the soft plane."""
+    from exudyn.itemInterface import LoadForceVector, MarkerNodePosition
+    from flexsat.plant.section import segments
+    from flexsat.plant.truth import solver_settings
+    from flexsat.plant.truth_build3d import SpatialModel
+    params = default_params().bare() if bare else default_params()
+    b = params.beams[0]
+    model = SpatialModel(params, clamped=True)
+    beam = model.beams[0]
+    across = np.cross(b.deflection, b.axis)
+    P = 100.0
+    marker = model.mbs.AddMarker(MarkerNodePosition(nodeNumber=beam.nodes[-1]))
+    model.mbs.AddLoad(LoadForceVector(markerNumber=marker, loadVector=list(P * across)))
+    model.mbs.Assemble()
+    assert model.mbs.SolveStatic(solver_settings(1e-3))
+    q = model.mbs.systemData.GetODE2Coordinates()
+    tip = model.node_positions(beam, q)[-1] - beam.reference[-1, :3]
+    L = b.length
+    expected = 0.0
+    for seg in segments(b):
+        c = strip_section_constants(b, seg.section)
+        expected += P * (((L - seg.start) ** 3 - (L - seg.end) ** 3) / (3 * c["EIz"]) + (seg.end - seg.start) / c["GA"])
+    assert tip @ across == pytest.approx(expected, rel=1e-3)
+    assert abs(tip @ np.asarray(b.deflection)) < 1e-6 * expected

@@ -8,7 +8,7 @@ import pytest
 
 from flexsat.app.cli import main
 from flexsat.app.validation import Validation
-from flexsat.app.validation_config import ConfigError, ValidationConfig, config_from_dict
+from flexsat.app.validation_config import ConfigError, ParameterFactors, ValidationConfig, config_from_dict
 from flexsat.core.params import save
 
 SHORT = dict(open_loop_duration=1.0, closed_loop_duration=1.5, amplitudes={"impulse": [5.0, 20.0]},
@@ -121,3 +121,47 @@ def test_a_layout_the_validation_cannot_drive_is_refused_by_name(params, tmp_pat
     save(bare, path)
     with pytest.raises(ValueError, match=r"bare.toml: .* beams\[0\] \(.*\) has no PZT patch"):
         Validation(ValidationConfig(params=str(path)), tmp_path / "out")
+
+
+# Each perturbation and the exact set of checks it fails (docs/validation.md, "Checks and default tolerances"):
+# every check of the short configuration is failed by at least one of them, and the nominal run fails none.
+# "parameters": factors on the nominal parameter set itself (ROM and both truths alike).
+CHECK_STUDY = {
+    "ROM frequencies +1 %": (
+        {"rom_perturbation": ParameterFactors(youngs_modulus=1.0201)},
+        {"ROM clamped frequencies vs Euler-Bernoulli, bare beams", "clamped frequencies with patches, ROM vs truth",
+         "free-floating frequencies with patches, ROM vs truth", "open-loop tip NRMSE, impulse small"}),
+    "ROM PZT gain +5 %": ({"rom_perturbation": ParameterFactors(d31=1.05)}, {"PZT static tip per volt, ROM vs truth"}),
+    "ROM damping x 4": ({"rom_perturbation": ParameterFactors(damping=4.0)},
+                        {"open-loop tip NRMSE, impulse small", "pd: truth RMS tip vs ROM prediction"}),
+    "truth mesh of 4 elements": ({"truth_elements": 4},
+                                 {"truth clamped frequencies vs Euler-Bernoulli, bare beams",
+                                  "clamped frequencies with patches, ROM vs truth",
+                                  "free-floating frequencies with patches, ROM vs truth"}),
+    "PZT gain x 0.05 everywhere": ({"parameters": ParameterFactors(d31=0.05)},
+                                   {"pd: RMS tip reduction on the truth plant",
+                                    "pd: RMS tip reduction on the perturbed truth plant"}),
+}
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("case", sorted(CHECK_STUDY))
+def test_each_check_fails_under_its_perturbation(tmp_path, case):
+    """Checks that can fail: each perturbation of the study fails exactly its set of checks (measured values in
+    docs/validation.md)."""
+    from flexsat.core.params import default_params, save
+    changes, expected = dict(CHECK_STUDY[case][0]), CHECK_STUDY[case][1]
+    if "parameters" in changes:
+        save(changes.pop("parameters").apply(default_params()), tmp_path / "params.toml")
+        changes["params"] = str(tmp_path / "params.toml")
+    _, report, _ = Validation(ValidationConfig(**SHORT, **changes), tmp_path / "out").execute()
+    failed = {c.name for c in report.checks if not c.passed}
+    assert failed == expected, (failed, [(c.name, c.value) for c in report.checks])
+
+
+def test_the_check_study_covers_every_check(nominal):
+    """The study above names a failing perturbation for every check the validation makes (a new check without
+    one fails here)."""
+    _, report, _ = nominal
+    covered = set().union(*(failing for _, failing in CHECK_STUDY.values()))
+    assert covered == {c.name for c in report.checks}, {c.name for c in report.checks} - covered
