@@ -149,22 +149,25 @@ def test_small_impulse_agrees_with_rom_and_planar_truth(validation):
 @pytest.mark.validation
 def test_rom_validity_limit_sweep_3d():
     """As the planar sweep (tests/test_truth.py): 10 ms tip pulses of growing amplitude on the 3D truth (default
-    mesh, undamped, diagonal hub), tip NRMSE of the ROM against it. It grows monotonically with the amplitude: the
-    ROM is as good as the 3D element allows at 1 N and departs past 10 % at large amplitude, where the 3D
-    truth's geometric nonlinearity (large rotations of the sections, axial shortening) shows (docs/truth.md)."""
+    mesh, undamped, diagonal hub), tip NRMSE of the ROM against it over 1 s (reduced) or 2 s. Up to 50 N it stays
+    at the floor of the 3D element's own error on modes 4+ (measured 2.9 / 2.4 % at 1 / 50 N, 1 s); from there it
+    grows with the amplitude, past 10 % at 150 N (14.3 %, tip 0.32 m), where the geometric nonlinearity (large
+    rotations of the sections, axial shortening) shows (docs/truth.md).
+    Time step 0.5 ms: at the default 1 ms the 3D truth's Newton iteration fails from 100 N on (measured)."""
     params = diagonal_inertia(undamped(default_params()))
     amplitudes = [1.0, 50.0, 150.0] if REDUCED else [1.0, 20.0, 50.0, 100.0, 150.0, 200.0]
     steps = 100 if REDUCED else 200
     errors = []
     for a in amplitudes:
-        truth = TruthPlant(params, configuration="3d", noise=False)
+        truth = TruthPlant(params, configuration="3d", noise=False, time_step=5e-4)
         tip = truth.output_names.index("beam1.tip_deflection")
         y3 = impulse_outputs(truth, steps, a)
         yr = impulse_outputs(ROMPlant(params, noise=False), steps, a)
         errors.append(nrmse(yr[:, tip], y3[:, tip]))
     print("3D: amplitude [N] -> tip NRMSE:", dict(zip(amplitudes, np.round(errors, 4))))
-    assert np.all(np.diff(errors) > 0), errors
-    assert errors[0] < 0.05 and errors[-1] > 0.1, errors
+    floor = [e for a, e in zip(amplitudes, errors) if a <= 50.0]
+    large = [e for a, e in zip(amplitudes, errors) if a >= 50.0]
+    assert max(floor) < 0.05 and np.all(np.diff(large) > 0) and errors[-1] > 0.1, errors
 
 
 def test_cli_modes_truth_3d(capsys):
