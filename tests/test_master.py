@@ -300,13 +300,13 @@ fmu = "{b}"
 
 
 @pytest.mark.parametrize("text, expected", [
-    ("[system]\nstep = 0.03\nstop_time = 1.0\n[fmus.a]\nfmu = 'x.fmu'", "not a whole number of steps"),
-    ("[system]\nstep = 0.1\nstop_time = 1.0\nordr = 'jacobi'\n[fmus.a]\nfmu = 'x.fmu'", "unknown key 'ordr'"),
-    ("[system]\nstep = 0.1\nstop_time = 1.0\norder = 'newton'\n[fmus.a]\nfmu = 'x.fmu'", "'newton' is unknown"),
+    ("[system]\nstep = 0.03\nstop_time = 1.0\n[fmus.a]\nfmu = 'x.fmu'", "system.stop_time: expected a whole number of steps of 0.03 s"),
+    ("[system]\nstep = 0.1\nstop_time = 1.0\nordr = 'jacobi'\n[fmus.a]\nfmu = 'x.fmu'", "system.ordr: expected one of the keys"),
+    ("[system]\nstep = 0.1\nstop_time = 1.0\norder = 'newton'\n[fmus.a]\nfmu = 'x.fmu'", "system.order: expected one of 'gauss-seidel', 'jacobi', found 'newton'"),
     ("[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.a]\nfmu = 'missing.fmu'", "no FMU file"),
     ("[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.a]\nfmu = 'not_ours'", "neither a .fmu file nor one of our"),
     ("[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.a]\nfmu = 'x.fmu'\n[[scenario.sources]]\nkind = 'step'\n"
-     "to = 'a.u'", "kind 'step' is unknown"),
+     "to = 'a.u'", "scenario.sources[0].kind: expected one of 'impulse', 'random', 'sine', found 'step'"),
 ])
 def test_file_level_errors(tmp_path, text, expected):
     problems = problems_of(tmp_path, text)
@@ -477,10 +477,10 @@ def test_flexsat_run_end_to_end_with_open_loop_twin(tmp_path, fmu_cache, capsys)
 def test_flexsat_run_exit_codes(tmp_path, fmus, capsys):
     bad_file = write(tmp_path, "[system]\nstep = 0.1\n", "bad.toml")
     assert main(["run", str(bad_file), "--out", str(tmp_path / "o1")]) == 2
-    assert "stop_time: missing" in capsys.readouterr().err
+    assert "system.stop_time: expected a finite number, found nothing" in capsys.readouterr().err
     failing = write(tmp_path, f"[system]\nstep = 0.1\nstop_time = 1.0\n[fmus.bad]\nfmu = \"{fmus['mt_nan']}\"\n"
                               "parameters = { n_bad = 3 }\n", "nan.toml")
-    assert main(["run", str(failing), "--out", str(tmp_path / "o2")]) == 1
+    assert main(["run", str(failing), "--out", str(tmp_path / "o2")]) == 3     # could not complete
     err = capsys.readouterr().err
     assert "step 3" in err and "'bad'" in err and "'y'" in err
     assert json.loads((tmp_path / "o2" / "summary.json").read_text())["result"]["steps"] == 2
@@ -752,10 +752,12 @@ def test_flexsat_run_writes_why_an_fmu_ended_the_run_in_summary_json(tmp_path, c
     assert len(load_results(tmp_path / "out")[0]) == 4
 
 
-def test_an_fmi3_fmu_that_completes_its_last_step_and_ends_the_simulation(tmp_path, probes, fmus):
+@pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
+def test_an_fmi3_fmu_that_completes_its_last_step_and_ends_the_simulation(tmp_path, probes, fmus, order):
     """terminateSimulation with fmi3OK at the step 0.05 -> 0.06: the FMU after it in the sequence (the lag)
     completes that step too, and the run ends with the row at 0.06 consistent (the lag's exact response)."""
     text = probe_system(probes, f'[fmus.lag]\nfmu = "{fmus["mt_lag"]}"\n', parameters="end_time = 0.055")
+    text = text.replace("[system]\n", f'[system]\norder = "{order}"\n')
     result, rec = run_text(tmp_path, text)
     assert result.status == "completed" and result.steps == 6 and rec.rows == 7
     assert result.ended_by.fmu == "p" and "terminateSimulation" in result.ended_by.reason
@@ -831,3 +833,14 @@ def test_halving_lands_on_the_fixed_internal_step_of_an_fmi3_fmu(tmp_path, probe
     assert np.allclose(rec.signal("p.x"), rec.time, atol=1e-12)
     problems = problems_of(tmp_path, text.replace("max_refinements = 2", "max_refinements = 3"))
     assert any("cannot help beyond 2 halving(s): FMU 'p'" in p for p in problems), problems
+
+
+@pytest.mark.parametrize("parameters, expected", [
+    ("end_mode = 4294967296", "end_mode is Int32 (-2147483648..2147483647), 4294967296 does not fit"),
+    ("u_in = -1", "u_in is UInt64 (0..18446744073709551615), -1 does not fit"),
+])
+def test_an_integer_start_value_that_does_not_fit_its_type_is_refused_at_the_check(tmp_path, probes, parameters,
+                                                                                   expected):
+    """ctypes would wrap it silently (u_in = -1 would become UINT64_MAX)."""
+    problems = problems_of(tmp_path, probe_system(probes, parameters=parameters))
+    assert any(p == f"fmus.p.parameters: {expected}" for p in problems), problems
