@@ -34,7 +34,7 @@ import tomli_w
 from flexsat.core import params as parameters
 from flexsat.cosim.resolve import cache_dir, cached_fmu
 from flexsat.fmus import registry
-from flexsat.plant import pzt
+from flexsat.plant import pzt, truth_pzt
 from flexsat.plant.modes import cantilever_frequencies
 from flexsat.plant.rom import CoupledROM
 from flexsat.plant.truth import truth_frequencies
@@ -256,7 +256,9 @@ class Validation:
         r.heading("Open loop: ROM against truth")
         r.paragraph("The same disturbance on beam 1's tip force input of both plant FMUs, no controller, noise off. "
                     "NRMSE = |ROM - truth| / |truth - mean(truth)|; peak error relative to the truth's peak. "
-                    "Patch strain: mean bending strain of the beam surface under patch 1 of beam 1, from its sensor.")
+                    "Patch strain: mean bending strain of the beam surface under patch 1 of beam 1, from its sensor "
+                    "read back through each plant's own sensor law (the truth's reads 8 % less voltage per strain, "
+                    "docs/truth.md); the sensor NRMSE compares the voltages themselves.")
         rows, results = [], {}
         for kind, amplitudes in cfg.amplitudes.items():
             for label, amp in zip(("small", "large"), amplitudes):
@@ -268,14 +270,16 @@ class Validation:
                 rows.append([kind, label, amp, entry["tip_nrmse"], entry["tip_peak_error"],
                              entry["sensor_nrmse"], entry["attitude_nrmse"]])
                 both = {"ROM": rom, "truth": truth}
+                tips = {k: 1e3 * v["plant.beam1.tip_deflection"] for k, v in both.items()}
                 r.figure(figures.panels(t, [
-                    ("tip deflection [mm]", {k: 1e3 * v["plant.beam1.tip_deflection"] for k, v in both.items()}),
-                    ("patch strain [1e-6]", {k: 1e6 * self._patch_strain(v) for k, v in both.items()}),
+                    ("tip deflection [mm]", tips),
+                    ("truth - ROM tip [mm]", {"truth - ROM": tips["truth"] - tips["ROM"]}),
+                    ("patch strain [1e-6]", {k: 1e6 * self._patch_strain(v, k == "truth") for k, v in both.items()}),
                     ("attitude [mrad]", {k: 1e3 * _attitude(v) for k, v in both.items()})],
                     f"{kind} {amp:g} ({label}): ROM vs truth"),
                     f"Open loop, {kind} disturbance, {label} amplitude {amp:g} N{' std' if kind == 'random' else ''}: "
-                    "beam 1 tip deflection [mm], patch 1 mean surface strain [1e-6] and attitude angle [mrad] "
-                    "against time [s], ROM and nominal truth")
+                    "beam 1 tip deflection [mm], its truth - ROM error [mm], patch 1 mean surface strain [1e-6] "
+                    "and attitude angle [mrad] against time [s], ROM and nominal truth")
                 if label == "small":
                     r.check(f"open-loop tip NRMSE, {kind} small", entry["tip_nrmse"],
                             cfg.tolerances.open_loop_tip_nrmse_small)
@@ -387,12 +391,13 @@ class Validation:
                      f"{fig}: PZT modal force F_c = sum_j M_j (psi'(y2) - psi'(y1)) [N m kg^-0.5] on beam 1's first "
                      f"modes against time [s], {title}")
 
-    def _patch_strain(self, sig: dict) -> np.ndarray:
-        """Mean surface strain under beam 1's patch 1 from its sensor voltage (plant/pzt.py)."""
-        beam = self.rom_params.beams[0]
+    def _patch_strain(self, sig: dict, truth: bool) -> np.ndarray:
+        """Mean surface strain under beam 1's patch 1 from its sensor voltage, read back through the sensor law of
+        the plant that produced it (the ROM's plant/pzt.py, the truth's plant/truth_pzt.py)."""
+        beam = self.nominal.beams[0] if truth else self.rom_params.beams[0]
         patch = beam.patches[0]
-        slope_difference = sig["plant.beam1.pzt1.sensor"] / pzt.sensor_gain(beam, patch)
-        return pzt.mean_surface_strain(beam, patch, slope_difference)
+        gain = (truth_pzt if truth else pzt).sensor_gain(beam, patch)
+        return pzt.mean_surface_strain(beam, patch, sig["plant.beam1.pzt1.sensor"] / gain)
 
     def _modal_force(self, sig: dict, n_modes: int) -> np.ndarray:
         """F_c(t) for beam 1's first modes from the recorded PZT voltages (Eq. 16-17 corrected)."""

@@ -12,8 +12,8 @@ Two paths, selected by name in the NMPC settings:
   only rewrites parameter values; no re-canonicalisation per step. The interior-point solution is polished on its
   active set (`polish`), which removes the ~1e-5 offsets from weakly active bounds.
 - "daqp": DAQP (dual active-set, dense; Arnstrom et al., IEEE TAC 2022) with H, f and simple bounds, through one
-  `daqp.Model` workspace: H is factorised only when it changes (after a re-linearisation), otherwise only f is
-  updated. Warm start: the working set of the previous sample's solution shifted along the control horizon,
+  `daqp.Model` workspace: H and f are written at every solve (an f-only update would keep DAQP's factorisation
+  of the previous working set and make a solve depend on the ones before it). Warm start: the working set of the previous sample's solution shifted along the control horizon,
   passed explicitly as DAQP's constraint sense (active at the upper bound for a positive multiplier, at the
   lower for a negative one), so a solve depends only on (H, f, warm start) and a rollback replays it exactly.
 """
@@ -121,7 +121,6 @@ class DaqpQP:
         self._cold = np.zeros(n, dtype=np.int32)
         self.settings = dict(primal_tol=tolerance, iter_limit=1000)
         self._model = None
-        self._H = None          # the H the workspace holds (identity: a new linearisation is a new array)
 
     def _working_set(self, warm) -> np.ndarray:
         if warm is None or len(warm) != len(self._cold):
@@ -136,13 +135,12 @@ class DaqpQP:
             self._model = self._daqp.Model()
             flag = self._model.setup(np.ascontiguousarray(H), f, self._A, self.ub, self.lb, sense)[0]
             self._model.settings = self._model.settings | self.settings
-        elif H is not self._H:
-            flag = self._model.update(H=np.ascontiguousarray(H), f=f, sense=sense)
         else:
-            flag = self._model.update(f=f, sense=sense)
-        self._H = H
+            # H every time: an update of f alone keeps DAQP's factorisation of the previous working set, so the
+            # result would depend on the solves before it (a rollback then differs by ~1e-13, measured).
+            flag = self._model.update(H=np.ascontiguousarray(H), f=f, sense=sense)
         if flag < 0:                                        # e.g. H not positive definite: start afresh next time
-            self._model = self._H = None
+            self._model = None
             return QPResult(np.full(len(f), np.nan), False, time.perf_counter() - t0, message=f"setup exitflag {flag}")
         x, _, flag, info = self._model.solve()
         elapsed = time.perf_counter() - t0

@@ -72,7 +72,25 @@ def _coefficients(beta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return sigma, a
 
 
-class CantileverModes:
+class _ModeShapes:
+    """psi, psi', psi'' and the frequencies [Hz] of a set of mode shapes from its `evaluate(y, derivative)` and
+    `omega` [rad/s]."""
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return self.omega / (2.0 * np.pi)
+
+    def psi(self, y) -> np.ndarray:
+        return self.evaluate(y, 0)
+
+    def slope(self, y) -> np.ndarray:
+        return self.evaluate(y, 1)
+
+    def curvature(self, y) -> np.ndarray:
+        return self.evaluate(y, 2)
+
+
+class CantileverModes(_ModeShapes):
     """Mass-normalised cantilever shapes psi_n(y) and their y-derivatives for one beam.
 
     Args:
@@ -90,9 +108,6 @@ class CantileverModes:
         self._scale = 1.0 / np.sqrt(mass_per_length * length)
         self.omega = cantilever_frequencies(n_modes, length, bending_stiffness, mass_per_length)
 
-    @property
-    def frequencies_hz(self) -> np.ndarray:
-        return self.omega / (2.0 * np.pi)
 
     def evaluate(self, y, derivative: int = 0) -> np.ndarray:
         """d^k psi_n / dy^k at stations y [m], k = derivative in 0..3; shape (len(y), n_modes).
@@ -119,14 +134,6 @@ class CantileverModes:
             phi = grow - decay - s - self._sigma * c
         return phi * self._scale * (self.beta / self.length) ** derivative
 
-    def psi(self, y) -> np.ndarray:
-        return self.evaluate(y, 0)
-
-    def slope(self, y) -> np.ndarray:
-        return self.evaluate(y, 1)
-
-    def curvature(self, y) -> np.ndarray:
-        return self.evaluate(y, 2)
 
 
 def modal_damping_ratios(omega: np.ndarray, damping_ratio: float, model: str) -> np.ndarray:
@@ -204,7 +211,7 @@ def _stepped_eigen(spans: tuple, n_modes: int, n_elements: int):
     return nodes, np.asarray(ei), np.asarray(rho_a), shapes, np.sqrt(lam)
 
 
-class SteppedBeamModes:
+class SteppedBeamModes(_ModeShapes):
     """Mass-normalised clamped-free modes of a beam with piecewise-constant EI and rhoA (module docstring).
 
     Args:
@@ -226,9 +233,6 @@ class SteppedBeamModes:
         self.nodes, self.element_stiffness, self.element_mass, self._shapes, self.omega = _stepped_eigen(
             self.spans, n_modes, self.elements)
 
-    @property
-    def frequencies_hz(self) -> np.ndarray:
-        return self.omega / (2.0 * np.pi)
 
     def evaluate(self, y, derivative: int = 0) -> np.ndarray:
         """d^k psi_n / dy^k at stations y [m], k = derivative in 0..3; shape (len(y), n_modes).
@@ -250,14 +254,6 @@ class SteppedBeamModes:
             out[on] = N @ self._shapes[e:e + 2].reshape(4, self.n_modes)
         return out
 
-    def psi(self, y) -> np.ndarray:
-        return self.evaluate(y, 0)
-
-    def slope(self, y) -> np.ndarray:
-        return self.evaluate(y, 1)
-
-    def curvature(self, y) -> np.ndarray:
-        return self.evaluate(y, 2)
 
     def quadrature(self, points_per_element: int = 4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(y [m], weights [m], rhoA(y) [kg/m]): Gauss-Legendre per element, exact for products of two shapes

@@ -194,7 +194,7 @@ class CoupledROM(DesignModel):
         # Residual flexibility of the truncated modes (static correction, "mode-acceleration" readout): the exact
         # static sensor response to the PZT voltages minus the part the kept modes carry, S K^-1 B per beam.
         # The truncated modes (> 56 Hz, stiffness-proportional damping zeta_s >= 0.17) follow a held voltage
-        # quasi-statically within a sample; without this term a collocated patch reads 0.011 instead of 0.037 V/V
+        # quasi-statically within a sample; without this term a collocated patch reads 0.0086 instead of 0.037 V/V
         # (tip patch: 1e-4 instead of 0.037) and an estimator on the ROM misreads the truth plant (docs/nmpc.md).
         exact = np.zeros((self.n_pzt, self.n_pzt))
         for k, (i, _, sensor) in enumerate(params.patches()):

@@ -8,10 +8,12 @@ from flexsat.core.params import default_params
 REDUCED = os.environ.get("FLEXSAT_REDUCED") == "1"
 
 
-def beam_rotary_inertia(beam, radius: float) -> float:
-    """int rhoA(y) (r + y)^2 dy [kg m^2] of a beam whose root sits at radius r from the rotation axis, over its
-    spans of constant section (plant/section.py): sum rhoA_s ((r + b)^3 - (r + a)^3) / 3."""
+def beam_rotary_inertia(beam) -> float:
+    """int rhoA(y) (r + y)^2 dy [kg m^2] of a radial beam whose root sits at r = |root| from the hub centre, over
+    its spans of constant section (plant/section.py): sum rhoA_s ((r + b)^3 - (r + a)^3) / 3."""
+    import numpy as np
     from flexsat.plant.section import segments
+    radius = float(np.linalg.norm(beam.root))
     return sum(s.section.mass_per_length * ((radius + s.end) ** 3 - (radius + s.start) ** 3) / 3
                for s in segments(beam))
 

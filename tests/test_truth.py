@@ -141,7 +141,7 @@ def test_angular_momentum_held_without_external_torque(params):
         plant.step(k * 0.01, 0.01, plant.input_vector({"beam1.pzt1.voltage": 100.0, "beam2.pzt2.voltage": -80.0,
                                                        "hub.wheel_torque_x": 0.05 * np.sin(k / 10)}))
         H.append(plant.angular_momentum())
-    J_beams = sum(beam_rotary_inertia(b, params.hub.radius) for b in params.beams)    # patches' mass in
+    J_beams = sum(beam_rotary_inertia(b) for b in params.beams)    # patches' mass in
     assert H0 == pytest.approx(0.05 * (plant.model.hub_inertia + J_beams), rel=1e-9)
     band = 2e-5 * abs(H0) + 0.5 * 0.05 * plant.time_step
     assert np.max(np.abs(np.array(H) - H0)) < band, np.max(np.abs(np.array(H) - H0))
@@ -154,7 +154,7 @@ def test_pzt_pairs_exert_no_net_torque(params):
     assert abs(plant.angular_momentum()) < 1e-9
     # The same moment as an external hub torque would spin the hub up to M t / J_total after 1 s.
     M = truth_pzt.moment_per_volt(params.beams[0], params.beams[0].patches[0]) * 100.0
-    J_total = plant.model.hub_inertia + sum(beam_rotary_inertia(b, params.hub.radius) for b in params.beams)
+    J_total = plant.model.hub_inertia + sum(beam_rotary_inertia(b) for b in params.beams)
     assert np.max(np.abs(rate)) < 0.02 * M * 1.0 / J_total
     assert abs(rate.mean()) < 0.2 * np.max(np.abs(rate))
 
