@@ -119,7 +119,8 @@ class Validation:
             if entry.design_dir is not None:
                 shutil.copytree(entry.design_dir, folder / entry.design_dir.name, dirs_exist_ok=True)
             if entry.reused:
-                self.reused.append(spec.fmu + (" (with its design)" if spec.design else ""))
+                self.reused.append(spec.fmu + ("" if key == spec.name else f" ({key})")
+                                   + (" (with its design)" if spec.design else ""))
             self._advance(f"{key} FMU")
 
     def cache_note(self) -> str | None:

@@ -134,7 +134,7 @@ def test_validation_takes_its_fmus_from_the_cache_and_says_so(fmu_cache, tmp_pat
     assert first.reused == [] and first.cache_note() is None
     second = Validation(config, tmp_path / "b")
     second.build()
-    assert second.reused == ["rom_plant", "truth_plant", "pd_controller"]
+    assert second.reused == ["rom_plant", "truth_plant", "truth_plant (truth_perturbed)", "pd_controller"]
     assert str(fmu_cache) in second.cache_note() and "--fresh" in second.cache_note()
     assert (tmp_path / "b" / "fmus" / "pd" / "pd_controller.fmu").is_file()
     fresh = Validation(config, tmp_path / "c", fresh=True)
@@ -142,4 +142,4 @@ def test_validation_takes_its_fmus_from_the_cache_and_says_so(fmu_cache, tmp_pat
     assert fresh.reused == []
     other_seed = Validation(dataclasses.replace(config, seed=5), tmp_path / "d")
     other_seed.build()
-    assert len(other_seed.reused) == 3        # no design step among these: the seed is a run-time option
+    assert len(other_seed.reused) == 4        # no design step among these: the seed is a run-time option
