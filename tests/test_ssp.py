@@ -77,6 +77,18 @@ def test_fmpy_reads_our_archive(tmp_path, fmu_cache):
     assert len(ssd.system.connections) == 22
 
 
+def test_fmpy_simulate_ssp_runs_our_archive_without_the_annotated_disturbance(tmp_path, fmu_cache):
+    """docs/ssp.md: a plain importer runs the archive but not the disturbance of the flexsat annotation."""
+    from fmpy.ssp.simulation import simulate_ssp
+    system = shortened(SCENARIO_DIR / "pd_rom_impulse.toml", tmp_path, 0.3)
+    path = export_ssp(system, tmp_path / "pd.ssp", embed_fmus=True, fmu_dir=fmu_cache).path
+    rows = simulate_ssp(str(path), stop_time=0.3, step_size=0.01)
+    assert len(rows) == 30
+    run_system(path, tmp_path / "ours", fmu_cache)
+    ours = load_results(tmp_path / "ours")[1]["plant.beam1.tip_deflection"]
+    assert np.max(np.abs(rows["plant.beam1.tip_deflection"])) < 1e-3 * np.max(np.abs(ours))
+
+
 # --- round trip ------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("scenario", SCENARIOS, ids=[s.stem for s in SCENARIOS])
 @pytest.mark.parametrize("embed", [True, False])
@@ -136,12 +148,12 @@ def component(name: str, bindings: str = "", unit: str = "V") -> str:
 
 
 def chain_ssd(first_binding='<ssd:ParameterBinding source="resources/first.ssv"/>', connection=None,
-              second_unit="V", system_binding=True, extra_elements="") -> str:
+              second_unit="V", system_set=None, extra_elements="") -> str:
     second_binding = (f'<ssd:ParameterBinding><ssd:ParameterValues>{parameter_set({"gain": 2.0})}'
                       '</ssd:ParameterValues></ssd:ParameterBinding>')
     system = (f'<ssd:ParameterBindings><ssd:ParameterBinding prefix="second."><ssd:ParameterValues>'
-              f'{parameter_set({"damping_ratio": 0.5})}</ssd:ParameterValues></ssd:ParameterBinding>'
-              '</ssd:ParameterBindings>') if system_binding else ""
+              f'{system_set or parameter_set({"damping_ratio": 0.5})}</ssd:ParameterValues></ssd:ParameterBinding>'
+              '</ssd:ParameterBindings>')
     connection = connection or '<ssd:Connection startElement="first" startConnector="y" endElement="second" ' \
                                'endConnector="u"/>'
     return (f'{HEAD}<ssd:System name="chain">{system}<ssd:Elements>'
@@ -194,6 +206,8 @@ def test_a_hand_built_ssp_runs_with_its_parameters_and_connection(tmp_path, ampl
                      'endConnector="u"/>'), "unknown connector 'out' of 'first'; its connectors are ['u', 'y']"),
     (dict(first_ssv=parameter_set({"gian": 1.0})), "fmus.first.parameters: FMU 'first' has no variable 'gian'; did you mean gain?"),
     (dict(first_ssv=parameter_set({"u": 1.0}, {"u": "mV"})), "parameter 'u' in 'mV' but the variable is in 'V'"),
+    (dict(system_set=parameter_set({"u": 1.0}, {"u": "mV"})),
+     "parameter 'second.u' in 'mV' but the variable is in 'V'"),
     (dict(connection='<ssd:Connection startElement="first" startConnector="y" endElement="second" '
                      'endConnector="u"><ssc:LinearTransformation factor="2"/></ssd:Connection>'),
      "LinearTransformation is not supported"),
