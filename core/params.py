@@ -60,6 +60,10 @@ class PatchParams(_Params):
     permittivity: Positive = 1.5e-8   # eps33^T [F/m], PZT-5A (~1700 eps0); not in the paper
     voltage_min: float = -100.0       # [V], assumption: below the depolarisation field of a 0.5 mm patch
     voltage_max: float = 100.0        # [V]
+    density: Positive = 7750.0        # rho_p [kg/m^3], PZT-5A class; not in the paper (assumption)
+    structural: bool = True           # the patch's own mass and bending stiffness are part of the beam
+                                      # (composite section over its span); False: the bare-beam model
+                                      # (`SatelliteParams.bare`, `flexsat modes --bare`)
 
     def rules(self):
         if not self.start < self.end:
@@ -237,6 +241,12 @@ class SatelliteParams(_Params):
             return self
         return self.replace(beams=[dataclasses.replace(b, youngs_modulus=b.youngs_modulus * factor)
                                    for b in self.beams])
+
+    def bare(self) -> "SatelliteParams":
+        """The same satellite with the patches' passive mass and stiffness left out of the beams (they still
+        actuate and sense): the uniform beams Euler-Bernoulli theory describes exactly."""
+        return self.replace(beams=[dataclasses.replace(b, patches=[dataclasses.replace(p, structural=False)
+                                                                   for p in b.patches]) for b in self.beams])
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

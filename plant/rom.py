@@ -31,8 +31,9 @@ q the attitude quaternion (scalar first, body -> inertial), v the hub velocity [
 beam and station, distributed-load amplitudes p_i [N/m] per beam (load p_i s_i(y), s_i from BeamParams.load_shape),
 hub torque (3) [N m]], in the order of plant/ports.py.
 
-Integrals over the beams are Gauss-Legendre sums (exact to round-off for the products of mode shapes), reduced
-to mass moments of the undeformed beams (`equation_data`). The equations themselves are written once, in
+The mode shapes are those of the stepped beam (plant/modes.beam_modes: the composite section over every patch,
+finite-element eigen-analysis); integrals over the beams are Gauss-Legendre sums per element of that mesh with
+the section's rhoA (exact to round-off for the products of mode shapes), reduced to mass moments of the undeformed beams (`equation_data`). The equations themselves are written once, in
 plant/rom_equations.py (CasADi); this class evaluates them through plant/rom_core.py (their generated C, or
 CasADi's evaluator without a compiler), and the C FMU (fmus/c/) compiles the same generated C.
 Time integration (`integrate`) is the ETDRK4 exponential integrator of plant/integrators.py, stable for any
@@ -48,7 +49,7 @@ from scipy.linalg import eigh
 from . import pzt
 from .integrators import ETDRK4Operators, substeps
 from .kinematics import rotation_matrix, skew
-from .modes import CantileverModes, modal_damping_ratios
+from .modes import beam_modes, modal_damping_ratios
 from .rom_core import RomCore, equations
 from .rom_equations import Dimensions
 from flexsat.core.design_model import DesignModel
@@ -125,10 +126,9 @@ class CoupledROM(DesignModel):
     is available (plant/rom_core.py).
     """
 
-    def __init__(self, params: SatelliteParams, quadrature_points: int | None = None, compiled: bool | None = None):
+    def __init__(self, params: SatelliteParams, compiled: bool | None = None):
         self.params = params
-        self.modes = [CantileverModes(b.n_modes, b.length, b.mass_per_length, b.bending_stiffness)
-                      for b in params.beams]
+        self.modes = [beam_modes(b) for b in params.beams]
         sizes = [b.n_modes for b in params.beams]
         self.n_q = sum(sizes)
         offsets = np.concatenate([[0], np.cumsum(sizes)])
@@ -145,13 +145,11 @@ class CoupledROM(DesignModel):
         # deflection directions n (N, 3), load weights w (N) [m] and beam index.
         p0, mass, shapes, normals, weights, owner = [], [], [], [], [], []
         for i, (b, md, sl) in enumerate(zip(params.beams, self.modes, self.modal_slices)):
-            nk = quadrature_points or 20 + 4 * b.n_modes
-            xi, wi = np.polynomial.legendre.leggauss(nk)
-            y = 0.5 * b.length * (xi + 1.0)
-            w = 0.5 * b.length * wi
+            y, w, rho_a = md.quadrature()
+            nk = len(y)
             e, n = np.asarray(b.axis, float), np.asarray(b.deflection, float)
             p0.append(np.asarray(b.root, float) + np.outer(y, e))
-            mass.append(b.mass_per_length * w)
+            mass.append(rho_a * w)
             full = np.zeros((nk, self.n_q))
             full[:, sl] = md.psi(y)
             shapes.append(full)
@@ -197,7 +195,7 @@ class CoupledROM(DesignModel):
         # Residual flexibility of the truncated modes (static correction, "mode-acceleration" readout): the exact
         # static sensor response to the PZT voltages minus the part the kept modes carry, S K^-1 B per beam.
         # The truncated modes (> 56 Hz, stiffness-proportional damping zeta_s >= 0.17) follow a held voltage
-        # quasi-statically within a sample; without this term a collocated patch reads 0.011 instead of 0.037 V/V
+        # quasi-statically within a sample; without this term a collocated patch reads 0.0086 instead of 0.037 V/V
         # (tip patch: 1e-4 instead of 0.037) and an estimator on the ROM misreads the truth plant (docs/nmpc.md).
         exact = np.zeros((self.n_pzt, self.n_pzt))
         for k, (i, _, sensor) in enumerate(params.patches()):
@@ -208,6 +206,12 @@ class CoupledROM(DesignModel):
         self.tip_matrix = np.zeros((len(params.beams), self.n_q))
         for i, (b, md, sl) in enumerate(zip(params.beams, self.modes, self.modal_slices)):
             self.tip_matrix[i, sl] = md.psi([b.length])[0]
+        # The same static correction on the tip output: each patch's closed-form static tip deflection minus the
+        # kept modes' share, T K^-1 B. Without it the tip patch's static tip is 65 % low with 3 modes.
+        exact_tip = np.zeros((len(params.beams), self.n_pzt))
+        for k, (i, _, patch) in enumerate(params.patches()):
+            exact_tip[i, k] = pzt.static_tip_deflection(params.beams[i], patch, 1.0)
+        self.tip_feedthrough = exact_tip - self.tip_matrix @ (self.pzt_modal_force / omega[:, None] ** 2)
 
         # Point-force stations, in port order: undeformed body-frame position p0, direction n, shapes psi there.
         p0_st, n_st, psi_st = [], [], []
@@ -268,7 +272,7 @@ class CoupledROM(DesignModel):
             CMC=C @ Mee_inv @ C.T,
             G=np.hstack(list(G)), N=np.hstack([N[k, l] for k in range(nq) for l in range(nq)]),
             K=self.stiffness, D=self.damping, Fu=self._Fu, Fd=self._Fd, S=self.sensor_matrix,
-            Dr=self.sensor_feedthrough, tip=self.tip_matrix)
+            Dr=self.sensor_feedthrough, tip=self.tip_matrix, Dt=self.tip_feedthrough)
         return equations(self.dims).layout.pack(values)
 
 
@@ -344,12 +348,14 @@ class CoupledROM(DesignModel):
         v = self.sensor_matrix @ x[self.layout.modal]
         return v if voltages is None else v + self.sensor_feedthrough @ voltages
 
-    def tip_deflections(self, x) -> np.ndarray:
-        """Tip deflection of each beam in the hub frame [m]."""
-        return self.tip_matrix @ x[self.layout.modal]
+    def tip_deflections(self, x, voltages=None) -> np.ndarray:
+        """Tip deflection of each beam in the hub frame [m]: T W + D_t V, D_t = `tip_feedthrough` the truncated
+        modes' quasi-static tip deflection under the PZT voltages V held at the moment (omitted when V is None)."""
+        w = self.tip_matrix @ x[self.layout.modal]
+        return w if voltages is None else w + self.tip_feedthrough @ voltages
 
     def outputs(self, x, voltages) -> np.ndarray:
-        """Noise-free plant outputs in plant/ports.py order: sensors (S W + D_r V), q, omega, tips, W."""
+        """Noise-free plant outputs in core/ports.py order: sensors (S W + D_r V), q, omega, tips (T W + D_t V), W."""
         return self.core.outputs(np.asarray(x, dtype=float), np.asarray(voltages, dtype=float))
 
     # --- linear analysis -------------------------------------------------------------------------------------

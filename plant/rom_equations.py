@@ -28,7 +28,7 @@ inertia terms of Kane's equations, plant/rom.py). The equations of motion:
 
 solved for dnu/dt by block elimination (`accelerations`: only the hub block of M depends on W),
 
-and the noise-free outputs y = [S W + D_r V_held, q, omega, T_tip W, W] (plant/ports.py order).
+and the noise-free outputs y = [S W + D_r V_held, q, omega, T_tip W + D_t V_held, W] (plant/ports.py order).
 """
 from __future__ import annotations
 
@@ -102,6 +102,7 @@ class DataLayout:
             DataField("S", dims.n_pzt, nq, "V/(kg0.5.m)", "PZT sensor voltage per modal coordinate"),
             DataField("Dr", dims.n_pzt, dims.n_pzt, "1", "PZT sensor feedthrough of the held voltages"),
             DataField("tip", dims.n_beams, nq, "m/(kg0.5.m)", "tip deflection per modal coordinate"),
+            DataField("Dt", dims.n_beams, dims.n_pzt, "m/V", "tip feedthrough of the held voltages"),
         ]
         self.offsets = np.cumsum([0] + [f.rows * f.cols for f in self.fields])
 
@@ -269,7 +270,7 @@ class ROMEquations:
         data = self.layout.unpack(p)
         nq = dims.n_q
         eta = x[7:7 + nq]
-        y = ca.vertcat(data["S"] @ eta + data["Dr"] @ v_held, x[3:7], x[10 + nq:13 + nq], data["tip"] @ eta, eta)
+        y = ca.vertcat(data["S"] @ eta + data["Dr"] @ v_held, x[3:7], x[10 + nq:13 + nq], data["tip"] @ eta + data["Dt"] @ v_held, eta)
         return ca.Function("rom_outputs", [x, v_held, p], [y], ["x", "v_held", "p"], ["y"])
 
     @cached_property

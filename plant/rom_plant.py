@@ -42,8 +42,9 @@ class MeasurementModel:
 class ROMPlant(Block):
     """Coupled ROM plant with the ports of plant/ports.py.
 
-    PZT sensors read S W + D_r V (CoupledROM.sensor_voltages) with V the voltages held over the last step: the
-    truncated modes' quasi-static response, as the truth plant's sensors show it.
+    PZT sensors read S W + D_r V (CoupledROM.sensor_voltages) and the tips T W + D_t V (CoupledROM.tip_deflections)
+    with V the voltages held over the last step: the truncated modes' quasi-static response, as the truth plant
+    shows it.
 
     Args:
         params: the satellite.

@@ -6,7 +6,7 @@ import pytest
 
 from flexsat.app.cli import main
 from flexsat.core.metrics import nrmse
-from flexsat.plant import pzt
+from flexsat.plant import truth_pzt
 from flexsat.plant.modes import cantilever_frequencies
 from flexsat.core.params import default_params
 from flexsat.plant.rom import CoupledROM
@@ -25,6 +25,7 @@ def nearest_errors(found, expected):
 
 
 def test_clamped_frequencies_converge_to_euler_bernoulli_and_torsion(params):
+    params = params.bare()                    # uniform beams: the closed forms apply
     b = params.beams[0]
     soft = cantilever_frequencies(3, b.length, b.bending_stiffness, b.mass_per_length) / (2 * np.pi)
     c = strip_section_constants(b)
@@ -92,7 +93,7 @@ def test_pzt_pairs_exert_no_net_torque():
     y = run(plant, lambda k: {"beam1.pzt1.voltage": 100.0, "beam2.pzt1.voltage": 100.0}, 50)
     rates = y[:, [plant.output_names.index(f"hub.rate_{a}") for a in "xyz"]]
     assert np.linalg.norm(plant.angular_momentum()) < 1e-8
-    M = pzt.moment_per_volt(params.beams[0], params.beams[0].patches[0]) * 100.0
+    M = truth_pzt.moment_per_volt(params.beams[0], params.beams[0].patches[0]) * 100.0
     assert np.max(np.abs(rates)) < 0.02 * M * 0.5 / params.hub.inertia[0][0]
 
 
@@ -101,18 +102,21 @@ def test_static_pzt_deflection_matches_closed_form(params, j):
     plant = TruthPlant(params, configuration="3d", noise=False, clamped=True)
     beam, patch = params.beams[1], params.beams[1].patches[j]
     y = plant.output_dict(plant.static_outputs(plant.input_vector({f"beam2.pzt{j + 1}.voltage": 100.0})))
-    assert y["beam2.tip_deflection"] == pytest.approx(pzt.static_tip_deflection(beam, patch, 100.0), rel=1e-5)
-    expected = pzt.sensor_gain(beam, patch) * pzt.moment_per_volt(beam, patch) * 100.0 * patch.length / \
-        beam.bending_stiffness
-    assert y[f"beam2.pzt{j + 1}.sensor"] == pytest.approx(expected, rel=1e-5)
+    kappa = truth_pzt.curvature_per_volt(beam, patch) * 100.0       # composite section, patches in
+    L = beam.length
+    assert y["beam2.tip_deflection"] == pytest.approx(kappa * ((L - patch.start)**2 - (L - patch.end)**2) / 2,
+                                                      rel=1e-5)
+    assert y[f"beam2.pzt{j + 1}.sensor"] == pytest.approx(truth_pzt.sensor_gain(beam, patch) * kappa * patch.length,
+                                                          rel=1e-5)
     assert abs(y["beam1.tip_deflection"]) < 1e-12
 
 
 IMPULSE_OUTPUTS = ["beam1.tip_deflection", "beam2.tip_deflection", "beam1.mode1", "beam2.mode1"]
 
 
-def impulse_outputs(plant, steps):
-    return run(plant, lambda k: {"beam1.force1": 1.0 if k == 10 else 0.0}, steps)
+def impulse_outputs(plant, steps, amplitude=1.0):
+    """Outputs after a 10 ms pulse of `amplitude` [N] at beam 1's tip at t = 0.1 s."""
+    return run(plant, lambda k: {"beam1.force1": amplitude if k == 10 else 0.0}, steps)
 
 
 @pytest.mark.parametrize("validation", [False, pytest.param(True, marks=pytest.mark.validation)])
@@ -142,9 +146,33 @@ def test_small_impulse_agrees_with_rom_and_planar_truth(validation):
     assert np.max(np.abs(y3[:, off])) < 1e-9
 
 
+@pytest.mark.validation
+def test_rom_validity_limit_sweep_3d():
+    """As the planar sweep (tests/test_truth.py): 10 ms tip pulses of growing amplitude on the 3D truth (default
+    mesh, undamped, diagonal hub), tip NRMSE of the ROM against it over 1 s (reduced) or 2 s. Up to 50 N it stays
+    at the floor of the 3D element's own error on modes 4+ (measured 2.9 / 2.4 % at 1 / 50 N, 1 s); from there it
+    grows with the amplitude, past 10 % at 150 N (14.3 %, tip 0.32 m), where the geometric nonlinearity (large
+    rotations of the sections, axial shortening) shows (docs/truth.md).
+    Time step 0.5 ms: at the default 1 ms the 3D truth's Newton iteration fails from 100 N on (measured)."""
+    params = diagonal_inertia(undamped(default_params()))
+    amplitudes = [1.0, 50.0, 150.0] if REDUCED else [1.0, 20.0, 50.0, 100.0, 150.0, 200.0]
+    steps = 100 if REDUCED else 200
+    errors = []
+    for a in amplitudes:
+        truth = TruthPlant(params, configuration="3d", noise=False, time_step=5e-4)
+        tip = truth.output_names.index("beam1.tip_deflection")
+        y3 = impulse_outputs(truth, steps, a)
+        yr = impulse_outputs(ROMPlant(params, noise=False), steps, a)
+        errors.append(nrmse(yr[:, tip], y3[:, tip]))
+    print("3D: amplitude [N] -> tip NRMSE:", dict(zip(amplitudes, np.round(errors, 4))))
+    floor = [e for a, e in zip(amplitudes, errors) if a <= 50.0]
+    large = [e for a, e in zip(amplitudes, errors) if a >= 50.0]
+    assert max(floor) < 0.05 and np.all(np.diff(large) > 0) and errors[-1] > 0.1, errors
+
+
 def test_cli_modes_truth_3d(capsys):
     import json
-    assert main(["modes", "--plant", "truth", "--truth-config", "3d", "--clamped", "--json"]) == 0
+    assert main(["modes", "--plant", "truth", "--truth-config", "3d", "--clamped", "--bare", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["configuration"] == "3d" and abs(out["frequencies_hz"][0] - 1.6333) < 2e-3
 
@@ -166,3 +194,35 @@ def test_truth_fmu_3d_option_matches_the_block(tmp_path, params):
     for name in ("beam1.tip_deflection", "hub.rate_y"):
         np.testing.assert_allclose(result[name][1:], y[:, plant.output_names.index(name)], rtol=1e-9, atol=1e-14)
     assert abs(result["hub.rate_y"][-1]) > 1e-4          # a 3-axis hub: the planar plant ignores torque about y
+
+
+@pytest.mark.parametrize("bare", [True, False])
+def test_stiff_plane_bending_matches_the_timoshenko_cantilever(bare):
+    """A 100 N tip force across the width (the stiff plane, EI_z = E t w^3 / 12 = 3.1e5 N m^2) on the clamped 3D
+    truth, bare strip and composite sections: the static tip deflection of the shear-deformable cantilever,
+    unit-load method over the spans of constant section, sum ((L-a)^3 - (L-b)^3) / (3 EI_z) + (b - a) / (k G A)
+    (bare: P L^3 / 3 EI_z + P L / k G A, shear 7 % of it): 1.5e-4 measured at the default 40 elements (bound 1e-3);
+    nothing moves in the soft plane."""
+    from exudyn.itemInterface import LoadForceVector, MarkerNodePosition
+    from flexsat.plant.section import segments
+    from flexsat.plant.truth import solver_settings
+    from flexsat.plant.truth_build3d import SpatialModel
+    params = default_params().bare() if bare else default_params()
+    b = params.beams[0]
+    model = SpatialModel(params, clamped=True)
+    beam = model.beams[0]
+    across = np.cross(b.deflection, b.axis)
+    P = 100.0
+    marker = model.mbs.AddMarker(MarkerNodePosition(nodeNumber=beam.nodes[-1]))
+    model.mbs.AddLoad(LoadForceVector(markerNumber=marker, loadVector=list(P * across)))
+    model.mbs.Assemble()
+    assert model.mbs.SolveStatic(solver_settings(1e-3))
+    q = model.mbs.systemData.GetODE2Coordinates()
+    tip = model.node_positions(beam, q)[-1] - beam.reference[-1, :3]
+    L = b.length
+    expected = 0.0
+    for seg in segments(b):
+        c = strip_section_constants(b, seg.section)
+        expected += P * (((L - seg.start) ** 3 - (L - seg.end) ** 3) / (3 * c["EIz"]) + (seg.end - seg.start) / c["GA"])
+    assert tip @ across == pytest.approx(expected, rel=1e-3)
+    assert abs(tip @ np.asarray(b.deflection)) < 1e-6 * expected

@@ -3,11 +3,12 @@ import dataclasses
 import json
 import re
 
+import numpy as np
 import pytest
 
 from flexsat.app.cli import main
 from flexsat.app.validation import Validation
-from flexsat.app.validation_config import ConfigError, ValidationConfig, config_from_dict
+from flexsat.app.validation_config import ConfigError, ParameterFactors, ValidationConfig, config_from_dict
 from flexsat.core import schema
 from flexsat.core.params import save
 
@@ -27,10 +28,14 @@ def test_frequencies_in_the_report_are_those_of_euler_bernoulli_and_of_each_othe
     f = m["frequencies"]
     assert f["analytic_clamped_hz"] == pytest.approx([1.6333] * 2 + [10.2354] * 2 + [28.6594] * 2, rel=5e-4)
     assert f["clamped_modes"][:2] == ["beam1 mode1", "beam2 mode1"]
-    assert max(f["rom_clamped_error_percent"]) < 1e-4
+    # Bare beams: each model's own eigen-analysis against the closed form (ROM: finite elements, 5e-4 %).
+    assert 0 < max(f["rom_clamped_error_percent"]) < 2e-3
     assert max(f["truth_clamped_error_percent"]) < 0.1
-    # Free-floating hub: the coupled frequencies sit above the clamped ones, and both models agree.
-    assert f["rom_free_hz"][0] > f["rom_clamped_hz"][0] and max(f["free_gap_percent"]) < 0.1
+    # Patches in: 0.7-2.1 % below the bare beam, ROM and truth within 0.05 % of each other, clamped and free.
+    assert np.allclose(np.array(f["rom_clamped_hz"]) / f["rom_bare_clamped_hz"] - 1,
+                       np.repeat([-0.0074, -0.0142, -0.0210], 2), atol=2e-4)
+    assert max(f["clamped_gap_percent"]) < 0.05 and len(f["free_gap_percent"]) == 6
+    assert f["rom_free_hz"][0] > f["rom_clamped_hz"][0] and max(f["free_gap_percent"]) < 0.05
 
 
 def test_open_loop_fidelity_and_the_rom_validity_limit(nominal):
@@ -68,7 +73,7 @@ def test_report_and_metrics_are_written_and_agree(nominal):
     # The figures this configuration must hold, each an embedded image with its caption (more may be added).
     captions = re.findall(r'<figure><img alt="([^"]*)" src="data:image/png;base64,[A-Za-z0-9+/=]{1000,}">', html)
     for expected in ("Fig. 4", "Open loop, impulse disturbance, small", "Open loop, impulse disturbance, large",
-                     "Tip-deflection NRMSE"):
+                     "Tip-deflection NRMSE", "PD in closed loop"):
         assert any(c.startswith(expected) for c in captions), (expected, captions)
     on_disk = json.loads((out / "metrics.json").read_text())
     assert on_disk["passed"] == report.passed == all(c["passed"] for c in on_disk["checks"])
@@ -82,8 +87,8 @@ def test_a_wrong_rom_fails_the_fidelity_checks(tmp_path, capsys):
     assert main(["validate", "--config", str(config), "--out", str(tmp_path / "out")]) == 1
     failed = {c["name"] for c in json.loads((tmp_path / "out" / "metrics.json").read_text())["checks"]
               if not c["passed"]}
-    assert "ROM clamped frequencies vs Euler-Bernoulli" in failed
-    assert "free-floating frequencies, ROM vs truth" in failed
+    assert "ROM clamped frequencies vs Euler-Bernoulli, bare beams" in failed
+    assert "free-floating frequencies with patches, ROM vs truth" in failed
     assert "open-loop tip NRMSE, impulse small" in failed
     assert "FAIL" in capsys.readouterr().out
 
@@ -128,3 +133,47 @@ def test_a_layout_the_validation_cannot_drive_is_refused_by_name(params, tmp_pat
     with pytest.raises(schema.ConfigError, match=r"bare.toml: beams\[0\].patches: expected at least one PZT patch on "
                                                  r"beam 1 .*, found none"):
         Validation(ValidationConfig(params=str(path)), tmp_path / "out")
+
+
+# Each perturbation and the exact set of checks it fails (docs/validation.md, "Checks and default tolerances"):
+# every check of the short configuration is failed by at least one of them, and the nominal run fails none.
+# "parameters": factors on the nominal parameter set itself (ROM and both truths alike).
+CHECK_STUDY = {
+    "ROM frequencies +1 %": (
+        {"rom_perturbation": ParameterFactors(youngs_modulus=1.0201)},
+        {"ROM clamped frequencies vs Euler-Bernoulli, bare beams", "clamped frequencies with patches, ROM vs truth",
+         "free-floating frequencies with patches, ROM vs truth", "open-loop tip NRMSE, impulse small"}),
+    "ROM PZT gain +5 %": ({"rom_perturbation": ParameterFactors(d31=1.05)}, {"PZT static tip per volt, ROM vs truth"}),
+    "ROM damping x 4": ({"rom_perturbation": ParameterFactors(damping=4.0)},
+                        {"open-loop tip NRMSE, impulse small", "pd: truth RMS tip vs ROM prediction"}),
+    "truth mesh of 4 elements": ({"truth_elements": 4},
+                                 {"truth clamped frequencies vs Euler-Bernoulli, bare beams",
+                                  "clamped frequencies with patches, ROM vs truth",
+                                  "free-floating frequencies with patches, ROM vs truth"}),
+    "PZT gain x 0.05 everywhere": ({"parameters": ParameterFactors(d31=0.05)},
+                                   {"pd: RMS tip reduction on the truth plant",
+                                    "pd: RMS tip reduction on the perturbed truth plant"}),
+}
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("case", sorted(CHECK_STUDY))
+def test_each_check_fails_under_its_perturbation(tmp_path, case):
+    """Checks that can fail: each perturbation of the study fails exactly its set of checks (measured values in
+    docs/validation.md)."""
+    from flexsat.core.params import default_params, save
+    changes, expected = dict(CHECK_STUDY[case][0]), CHECK_STUDY[case][1]
+    if "parameters" in changes:
+        save(changes.pop("parameters").apply(default_params()), tmp_path / "params.toml")
+        changes["params"] = str(tmp_path / "params.toml")
+    _, report, _ = Validation(ValidationConfig(**SHORT, **changes), tmp_path / "out").execute()
+    failed = {c.name for c in report.checks if not c.passed}
+    assert failed == expected, (failed, [(c.name, c.value) for c in report.checks])
+
+
+def test_the_check_study_covers_every_check(nominal):
+    """The study above names a failing perturbation for every check the validation makes (a new check without
+    one fails here)."""
+    _, report, _ = nominal
+    covered = set().union(*(failing for _, failing in CHECK_STUDY.values()))
+    assert covered == {c.name for c in report.checks}, {c.name for c in report.checks} - covered
