@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .commands import build_fmus, demo, modes, narx, run, validate
+from .commands import build_fmus, demo, modes, narx, run, sweep, validate
 
-COMMANDS = [modes, demo, build_fmus, run, validate, narx]
+COMMANDS = [modes, demo, build_fmus, run, sweep, validate, narx]
 
 
 def build_parser() -> argparse.ArgumentParser:
