@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from flexsat.cosim.resolve import cache_dir, source_hash
+from flexsat.cosim.resolve import cache_dir, cache_key
 from flexsat.cosim.runner import run_system
 from flexsat.cosim.sweep import results
 from flexsat.cosim.sweep.plan import make_plan, write_case_files
@@ -142,9 +142,10 @@ def test_plan_sets_both_beams_from_their_nominal_in_the_system_and_its_twin(tmp_
         assert doc["scenario"]["sources"][0]["amplitude"] == 20.0
         assert doc["scenario"]["seed"] == case.seed
     assert main["metrics"]["open_loop"] == "open_loop.toml" and main["fmus"]["plant"]["fmu"] == "rom_plant"
-    key = source_hash()                          # resolve.py's cache key: the workers get the same files
-    assert sorted(plan.shipment) == [f"pd_controller-{key}/pd_controller.fmu", f"rom_plant-{key}/rom_plant.fmu"]
-    assert plan.shipment[f"rom_plant-{key}/rom_plant.fmu"] == (cache_dir() / f"rom_plant-{key}/rom_plant.fmu").read_bytes()
+    key = {name: cache_key(name) for name in ("pd_controller", "rom_plant")}   # resolve.py's cache key
+    assert sorted(plan.shipment) == [f"{n}-{k}/{n}.fmu" for n, k in key.items()]
+    rom = f"rom_plant-{key['rom_plant']}/rom_plant.fmu"
+    assert plan.shipment[rom] == (cache_dir() / rom).read_bytes()
 
 
 @pytest.mark.parametrize("vary, culprit", [
@@ -311,3 +312,11 @@ def test_the_command_refuses_a_bad_sweep_file_before_starting_a_cluster(tmp_path
     err = capsys.readouterr().err
     assert str(path) in err and "plant.params.hub.mas" in err and "no parameter matching" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_sweep_help_imports_neither_dask_nor_the_heavy_libraries():
+    code = ("import sys\nfrom flexsat.app.cli import main\ntry:\n    main(['sweep', '--help'])\nexcept SystemExit:\n"
+            "    pass\nprint([m for m in ('dask', 'distributed', 'matplotlib', 'fmpy', 'torch', 'scipy') "
+            "if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "--scheduler" in out.stdout and out.stdout.strip().splitlines()[-1] == "[]"

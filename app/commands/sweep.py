@@ -16,8 +16,10 @@ from pathlib import Path
 from .common import ProgressBar, format_table
 
 
-def register(sub) -> None:
-    p = sub.add_parser("sweep", help="parameter / Monte Carlo sweep of a system file, on Dask")
+HELP = "parameter / Monte Carlo sweep of a system file, on Dask (local processes or a cluster)"
+
+
+def register(p) -> None:
     p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (docs/sweeps.md)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder: cases.csv, report.html")
     p.add_argument("--workers", type=int, default=None, metavar="N",

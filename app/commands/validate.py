@@ -1,19 +1,42 @@
-"""`flexsat validate [--config FILE] --out DIR`: the model-fidelity validation report (cosim/validation.py)."""
+"""`flexsat validate [--config FILE] --out DIR [--reduced] [--fresh]`: the model-fidelity validation report
+(app/validation.py). The FMUs and the controllers' designs come from the FMU cache when their sources,
+parameters and seed are unchanged (cosim/resolve.py); --fresh rebuilds them."""
 from __future__ import annotations
 
 from pathlib import Path
 
-from flexsat.app.validation import Validation
-from flexsat.app.validation_config import load_config
 from .common import format_table
 
+HELP = "hold the ROM-based design against the FE truth: report.html, metrics.json"
 
-def register(sub) -> None:
-    p = sub.add_parser("validate", help="hold the ROM-based design against the FE truth: report.html, metrics.json")
+
+def register(p) -> None:
     p.add_argument("--config", metavar="FILE", help="validation configuration (TOML); default: built in")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--reduced", action="store_true", help="shorter runs of the same checks")
+    add_cache_arguments(p)
     p.set_defaults(run=run)
+
+
+def add_cache_arguments(parser) -> None:
+    parser.add_argument("--fresh", action="store_true",
+                        help="rebuild the FMUs and the controller designs instead of reusing them from the cache")
+    parser.add_argument("--fmu-cache", metavar="DIR", default=None,
+                        help="FMU cache folder (default: $FLEXSAT_FMU_CACHE or ~/.cache/flexsat/fmus)")
+
+
+def execute(config, out: Path, args) -> int:
+    """Run the validation `config` into `out` with the cache arguments of `args`, print its summary;
+    exit code 0 when every check passed, 1 otherwise."""
+    from flexsat.app.validation import Validation
+
+    validation = Validation(config, out, fresh=args.fresh, fmu_dir=args.fmu_cache)
+    report, metrics = validation.execute()
+    note = validation.cache_note()
+    if note:
+        print(note)
+    print(summary_lines(report, metrics, out))
+    return 0 if report.passed else 1
 
 
 def headline(metrics: dict) -> str:
@@ -37,8 +60,7 @@ def summary_lines(report, metrics: dict, out: Path) -> str:
 
 
 def run(args) -> int:
+    from flexsat.app.validation_config import load_config
+
     config = load_config(args.config)
-    out = Path(args.out)
-    report, metrics = Validation(config.reduced() if args.reduced else config, out).execute()
-    print(summary_lines(report, metrics, out))
-    return 0 if report.passed else 1
+    return execute(config.reduced() if args.reduced else config, Path(args.out), args)

@@ -82,7 +82,7 @@ def case_tasks(plan: SweepPlan, cases: list[Case], keep_root: Path | None) -> li
     tasks = []
     for case in cases:
         main, twin = plan.documents(case)
-        keep = str(keep_root / f"case-{case.id:05d}") if keep_root else None
+        keep = str(Path(keep_root) / f"case-{case.id:05d}") if keep_root else None
         tasks.append(CaseTask(case, plan.systems[case.system].name, main, twin,
                               plan.shipped_references(case), keep))
     return tasks
@@ -110,23 +110,33 @@ def run_case(task: CaseTask) -> dict:
             system_file = write_documents(folder, task.main, task.twin, references)
             reference, errors = None, []
             if task.twin is not None:
-                twin = run_system(folder / TWIN_FILE, folder / "open_loop", twin=False)
-                if twin.ok:
-                    reference = twin.out_dir
+                twin, error = _run(folder / TWIN_FILE, folder / "open_loop")
+                if error:
+                    errors.append(f"open-loop twin: {error}")
                 else:
-                    errors.append(f"open-loop twin: {twin.result.message}")
-            outcome = run_system(system_file, folder, reference_dir=reference, twin=False)
-            metrics = results.flatten_metrics(outcome.summary["metrics"])
-            if not outcome.result.ok:
-                errors.insert(0, outcome.result.message)
+                    reference = twin.out_dir
+            outcome, error = _run(system_file, folder, reference)
+            if error:
+                errors.insert(0, error)
+            metrics = results.flatten_metrics(outcome.summary["metrics"]) if outcome else {}
             status, error = ("failed", "; ".join(errors)) if errors else ("ok", "")
         except Exception as exc:  # noqa: BLE001 - any error of one case is that case's result
-            error = "; ".join(m for m in (_failure_message(folder), f"{type(exc).__name__}: {exc}") if m)
+            error = f"{type(exc).__name__}: {exc}"
         finally:
             if not task.keep_dir:
                 shutil.rmtree(folder, ignore_errors=True)
         return results.record(task.case, task.system, metrics, status, error, time.perf_counter() - start,
                               worker_name())
+
+
+def _run(system_file: Path, folder: Path, reference: Path | None = None):
+    """(outcome, "") of one run_system call, (outcome, its failure) when the run failed, (None, the failure and
+    the exception) when run_system raised."""
+    try:
+        outcome = run_system(system_file, folder, reference_dir=reference, twin=False)
+    except Exception as exc:  # noqa: BLE001 - reported as the case's error
+        return None, "; ".join(m for m in (_failure_message(folder), f"{type(exc).__name__}: {exc}") if m)
+    return outcome, "" if outcome.result.ok else outcome.result.message
 
 
 def _failure_message(folder: Path) -> str:
