@@ -173,6 +173,50 @@ def test_a_case_run_alone_reproduces_its_record(tmp_path):
     assert "reduction_rms_percent" in "".join(rec["metrics"])
 
 
+# --- the results on disk ---------------------------------------------------------------------------------------
+def _records():
+    from flexsat.cosim.sweep.sampling import Case
+
+    cases = [Case(k, 0, k, 0, {"a.x:factor": 1.0 + k / 10, "scenario.seed": k}, 100 + k) for k in range(3)]
+    metrics = [{"tip.rms_m": 0.01, "tip.settling_time_s": math.inf}, {}, {"tip.rms_m": 0.03, "control.e": 2.0}]
+    status = ["ok", "failed", "ok"]
+    return [results.record(c, "pd", m, s, "" if s == "ok" else "boom, at step 3", 0.5, "w0")
+            for c, m, s in zip(cases, metrics, status)]
+
+
+def test_journal_survives_a_cut_last_line_and_the_table_lists_every_column(tmp_path):
+    journal = results.Journal(tmp_path, "f1", {"sweep_file": "s.toml"}, resume=False)
+    for rec in _records()[::-1]:
+        journal.add(rec)
+    with open(tmp_path / "cases.jsonl", "a") as f:
+        f.write('{"case": 7, "sys')                        # a write cut by an interruption
+    assert sorted(results.load_journal(tmp_path / "cases.jsonl")) == [0, 1, 2]
+    journal.write_table()
+    header, rows = results.read_table(tmp_path / "cases.csv")
+    assert header == ["case", "system", "sample", "grid_point", "seed", "a.x:factor", "scenario.seed",
+                      "control.e", "tip.rms_m", "tip.settling_time_s", "status", "error", "wall_time_s", "worker"]
+    assert [r["case"] for r in rows] == [0.0, 1.0, 2.0] and rows[0]["tip.settling_time_s"] == math.inf
+    assert math.isnan(rows[1]["tip.rms_m"]) and rows[1]["error"] == "boom, at step 3"
+    with pytest.raises(ValueError, match="another sweep"):
+        results.Journal(tmp_path, "f2", {}, resume=True)
+    with pytest.raises(ValueError, match="--resume"):
+        results.Journal(tmp_path, "f1", {}, resume=False)
+    assert sorted(results.Journal(tmp_path, "f1", {}, resume=True).records) == [0, 1, 2]
+
+
+def test_parquet_table_equals_the_csv_table(tmp_path):
+    parquet = pytest.importorskip("pyarrow.parquet")
+    records = {r["case"]: r for r in _records()}
+    results.write_table(tmp_path, records)
+    header, rows = results.read_table(tmp_path / "cases.csv")
+    table = parquet.read_table(tmp_path / "cases.parquet").to_pylist()
+    assert list(table[0]) == header
+    for row, pq_row in zip(rows, table):
+        for name in header:
+            a, b = row[name], pq_row[name]
+            assert (isinstance(a, float) and math.isnan(a) and math.isnan(b)) or a == b, name
+
+
 # --- on Dask ----------------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def two_workers():
