@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from flexsat.app import exit_codes
+
 from .common import format_table
 
 HELP = "hold the ROM-based design against the FE truth: report.html, metrics.json"
@@ -27,16 +29,17 @@ def add_cache_arguments(parser) -> None:
 
 def execute(config, out: Path, args) -> int:
     """Run the validation `config` into `out` with the cache arguments of `args`, print its summary;
-    exit code 0 when every check passed, 1 otherwise."""
+    exit code 0 when every check passed, 1 (exit_codes.CHECK_FAILED) otherwise."""
     from flexsat.app.validation import Validation
 
+    out = exit_codes.output_dir(out)
     validation = Validation(config, out, fresh=args.fresh, fmu_dir=args.fmu_cache)
     report, metrics = validation.execute()
     note = validation.cache_note()
     if note:
         print(note)
     print(summary_lines(report, metrics, out))
-    return 0 if report.passed else 1
+    return exit_codes.OK if report.passed else exit_codes.CHECK_FAILED
 
 
 def headline(metrics: dict) -> str:
@@ -62,5 +65,5 @@ def summary_lines(report, metrics: dict, out: Path) -> str:
 def run(args) -> int:
     from flexsat.app.validation_config import load_config
 
-    config = load_config(args.config)
+    config = load_config(args.config)         # the whole configuration, before the first run
     return execute(config.reduced() if args.reduced else config, Path(args.out), args)
