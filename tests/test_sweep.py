@@ -4,6 +4,7 @@ killed mid-sweep, --resume after an interruption, a case whose FMU raises. The R
 scenarios/pd_rom_impulse.toml with short stop times."""
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import re
@@ -79,16 +80,28 @@ colour = "red"
 "a.z" = { factor = { log_uniform = [0.0, 1.0] } }
 "a.w" = { values = [] }
 "a.v" = { uniform = [0.0, 1.0], truncate = [0.0, 1.0] }
+"a.t" = { normal = [1.0, 0.1], truncate = [5.0, inf] }
+"a.s" = { uniform = [0.0, 1.0], normal = [0.0, 1.0] }
 """
     with pytest.raises(SweepFileError) as err:
         parse_sweep(text, tmp_path / "s.toml")
     message = str(err.value)
-    assert str(tmp_path / "s.toml") in message
-    for culprit in ("sweep.system", "sweep.samples", "sweep.method", "'colour'", '"a.x".uniform: needs low < high',
-                    '"a.y".normal', '"a.z".factor.log_uniform: needs low > 0', '"a.w".values',
-                    '"a.v": truncate applies to a normal draw only'):
+    assert message.startswith(f"{tmp_path / 's.toml'}: 11 problems in the sweep file")
+    for culprit in ("sweep.system: expected a system file", "sweep.samples: expected an integer >= 1",
+                    "sweep.method: expected one of 'monte-carlo'", "sweep.colour: expected one of the keys",
+                    'vary."a.x".uniform: expected [low, high] with low < high, found [2.0, 1.0]',
+                    'vary."a.y".normal: expected [mean, std] with std > 0',
+                    'vary."a.z".factor.log_uniform: expected [low, high] with low > 0',
+                    'vary."a.w".values: expected a list of at least 1', 'vary."a.v".truncate',
+                    'vary."a.t".truncate: expected bounds that leave some probability', 'vary."a.s": expected exactly one'):
         assert culprit in message, culprit
-    assert len(err.value.problems) == 9
+
+
+def test_a_truncated_normal_accepts_infinite_bounds(tmp_path):
+    (tmp_path / "s.toml").write_text("")
+    spec = parse_sweep('[sweep]\nsystem = "s.toml"\n[sweep.vary]\n'
+                       '"a.x" = { factor = { normal = [1.0, 0.1], truncate = [0.0, inf] } }\n', tmp_path / "w.toml")
+    assert spec.variations[0].draw == Draw("normal", (1.0, 0.1), (0.0, math.inf)) and spec.variations[0].factor
 
 
 # --- sampling ---------------------------------------------------------------------------------------------------
@@ -287,17 +300,83 @@ def test_resume_runs_only_the_cases_an_interruption_left(tmp_path, two_workers):
     assert not full.failed
 
 
-def test_a_case_whose_fmu_raises_is_recorded_failed_and_the_others_complete(tmp_path, two_workers):
+def test_a_case_whose_fmu_raises_is_recorded_failed_and_the_others_complete(tmp_path, two_workers, c_fmu):
+    """The C test FMU (tests/cfmu, another tool's FMU: shipped to the workers by its content hash) returns
+    fmi2Error from fmi2ExitInitializationMode for a non-positive natural_frequency."""
     from flexsat.cosim.sweep.execution import run_sweep
 
-    plan = make_plan(sweep_file(tmp_path, '[sweep.vary]\n"plant.params.beams[*].youngs_modulus" = '
-                                '{ values = [69e9, -1.0, 50e9] }', samples=1))
+    fmu = c_fmu()
+    (tmp_path / "filter.toml").write_text(f"""
+[system]
+step = 0.001
+stop_time = 0.05
+[fmus.amp]
+fmu = "{fmu.name}"
+[[scenario.sources]]
+kind = "sine"
+to = "amp.u"
+amplitude = 1.0
+frequency = 50.0
+""")
+    path = tmp_path / "sweep.toml"
+    path.write_text('[sweep]\nsystem = "filter.toml"\n[sweep.vary]\n'
+                    '"amp.natural_frequency" = { values = [300.0, -1.0, 600.0] }\n')
+    plan = make_plan(path)
+    assert list(plan.shipment) == [f"file-{hashlib.sha256(fmu.read_bytes()).hexdigest()[:16]}/{fmu.name}"]
     outcome = run_sweep(plan, tmp_path / "out", two_workers)
     rows = {int(r["case"]): r for r in results.read_table(tmp_path / "out" / "cases.csv")[1]}
     assert [rows[k]["status"] for k in range(3)] == ["ok", "failed", "ok"]
-    assert "FMU 'plant'" in rows[1]["error"] and "initialisation" in rows[1]["error"]
-    assert rows[0]["error"] == "" and math.isfinite(rows[2]["tip.plant.beam1.tip_deflection.rms_m"])
+    assert "initialisation: FMU 'amp'" in rows[1]["error"] and "fmi2ExitInitializationMode" in rows[1]["error"]
+    assert rows[0]["error"] == rows[2]["error"] == "" and rows[2]["duration_s"] == pytest.approx(0.05)
     assert [r["case"] for r in outcome.failed] == [1]
+
+
+def test_a_drawn_value_the_parameter_set_rejects_fails_that_case_naming_it(tmp_path):
+    from flexsat.cosim.sweep.execution import case_tasks, run_case
+
+    plan = make_plan(sweep_file(tmp_path, '[sweep.vary]\n"plant.params.beams[*].youngs_modulus" = '
+                                '{ values = [-1.0] }', samples=1))
+    rec = run_case(case_tasks(plan, plan.cases, None)[0])
+    assert rec["status"] == "failed" and "youngs_modulus" in rec["error"] and "-1.0" in rec["error"]
+
+
+def test_open_loop_tip_rms_scales_with_the_impulse_amplitude_through_the_sweep(tmp_path, two_workers):
+    """Without a controller the tip deflection (no sensor noise on it) is proportional to the impulse amplitude
+    A up to the hub's rigid-body nonlinearity; an impulse -A gives the mirror response, so rms(A) / A is even in
+    A and its deviation d(A) = (rms(A) / A) / (rms(5) / 5) - 1 grows as A^2 - 25: d(20) / d(10) = 375 / 75 = 5."""
+    from flexsat.cosim.sweep.execution import run_sweep
+
+    short_system(tmp_path, 1.0)
+    path = tmp_path / "sweep.toml"
+    path.write_text('[sweep]\nsystem = "open_loop_impulse.toml"\n[sweep.vary]\n'
+                    '"scenario.sources[1].amplitude" = { values = [5.0, 10.0, 20.0] }\n')
+    outcome = run_sweep(make_plan(path), tmp_path / "out", two_workers)
+    rms = [outcome.records[k]["metrics"]["tip.plant.beam1.tip_deflection.rms_m"] for k in range(3)]
+    d10, d20 = (rms[1] / 10) / (rms[0] / 5) - 1, (rms[2] / 20) / (rms[0] / 5) - 1
+    assert rms[0] > 1e-4 and 0 < d10 < d20 < 1e-4
+    assert d20 / d10 == pytest.approx(5.0, rel=0.05)
+
+
+def test_worst_cases_list_failures_first_then_the_largest_metric():
+    from flexsat.app.sweep_report import default_rank_metric, worst_cases
+
+    records = {r["case"]: r for r in _records()}
+    assert default_rank_metric(["control.e", "tip.rms_m"]) == "tip.rms_m"
+    assert [r["case"] for r in worst_cases(records, "tip.rms_m", 3)] == [1, 2, 0]
+    assert [r["case"] for r in worst_cases(records, "tip.rms_m", 2)] == [1, 2]
+
+
+def test_every_case_runs_on_every_system_with_the_same_draws(tmp_path):
+    path = sweep_file(tmp_path, ISSUE_VARY, samples=2)
+    text = (tmp_path / "pd_rom_impulse.toml").read_text().replace('name = "pd-rom-impulse"', 'name = "pd-copy"')
+    (tmp_path / "pd_copy.toml").write_text(text)
+    path.write_text(path.read_text().replace('system = "pd_rom_impulse.toml"',
+                                             'system = ["pd_rom_impulse.toml", "pd_copy.toml"]'))
+    plan = make_plan(path)
+    assert len(plan.cases) == 12 and [b.name for b in plan.systems] == ["pd-rom-impulse", "pd-copy"]
+    first, second = plan.cases[:6], plan.cases[6:]
+    assert [c.values for c in first] == [c.values for c in second] and {c.system for c in second} == {1}
+    assert plan.documents(second[0])[0]["system"]["name"] == "pd-copy-case6"
 
 
 def _wait_for(path: Path, seconds: float) -> None:

@@ -26,18 +26,19 @@ FMUs: check_system resolves every FMU once (ours are built into the cache of cos
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import json
 import math
 import re
 import tomllib
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import tomli_w
 
 from flexsat.cosim.resolve import cache_dir
-from flexsat.cosim.scenarios import KINDS, source_fields
 from flexsat.cosim.system import CheckedSystem, check_system, load_system
 
 from .sampling import Case, case_table
@@ -189,7 +190,6 @@ def write_documents(folder, main: dict, twin: dict | None, references: dict | No
 def resolve_key(variation: Variation, checked: CheckedSystem) -> tuple[list[Target], list[str]]:
     """The targets of one vary key in one checked system, and the problems found (see the module doc)."""
     key, desc = variation.key, checked.description
-    continuous = not variation.draw.is_grid
     if key == "scenario.seed":
         problems = [] if variation.draw.is_grid and all(isinstance(v, int) and not isinstance(v, bool)
                                                         for v in variation.draw.args) and not variation.factor \
@@ -202,12 +202,15 @@ def resolve_key(variation: Variation, checked: CheckedSystem) -> tuple[list[Targ
         if index != "*" and not 1 <= int(index) <= n:
             return [], [f"the system has {n} [[scenario.sources]] table(s); sources are counted from 1"]
         picks = range(n) if index == "*" else [int(index) - 1]
-        targets = [Target("source", str(k), name, getattr(desc.sources[k], name)) for k in picks
-                   if name in source_fields(_kind(desc, k))]
+        fields = {k: _source_fields(desc.sources[k]) for k in picks}
+        targets = [Target("source", str(k), name, getattr(desc.sources[k], name), fields[k][name])
+                   for k in picks if name in fields[k]]
         if not targets:
-            return [], [f"no source has a field {name!r}; fields: "
-                        f"{sorted({f for k in picks for f in source_fields(_kind(desc, k))})}"]
-        return targets, _value_problems(variation, "real")
+            return [], [f"no source has a field {name!r}; fields: {sorted({f for k in picks for f in fields[k]})}"]
+        problems = []
+        for category in sorted({t.category for t in targets}):
+            problems += _value_problems(variation, category)
+        return targets, problems
     if key.startswith("scenario."):
         return [], ["scenario keys are scenario.seed and scenario.sources[N].FIELD"]
     fmu, _, pattern = key.partition(".")
@@ -250,7 +253,8 @@ def _write(data: dict, target: Target, value) -> None:
     if target.where == "seed":
         data.setdefault("scenario", {})["seed"] = int(value)
     elif target.where == "source":
-        data["scenario"]["sources"][int(target.name)][target.field] = float(value)
+        data["scenario"]["sources"][int(target.name)][target.field] = \
+            float(value) if target.category == "real" else int(value)
     else:
         value = float(value) if target.category == "real" else value
         data["fmus"][target.name].setdefault("parameters", {})[target.field] = value
@@ -260,8 +264,11 @@ def _tables(checked: CheckedSystem) -> dict:
     return tomllib.loads(checked.description.text)
 
 
-def _kind(desc, k: int) -> str:
-    return next(name for name, cls in KINDS.items() if isinstance(desc.sources[k], cls))
+def _source_fields(source) -> dict[str, str]:
+    """The fields of a source object that a sweep may set, with their category ("real" | "integer")."""
+    hints = typing.get_type_hints(type(source))
+    return {f.name: "integer" if hints[f.name] is int else "real" for f in dataclasses.fields(source)
+            if f.init and f.name != "port" and hints[f.name] in (int, float)}
 
 
 def _number(value, category: str):

@@ -22,29 +22,124 @@ value), with DRAW one of
     { values = [v1, v2, ...] }                         a grid dimension: every case table row is repeated
                                                        for every value (several lists: their product)
 
-Paths are relative to the sweep file, else to the current folder. `parse_sweep` checks the structure and the
-draws; the keys are checked against the system files in plan.py. Every problem is collected and raised together
-in one SweepFileError naming the file and the field.
+Paths are relative to the sweep file, else to the current folder. The dataclasses below are the schema
+(core/schema.py, the loader of every configuration file): `parse_sweep` reports every problem of the file at
+once (types, unknown or missing keys, ranges, draws), each with its field path, what it expects and what it
+found, in one SweepFileError naming the file. The keys are checked against the system files in plan.py.
 """
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from flexsat.core.schema import Checked, ConfigError, Length, Problem, Range, build, parse_toml, problem
 
 METHODS = ("monte-carlo", "latin-hypercube")
-SWEEP_KEYS = {"system", "samples", "seed", "method", "case_seeds", "rank_by", "worst", "vary"}
-DRAWS = {"uniform", "log_uniform", "normal", "values"}
+DRAWS = ("uniform", "log_uniform", "normal", "values")
+PAIR = Annotated[list[float], Length(2)]
 
 
-class SweepFileError(ValueError):
+class SweepFileError(ConfigError):
     """The sweep file is wrong; `problems` lists every problem found, each naming its field."""
 
-    def __init__(self, source: str, problems: list[str]):
-        self.problems = list(problems)
-        lines = "\n".join(f"  - {p}" for p in self.problems)
-        super().__init__(f"{source}: {len(self.problems)} problem(s) in the sweep file:\n{lines}")
+    what = "sweep file"
+
+
+class _Section(Checked):
+    error = SweepFileError
+    source = "<sweep>"
+
+
+@dataclass
+class DrawTable(_Section):
+    """One draw: exactly one of the keys below (truncate only with normal)."""
+    uniform: PAIR | None = None
+    log_uniform: PAIR | None = None
+    normal: PAIR | None = None                               # [mean, std]
+    truncate: Annotated[list[Any], Length(2)] | None = None  # [low, high] of a normal; -inf / inf allowed
+    values: Annotated[list[Any], Length(minimum=1)] | None = None
+
+    def kinds(self) -> list[str]:
+        return [k for k in DRAWS if getattr(self, k) is not None]
+
+    def rules(self):
+        kinds = self.kinds()
+        if len(kinds) != 1:
+            yield Problem("", f"exactly one of {', '.join(DRAWS)}", f"{kinds or 'none'}")
+            return
+        kind, args = kinds[0], getattr(self, kinds[0])
+        if self.truncate is not None and kind != "normal":
+            yield Problem("truncate", "truncate with a normal draw only", f"a {kind} draw")
+        if kind == "values":
+            if len({type(a) for a in args}) != 1 or not all(isinstance(a, (int, float, bool, str)) for a in args):
+                yield problem("values", "a list of numbers, integers, booleans or strings, all of one type", args)
+        elif kind in ("uniform", "log_uniform") and not args[0] < args[1]:
+            yield problem(kind, "[low, high] with low < high", args)
+        elif kind == "log_uniform" and args[0] <= 0:
+            yield problem(kind, "[low, high] with low > 0", args)
+        elif kind == "normal":
+            if args[1] <= 0:
+                yield problem(kind, "[mean, std] with std > 0", args)
+            elif self.truncate is not None:
+                yield from _truncation_problems(args, self.truncate)
+
+    def draw(self) -> "Draw":
+        kind = self.kinds()[0]
+        args = tuple(getattr(self, kind))
+        truncate = tuple(float(t) for t in self.truncate) if self.truncate else (-math.inf, math.inf)
+        return Draw(kind, args if kind == "values" else tuple(map(float, args)), truncate)
+
+
+def _truncation_problems(normal: list[float], truncate: list) -> list[Problem]:
+    if not all(isinstance(t, (int, float)) and not isinstance(t, bool) and not math.isnan(t) for t in truncate) \
+            or not truncate[0] < truncate[1]:
+        return [problem("truncate", "[low, high] with low < high (-inf, inf allowed)", truncate)]
+    mean, std = normal
+    if truncate[0] >= mean + 8 * std or truncate[1] <= mean - 8 * std:
+        return [problem("truncate", f"bounds that leave some probability to normal {normal}", truncate)]
+    return []
+
+
+@dataclass
+class VaryEntry(DrawTable):
+    """A draw (the value) or { factor = DRAW } (the draw multiplies the nominal value)."""
+    factor: DrawTable | None = None
+
+    def rules(self):
+        if self.factor is None:
+            yield from super().rules()
+        elif self.kinds() or self.truncate is not None:
+            yield Problem("", "{ factor = DRAW } and nothing besides", f"also {self.kinds() or ['truncate']}")
+
+
+@dataclass
+class SweepSection(_Section):
+    system: Any                                              # a file or a list of files
+    vary: dict[str, VaryEntry]
+    samples: Annotated[int, Range(1)] = 1
+    seed: Annotated[int, Range(0)] = 0
+    method: Literal["monte-carlo", "latin-hypercube"] = "monte-carlo"
+    case_seeds: list[str] = field(default_factory=list)
+    rank_by: str | None = None
+    worst: Annotated[int, Range(0)] = 10
+
+    def rules(self):
+        names = [self.system] if isinstance(self.system, str) else self.system
+        if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+            yield problem("system", "a system file or a list of them", self.system)
+        if not self.vary:
+            yield Problem("vary", 'something to vary, e.g. "scenario.sources[1].amplitude" = '
+                                  "{ values = [5.0, 10.0] }", "nothing")
+        for k, name in enumerate(self.case_seeds):
+            if "." not in name:
+                yield problem(f"case_seeds[{k}]", 'an FMU parameter as "fmu.parameter"', name)
+
+
+@dataclass
+class SweepFile(_Section):
+    sweep: SweepSection
 
 
 @dataclass(frozen=True)
@@ -89,138 +184,45 @@ def load_sweep(path) -> SweepSpec:
     path = Path(path)
     try:
         text = path.read_text()
-    except OSError as exc:
-        raise SweepFileError(str(path), [f"cannot read the file: {exc.strerror}"]) from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise SweepFileError(path, [Problem("", f"cannot read the sweep file: {reason}")]) from None
     return parse_sweep(text, path)
 
 
-def parse_sweep(text: str, path: Path | None = None) -> SweepSpec:
-    where = str(path) if path else "<sweep>"
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepFileError(where, [f"not valid TOML: {exc}"]) from exc
-    problems: list[str] = []
-    for key in sorted(set(data) - {"sweep"}):
-        problems.append(f"unknown section [{key}]; the file has one section, [sweep]")
-    sweep = data.get("sweep")
-    if not isinstance(sweep, dict):
-        raise SweepFileError(where, problems + ["[sweep]: missing (a table with system, samples, seed, vary)"])
-    for key in sorted(set(sweep) - SWEEP_KEYS):
-        problems.append(f"sweep: unknown key {key!r}; allowed: {sorted(SWEEP_KEYS)}")
-
-    systems = _systems(sweep.get("system"), path, problems)
-    samples = _integer(sweep, "samples", 1, 1, problems)
-    seed = _integer(sweep, "seed", 0, 0, problems)
-    worst = _integer(sweep, "worst", 10, 0, problems)
-    method = sweep.get("method", "monte-carlo")
-    if method not in METHODS:
-        problems.append(f"sweep.method: {method!r} is unknown; use one of {list(METHODS)}")
-    case_seeds = sweep.get("case_seeds", [])
-    if not (isinstance(case_seeds, list) and all(isinstance(s, str) and "." in s for s in case_seeds)):
-        problems.append(f"sweep.case_seeds: must be a list of \"fmu.parameter\" names, got {case_seeds!r}")
-        case_seeds = []
-    rank_by = sweep.get("rank_by")
-    if rank_by is not None and not isinstance(rank_by, str):
-        problems.append(f"sweep.rank_by: must be a metric column name, got {rank_by!r}")
-        rank_by = None
-
-    variations = []
-    vary = sweep.get("vary", {})
-    if not isinstance(vary, dict):
-        problems.append("sweep.vary: must be a table of \"key\" = { ... } entries")
-        vary = {}
-    for key, entry in vary.items():
-        variation = _variation(key, entry, problems)
-        if variation is not None:
-            variations.append(variation)
-    if not vary:
-        problems.append("sweep.vary: nothing varies; add entries such as "
-                        "\"scenario.sources[1].amplitude\" = { values = [5.0, 10.0] }")
-    if problems:
-        raise SweepFileError(where, problems)
-    return SweepSpec(path=path, text=text, systems=systems, samples=samples, seed=seed, method=method,
-                     variations=variations, case_seeds=case_seeds, rank_by=rank_by, worst=worst)
-
-
-def _systems(raw, path: Path | None, problems: list) -> list[Path]:
-    names = [raw] if isinstance(raw, str) else raw
-    if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
-        problems.append(f"sweep.system: must be a system file or a list of them, got {raw!r}")
-        return []
-    found = []
-    for name in names:
+def _system_files(raw, path: Path | None, problems: list[Problem]) -> list[Path]:
+    """The system files named by sweep.system (a name or a list), relative to the sweep file or the cwd."""
+    names = [raw] if isinstance(raw, str) else raw if isinstance(raw, list) else []
+    systems = []
+    for k, name in enumerate(names):
+        if not isinstance(name, str):
+            continue                         # the schema's rules name it
         candidates = ([path.parent / name] if path else []) + [Path.cwd() / name]
         hit = next((c for c in candidates if c.is_file()), None)
         if hit is None:
-            problems.append(f"sweep.system: no file {name!r} relative to the sweep file or the current folder")
+            at = "sweep.system" + (f"[{k}]" if isinstance(raw, list) else "")
+            problems.append(problem(at, "a system file relative to the sweep file or the current folder", name,
+                                    f"no file {name!r}"))
         else:
-            found.append(hit.resolve())
-    return found
+            systems.append(hit.resolve())
+    return systems
 
 
-def _integer(table: dict, key: str, default: int, minimum: int, problems: list) -> int:
-    value = table.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        problems.append(f"sweep.{key}: must be an integer >= {minimum}, got {value!r}")
-        return default
-    return value
-
-
-def _number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
-
-
-def _variation(key: str, entry, problems: list) -> Variation | None:
-    where = f"sweep.vary.\"{key}\""
-    if not isinstance(entry, dict):
-        problems.append(f"{where}: must be a table such as {{ factor = {{ uniform = [0.8, 1.2] }} }}")
-        return None
-    factor = "factor" in entry
-    if factor:
-        if set(entry) != {"factor"} or not isinstance(entry["factor"], dict):
-            problems.append(f"{where}: {{ factor = DRAW }} takes nothing besides the draw table, got {entry!r}")
-            return None
-        entry = entry["factor"]
-    draw = _draw(where + (".factor" if factor else ""), entry, problems)
-    return Variation(key, draw, factor) if draw is not None else None
-
-
-def _draw(where: str, entry: dict, problems: list) -> Draw | None:
-    kinds = sorted(set(entry) & DRAWS)
-    extra = sorted(set(entry) - DRAWS - {"truncate"})
-    if len(kinds) != 1 or extra:
-        problems.append(f"{where}: needs exactly one of {sorted(DRAWS)} (plus truncate for normal), got {entry!r}")
-        return None
-    kind = kinds[0]
-    args = entry[kind]
-    if kind == "values":
-        if not isinstance(args, list) or not args or len({type(a) for a in args}) != 1 \
-                or not all(isinstance(a, (int, float, bool, str)) for a in args):
-            problems.append(f"{where}.values: must be a non-empty list of values of one type, got {args!r}")
-            return None
-        if "truncate" in entry:
-            problems.append(f"{where}: truncate applies to a normal draw only")
-        return Draw(kind, tuple(args))
-    if not (isinstance(args, list) and len(args) == 2 and all(_number(a) and math.isfinite(a) for a in args)):
-        problems.append(f"{where}.{kind}: must be two finite numbers, got {args!r}")
-        return None
-    a, b = map(float, args)
-    truncate = (-math.inf, math.inf)
-    if kind in ("uniform", "log_uniform") and not a < b:
-        problems.append(f"{where}.{kind}: needs low < high, got {args!r}")
-    if kind == "log_uniform" and a <= 0:
-        problems.append(f"{where}.log_uniform: needs low > 0, got {args!r}")
-    if kind == "normal":
-        if b <= 0:
-            problems.append(f"{where}.normal: needs [mean, std] with std > 0, got {args!r}")
-        raw = entry.get("truncate", [-math.inf, math.inf])
-        if not (isinstance(raw, list) and len(raw) == 2 and all(_number(t) for t in raw) and raw[0] < raw[1]):
-            problems.append(f"{where}.truncate: must be [low, high] with low < high (inf allowed), got {raw!r}")
-        else:
-            truncate = (float(raw[0]), float(raw[1]))
-            if b > 0 and (truncate[0] >= a + 8 * b or truncate[1] <= a - 8 * b):
-                problems.append(f"{where}.truncate: {raw!r} leaves no probability of normal {args!r}")
-    elif "truncate" in entry:
-        problems.append(f"{where}: truncate applies to a normal draw only")
-    return Draw(kind, (a, b), truncate)
+def parse_sweep(text: str, path: Path | None = None) -> SweepSpec:
+    """The sweep of TOML `text` (read from `path`); every problem in one SweepFileError naming the file."""
+    where = str(path) if path else "<sweep>"
+    data = parse_toml(text, where, SweepFileError)
+    problems: list[Problem] = []
+    try:
+        spec = build(SweepFile, data, where).sweep
+    except SweepFileError as exc:
+        problems, spec = list(exc.items), None
+    raw = data.get("sweep", {}).get("system") if isinstance(data.get("sweep"), dict) else None
+    systems = _system_files(raw, path, problems)
+    if problems:
+        raise SweepFileError(where, problems)
+    variations = [Variation(key, (entry.factor or entry).draw(), entry.factor is not None)
+                  for key, entry in spec.vary.items()]
+    return SweepSpec(path=path, text=text, systems=systems, samples=spec.samples, seed=spec.seed,
+                     method=spec.method, variations=variations, case_seeds=spec.case_seeds, rank_by=spec.rank_by,
+                     worst=spec.worst)
