@@ -443,3 +443,16 @@ def test_sweep_help_imports_neither_dask_nor_the_heavy_libraries():
             "if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "--scheduler" in out.stdout and out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_the_command_refuses_the_folder_of_another_sweep_before_starting_a_cluster(tmp_path, capsys):
+    from flexsat.app.cli import main
+
+    path = sweep_file(tmp_path, ISSUE_VARY)
+    out = tmp_path / "out"
+    results.Journal(out, "another-fingerprint", {"sweep_file": "other.toml"}, resume=False)
+    (out / "cases.jsonl").write_text('{"case": 0}\n')
+    assert main(["sweep", str(path), "--out", str(out), "--resume"]) == 2
+    assert "holds another sweep (other.toml" in capsys.readouterr().err
+    assert main(["sweep", str(path), "--out", str(out)]) == 2
+    assert "pass --resume" in capsys.readouterr().err

@@ -3,8 +3,9 @@
 Checks the sweep file and its system files before anything runs (exit 2 with every problem listed), builds the
 FMUs once, runs the cases on a LocalCluster of `--workers` processes or on the cluster of `--scheduler`, with a
 progress bar (cases done, failed, time left), writes DIR/cases.csv (and cases.parquet with pyarrow) as cases
-finish, then DIR/report.html, and prints a summary. Exit 0 when every case ran, 1 when a case failed (its
-error is in cases.csv), 2 on bad input, 130 on an interrupt (the finished cases stay on disk: --resume).
+finish, then DIR/report.html, and prints a summary. Exit code (app/exit_codes.py) 0 when every case ran, 3 when
+a case failed (its error is in cases.csv; the others ran), 2 on bad input (the sweep file, a system file, the
+options, an --out folder of another sweep), 130 on an interrupt (the finished cases stay on disk: --resume).
 Dask is imported here only, when the command runs.
 """
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
+
+from flexsat.app import exit_codes
 
 from .common import ProgressBar, format_table
 
@@ -40,13 +43,19 @@ def _duration(seconds: float | None) -> str:
 
 
 def run(args) -> int:
+    from flexsat.app.sweep_report import write_report
     from flexsat.cosim.sweep.execution import connect, run_sweep
     from flexsat.cosim.sweep.plan import make_plan
-    from flexsat.app.sweep_report import write_report
+    from flexsat.cosim.sweep.results import SweepFolderError, check_folder
 
     if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers: must be at least 1, got {args.workers}")
+        raise exit_codes.UsageError(f"--workers {args.workers}: must be at least 1")
+    out = exit_codes.output_dir(args.out)
     plan = make_plan(args.sweep)
+    try:
+        check_folder(out, plan.fingerprint, args.resume)     # before a cluster starts
+    except SweepFolderError as exc:
+        raise exit_codes.UsageError(f"--out {exc}") from None
     where = args.scheduler or f"a local cluster of {args.workers or 'one process per core'} worker(s)"
     print(f"{args.sweep}: {len(plan.cases)} cases on {len(plan.systems)} system(s), on {where}")
     bar = ProgressBar(f"flexsat sweep {Path(args.sweep).name}")
@@ -65,7 +74,7 @@ def run(args) -> int:
     for rec in sorted(outcome.failed, key=lambda r: r["case"])[:10]:
         print(f"failed: case {rec['case']}: {rec['error']}", file=sys.stderr)
     print(f"results: {outcome.table}, {report}")
-    return 1 if outcome.failed else 0
+    return exit_codes.INCOMPLETE if outcome.failed else exit_codes.OK
 
 
 def summary_rows(records: dict) -> list[list]:

@@ -55,17 +55,7 @@ class Journal:
         self.folder.mkdir(parents=True, exist_ok=True)
         self.path = self.folder / JOURNAL
         ident_path = self.folder / IDENTITY
-        if ident_path.is_file():
-            old = json.loads(ident_path.read_text())
-            if resume and old.get("fingerprint") != fingerprint:
-                raise ValueError(f"{self.folder}: holds another sweep ({old.get('sweep_file')}, "
-                                 f"fingerprint {old.get('fingerprint')}, this one {fingerprint}); the sweep file, "
-                                 "a system file or the FMUs changed, so its results cannot be resumed")
-            if not resume and self.path.is_file() and self.path.stat().st_size:
-                raise ValueError(f"{self.folder}: holds the results of a sweep already; pass --resume to run "
-                                 "only its missing cases, or choose another --out")
-        elif resume and self.path.is_file():
-            raise ValueError(f"{self.folder}: has {JOURNAL} but no {IDENTITY}; not a sweep folder to resume")
+        check_folder(self.folder, fingerprint, resume)
         self.records = load_journal(self.path) if resume else {}
         if not resume:
             self.path.write_text("")
@@ -84,6 +74,27 @@ class Journal:
     def write_table(self) -> Path:
         self._last_table = time.monotonic()
         return write_table(self.folder, self.records)
+
+
+class SweepFolderError(ValueError):
+    """The output folder does not fit the sweep: it holds another sweep, or results without --resume."""
+
+
+def check_folder(folder, fingerprint: str, resume: bool) -> None:
+    """SweepFolderError unless `folder` can take this sweep: new or empty, or (resume) a folder of this sweep."""
+    folder = Path(folder)
+    ident_path, journal = folder / IDENTITY, folder / JOURNAL
+    if ident_path.is_file():
+        old = json.loads(ident_path.read_text())
+        if resume and old.get("fingerprint") != fingerprint:
+            raise SweepFolderError(f"{folder}: holds another sweep ({old.get('sweep_file')}, fingerprint "
+                                   f"{old.get('fingerprint')}, this one {fingerprint}); the sweep file, a system "
+                                   "file or the FMUs changed, so its results cannot be resumed")
+        if not resume and journal.is_file() and journal.stat().st_size:
+            raise SweepFolderError(f"{folder}: holds the results of a sweep already; pass --resume to run only "
+                                   "its missing cases, or choose another --out")
+    elif resume and journal.is_file():
+        raise SweepFolderError(f"{folder}: has {JOURNAL} but no {IDENTITY}; not a sweep folder to resume")
 
 
 def load_journal(path) -> dict[int, dict]:
