@@ -50,8 +50,8 @@ def run(args) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise exit_codes.UsageError(f"--workers {args.workers}: must be at least 1")
-    out = exit_codes.output_dir(args.out)
     plan = make_plan(args.sweep)
+    out = exit_codes.output_dir(args.out)
     try:
         check_folder(out, plan.fingerprint, args.resume)     # before a cluster starts
     except SweepFolderError as exc:
