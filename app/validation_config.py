@@ -23,6 +23,14 @@ naming the file:
     random = [0.1, 1.0]              # [N] standard deviation, band-limited to 5 Hz
     [tolerances]
     ...                              # see `Tolerances`
+    [truth_perturbation]             # the model-uncertainty case (a table given here replaces these defaults)
+    youngs_modulus = 0.8             # x E of every beam        (the ROM and every controller stay nominal)
+    density = 1.0                    # x rho of every beam
+    hub_inertia = 0.8                # x the hub's inertia tensor
+    d31 = 0.9                        # x d31 of every patch
+    damping = 1.0                    # x the damping ratio of every beam
+    [rom_perturbation]               # the same factors on the ROM (and the controllers designed on it), all 1 by
+    d31 = 1.05                       # default: a deliberately wrong ROM, e.g. a 5 % PZT gain error
 """
 from __future__ import annotations
 
@@ -60,13 +68,40 @@ Percent = Annotated[float, POSITIVE]
 
 @dataclass
 class Tolerances(_Config):
-    rom_clamped_frequency_error_percent: Percent = 0.05    # ROM vs Euler-Bernoulli (modes kept)
-    truth_clamped_frequency_error_percent: Percent = 0.1   # truth vs Euler-Bernoulli, first three modes
-    free_frequency_gap_percent: Percent = 1.0             # ROM vs truth, free-floating hub, first four modes
-    open_loop_tip_nrmse_small: Positive = 0.1             # ROM vs truth tip deflection at small amplitude
-    closed_loop_rms_gap_percent: Percent = 10.0           # |RMS tip (truth) / RMS tip (ROM) - 1| per controller
-    closed_loop_min_reduction_percent: Annotated[float, Range(0.0, 100.0)] = 10.0   # RMS tip reduction vs
-                                                          # open loop, on the truth plant
+    """Defaults from the study of docs/validation.md (each check failed by a named perturbation)."""
+    rom_clamped_frequency_error_percent: Percent = 0.05    # ROM vs Euler-Bernoulli, bare beams (modes kept)
+    truth_clamped_frequency_error_percent: Percent = 0.1   # truth vs Euler-Bernoulli, bare beams
+    clamped_frequency_gap_percent: Percent = 0.2          # ROM vs truth with patches, clamped beams, kept modes
+    free_frequency_gap_percent: Percent = 0.2             # ROM vs truth with patches, free-floating hub, kept modes
+    open_loop_tip_nrmse_small: Positive = 0.03            # ROM vs truth tip deflection at small amplitude
+    pzt_static_gap_percent: Percent = 1.0                 # ROM vs truth static tip per volt, each patch of beam 1
+    closed_loop_rms_gap_percent: Percent = 12.0           # |RMS tip (truth) / RMS tip (ROM) - 1| per controller
+    closed_loop_min_reduction_percent: Annotated[float, Range(0.0, 100.0)] = 15.0   # RMS tip reduction vs
+                                                          # open loop, on both truth plants
+
+
+@dataclass
+class ParameterFactors(_Config):
+    """Factors on a parameter set: `truth_perturbation` (the model-uncertainty case, the paper's Figs. 7-8: the
+    designs run on a plant that differs from their model) and `rom_perturbation` (a deliberately wrong ROM)."""
+    youngs_modulus: Positive = 1.0
+    density: Positive = 1.0
+    hub_inertia: Positive = 1.0
+    d31: Positive = 1.0
+    damping: Positive = 1.0
+
+    def apply(self, params: parameters.SatelliteParams) -> parameters.SatelliteParams:
+        """The perturbed parameter set (a copy; `params` is unchanged)."""
+        beams = [dataclasses.replace(
+            b, youngs_modulus=b.youngs_modulus * self.youngs_modulus, density=b.density * self.density,
+            damping_ratio=b.damping_ratio * self.damping,
+            patches=[dataclasses.replace(p, d31=p.d31 * self.d31) for p in b.patches]) for b in params.beams]
+        hub = dataclasses.replace(params.hub, inertia=[[self.hub_inertia * v for v in row] for row in params.hub.inertia])
+        return params.replace(beams=beams, hub=hub)
+
+    def describe(self) -> str:
+        return ", ".join(f"{name} x {getattr(self, name):g}" for name in
+                         ("youngs_modulus", "density", "hub_inertia", "d31", "damping") if getattr(self, name) != 1.0)
 
 
 @dataclass
@@ -87,6 +122,10 @@ class ValidationConfig(_Config):
     settling_fraction: Annotated[float, Range(0.0, 1.0, open_low=True)] = 0.1   # settling band: this fraction
                                                           # of the open-loop peak tip deflection
     tolerances: Tolerances = field(default_factory=Tolerances)
+    # The perturbed truth: a 20 % softer beam, 20 % less hub inertia and 10 % less piezoelectric coupling.
+    truth_perturbation: ParameterFactors = field(
+        default_factory=lambda: ParameterFactors(youngs_modulus=0.8, hub_inertia=0.8, d31=0.9))
+    rom_perturbation: ParameterFactors = field(default_factory=ParameterFactors)
 
     def rules(self):
         if not self.amplitudes:
