@@ -280,7 +280,10 @@ def validate(p: SatelliteParams) -> None:
 
 
 # --- TOML ----------------------------------------------------------------------------------------------------
-_Radius = Annotated[float, NON_NEGATIVE]
+# No appendage mount lies kilometres from the hub centre; beyond that the beams' m r^2 swamps the hub inertia
+# and the coupled mass matrix is singular to double precision (a radius of 1e8 m failed the eigen-analysis).
+MAX_ROOT_DISTANCE = 1.0e3             # [m]
+_Radius = Annotated[float, Range(0.0, MAX_ROOT_DISTANCE)]
 
 
 def from_dict(data: dict, source: str | Path = "<parameters>") -> SatelliteParams:

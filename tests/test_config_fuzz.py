@@ -25,8 +25,11 @@ SYSTEM_FILES = sorted((ROOT / "scenarios").glob("*.toml"))
 
 
 def fuzz(n: int):
-    """n mutations per run, no deadline (the machine is shared), nothing written to .hypothesis/."""
-    return settings(max_examples=n, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+    """n mutations per run, no deadline (the machine is shared), nothing written to .hypothesis/; derandomized,
+    so that every CI run draws the same mutations and a failure reproduces (widen the search locally with
+    `--hypothesis-seed` and derandomize off)."""
+    return settings(max_examples=n, deadline=None, database=None, derandomize=True,
+                    suppress_health_check=list(HealthCheck))
 
 
 def _drop_none(x):
