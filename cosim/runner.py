@@ -177,7 +177,7 @@ def _headline(names: list[str], tips: np.ndarray, reference: dict | None) -> dic
 
 def _limits(checked: CheckedSystem, commands: list[str], configured) -> tuple[np.ndarray, np.ndarray]:
     """Command bounds: [metrics] command_limits, else each variable's min/max, else the parameter set's PZT
-    voltage bounds (plant.params.PatchParams defaults)."""
+    voltage bounds (flexsat.core.params.PatchParams defaults)."""
     if configured is not None:
         return np.full(len(commands), float(configured[0])), np.full(len(commands), float(configured[1]))
     default = PatchParams(start=0.0, end=0.1)

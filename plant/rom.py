@@ -29,7 +29,7 @@ State x = [r (3), q (4), W (n_q), v (3), omega (3), dW/dt (n_q), h_w (3)], with 
 q the attitude quaternion (scalar first, body -> inertial), v the hub velocity [m/s] and omega the body rate
 [rad/s] in body components. Inputs u = [V (n_pzt) [V], tau_w (3) [N m]]; disturbances d = [point forces [N] per
 beam and station, distributed-load amplitudes p_i [N/m] per beam (load p_i s_i(y), s_i from BeamParams.load_shape),
-hub torque (3) [N m]], in the order of plant/ports.py.
+hub torque (3) [N m]], in the order of core/ports.py.
 
 The mode shapes are those of the stepped beam (plant/modes.beam_modes: the composite section over every patch,
 finite-element eigen-analysis); integrals over the beams are Gauss-Legendre sums per element of that mesh with
@@ -231,7 +231,7 @@ class CoupledROM(DesignModel):
         self._Fu = np.zeros((nn, self.n_u))
         self._Fu[6:, :self.n_pzt] = self.pzt_modal_force
         self._Fu[3:6, self.n_pzt:] = np.eye(3)
-        # Disturbance vector positions (plant/ports.py order: per beam its point forces, then its distributed load):
+        # Disturbance vector positions (core/ports.py order: per beam its point forces, then its distributed load):
         # force_ports[k] is the index in d of the k-th point force, load_ports[i] that of beam i's distributed load.
         self.force_ports, self.load_ports = [], []
         for b in params.beams:

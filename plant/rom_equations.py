@@ -28,7 +28,7 @@ inertia terms of Kane's equations, plant/rom.py). The equations of motion:
 
 solved for dnu/dt by block elimination (`accelerations`: only the hub block of M depends on W),
 
-and the noise-free outputs y = [S W + D_r V_held, q, omega, T_tip W + D_t V_held, W] (plant/ports.py order).
+and the noise-free outputs y = [S W + D_r V_held, q, omega, T_tip W + D_t V_held, W] (core/ports.py order).
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The ROM as a steppable plant block (plant/block.py): ports in, noisy measurements out."""
+"""The ROM as a steppable plant block (core/block.py): ports in, noisy measurements out."""
 from __future__ import annotations
 
 import math
@@ -40,7 +40,7 @@ class MeasurementModel:
 
 
 class ROMPlant(Block):
-    """Coupled ROM plant with the ports of plant/ports.py.
+    """Coupled ROM plant with the ports of core/ports.py.
 
     PZT sensors read S W + D_r V (CoupledROM.sensor_voltages) and the tips T W + D_t V (CoupledROM.tip_deflections)
     with V the voltages held over the last step: the truncated modes' quasi-static response, as the truth plant

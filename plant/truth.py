@@ -1,4 +1,4 @@
-"""The Exudyn truth plant: a steppable Block (plant/block.py) with the ports of the ROM plant.
+"""The Exudyn truth plant: a steppable Block (core/block.py) with the ports of the ROM plant.
 
 Models (`configuration`): "planar" (default), plant/truth_build.py: ANCF cable beams on a 2D rigid hub;
 "3d", plant/truth_build3d.py: geometrically exact beams on a 3D rigid hub with the full inertia tensor and

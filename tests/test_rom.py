@@ -212,7 +212,7 @@ def stepped_uniform_load(beam):
     ("beam2.force1", stepped_tip_force), ("beam2.distributed_load", stepped_uniform_load),
 ])
 def test_external_loads_reach_their_beam_with_the_cantilever_static_deflection(port, closed_form, bare):
-    """Each disturbance port loads its own beam (port order of plant/ports.py) and, on the clamped modes,
+    """Each disturbance port loads its own beam (port order of core/ports.py) and, on the clamped modes,
     gives the closed-form static tip deflection of the stepped cantilever (patches in) and of the bare one
     (P L^3 / 3 EI, q L^4 / 8 EI)."""
     from flexsat.core import ports
