@@ -105,7 +105,7 @@ def test_hub_radius_places_the_default_beams_and_is_one_source_of_truth(tmp_path
     from flexsat.plant.rom import CoupledROM
     f_far, f_near = CoupledROM(far).natural_frequencies()[:4], CoupledROM(near).natural_frequencies()[:4]
     assert np.max(f_far / f_near) > 1.05            # the rotation-coupled mode stiffens with the radius
-    with pytest.raises(P.ParameterError, match=r"hub\.radius: expected a finite number >= 0, found inf"):
+    with pytest.raises(P.ParameterError, match=r"hub\.radius: expected a finite number in \[0, 1000\], found inf"):
         P.from_dict({"hub": {"radius": float("inf")}}, "sat.toml")
     full = P.default_params().to_dict()
     full["hub"]["radius"] = 1.0
