@@ -175,13 +175,14 @@ def trained_long():
 @pytest.mark.validation
 def test_training_on_long_record_free_runs(trained_long):
     """200 s disturbance-free record (default configuration: lags 2/3, 10 ReLU): free-run NRMSE < 0.45 on root
-    and mid sensors (measured 0.29 / 0.28 root, 0.17 / 0.18 mid, 0.005 tip). Reduced (100 s record): root
-    < 0.8, mid < 0.4 (measured 0.46 / 0.53 root, 0.22 / 0.23 mid, 0.009 tip)."""
+    and mid sensors (measured 0.29 / 0.28 root, 0.17 / 0.18 mid, 0.005 tip on the bare-beam ROM). Reduced (100 s
+    record): root < 0.9, mid < 0.45 (measured on the stepped-beam ROM, patches in the structure: 0.75 / 0.80 root,
+    0.37 / 0.39 mid, 0.012 / 0.014 tip; 0.46 / 0.53 root and 0.22 / 0.23 mid on the bare-beam ROM)."""
     model, (_, _, te) = trained_long
     free = np.array(model.evaluate(te)["free_run_nrmse"])
     print("free-run NRMSE", free.round(3))
     if REDUCED:
-        assert np.all(free[[1, 4]] < 0.4) and np.all(free[[0, 3]] < 0.8), free
+        assert np.all(free[[1, 4]] < 0.45) and np.all(free[[0, 3]] < 0.9), free
     else:
         assert np.all(free[[0, 1, 3, 4]] < 0.45), free
 

@@ -166,7 +166,7 @@ def test_each_check_fails_under_its_perturbation(tmp_path, case):
     if "parameters" in changes:
         save(changes.pop("parameters").apply(default_params()), tmp_path / "params.toml")
         changes["params"] = str(tmp_path / "params.toml")
-    _, report, _ = Validation(ValidationConfig(**SHORT, **changes), tmp_path / "out").execute()
+    report, _ = Validation(ValidationConfig(**SHORT, **changes), tmp_path / "out").execute()
     failed = {c.name for c in report.checks if not c.passed}
     assert failed == expected, (failed, [(c.name, c.value) for c in report.checks])
 
