@@ -121,6 +121,7 @@ class DaqpQP:
         self._cold = np.zeros(n, dtype=np.int32)
         self.settings = dict(primal_tol=tolerance, iter_limit=1000)
         self._model = None
+        self._setup_arrays = self._update_arrays = ()
 
     def _working_set(self, warm) -> np.ndarray:
         if warm is None or len(warm) != len(self._cold):
@@ -128,17 +129,21 @@ class DaqpQP:
         return np.where(warm > 0, ACTIVE, np.where(warm < 0, ACTIVE | LOWER, 0)).astype(np.int32)
 
     def solve(self, H, f, warm: np.ndarray | None = None) -> QPResult:
+        H = np.ascontiguousarray(H, dtype=float)
         f = np.ascontiguousarray(f, dtype=float)
-        sense = self._working_set(warm)
+        sense = self._working_set(warm).copy()              # DAQP writes its working set into `sense`
         t0 = time.perf_counter()
         if self._model is None:
             self._model = self._daqp.Model()
-            flag = self._model.setup(np.ascontiguousarray(H), f, self._A, self.ub, self.lb, sense)[0]
+            # The workspace points into the arrays it is set up with: they live as long as the model.
+            self._setup_arrays = (H, f, sense)
+            flag = self._model.setup(H, f, self._A, self.ub, self.lb, sense)[0]
             self._model.settings = self._model.settings | self.settings
         else:
             # H every time: an update of f alone keeps DAQP's factorisation of the previous working set, so the
             # result would depend on the solves before it (a rollback then differs by ~1e-13, measured).
-            flag = self._model.update(H=np.ascontiguousarray(H), f=f, sense=sense)
+            self._update_arrays = (H, f, sense)             # alive until the next update replaces them
+            flag = self._model.update(H=H, f=f, sense=sense)
         if flag < 0:                                        # e.g. H not positive definite: start afresh next time
             self._model = None
             return QPResult(np.full(len(f), np.nan), False, time.perf_counter() - t0, message=f"setup exitflag {flag}")
