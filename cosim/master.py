@@ -21,8 +21,9 @@ completed the step (FMI 3, lastSuccessfulTime = t + h), the other FMUs complete 
 t + h with that row; otherwise the run ends at the last recorded row. `RunResult.ended_by` names the FMU, the
 time and the reason.
 
-Initialisation: FMUs are instantiated, given their start values, and initialised one by one in `sequence`,
-each with inputs from the outputs known so far (start values, else 0). An error status from a get call then
+Initialisation: FMUs are instantiated, given their start values, and initialised one by one in `sequence`
+(except that FMUs no connection feeds exit initialisation first, so that a source's initial output reaches
+the FMUs it drives), each with inputs from the outputs known so far (start values, else 0). An error status from a get call then
 stops the run at initialisation naming the FMU and the call; outputs an FMU cannot give before its first step
 (a discard, or a non-finite value) take their start value, else 0, and a note says so.
 
@@ -308,12 +309,18 @@ class Master:
             self._call(name, "entering initialisation", lambda: slave.enter_initialization(d.start_time,
                                                                                             d.stop_time))
         self._apply_sources(d.start_time)
-        for name in self.sequence:
+        for name in self._initialization_order():
             slave = self.slaves[name]
             self._gather_inputs(name)
             self._call(name, "setting inputs", lambda: slave.set_inputs(self.inp, self.inp_int))
             self._call(name, "exiting initialisation", slave.exit_initialization)
             self._initial_outputs(name, slave)
+
+    def _initialization_order(self) -> list[str]:
+        """The order in which FMUs exit initialisation: those that no connection feeds (sources, e.g. the
+        disturbance source FMUs of an exported system) first, then the others, each group in `sequence`."""
+        fed = {b.fmu for _, b in self.system.connections}
+        return [n for n in self.sequence if n not in fed] + [n for n in self.sequence if n in fed]
 
     def _make_slave(self, name: str) -> Slave:
         s = self.system

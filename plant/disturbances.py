@@ -101,7 +101,8 @@ class Sinusoid(Disturbance):
     start: float = 0.0                                            # [s]
 
     def value(self, t: float) -> float:
-        return self.amplitude * np.sin(2 * np.pi * self.frequency * (t - self.start)) if t >= self.start else 0.0
+        # math.sin: the C library's sine, which the C source FMU (fmus/c/disturbance_source.c) calls too
+        return self.amplitude * math.sin(2 * np.pi * self.frequency * (t - self.start)) if t >= self.start else 0.0
 
 
 @register
@@ -149,6 +150,11 @@ class RandomVibration(Disturbance):
         n = max(0, int(math.floor((t - self.start) / self.sample_time + TIME_EPS)))
         b, i = divmod(n, self.block_size)
         return float(self._block(b)[i])
+
+    def samples(self, count: int) -> np.ndarray:
+        """The first `count` held samples x[0], x[1], ... (x[n] holds from start + n sample_time) [N]."""
+        blocks = -(-count // self.block_size)
+        return np.concatenate([self._block(b) for b in range(blocks)])[:count] if count > 0 else np.zeros(0)
 
     def _block(self, b: int) -> np.ndarray:
         if b not in self._blocks:

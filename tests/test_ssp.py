@@ -23,6 +23,7 @@ from conftest import REDUCED
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 SCENARIOS = sorted(SCENARIO_DIR.glob("*.toml"))
+SOURCE = "disturbance_plant_beam1_force1"    # the impulse's source component (cosim/ssp/write.py)
 WN = 314.15926535897932           # the C amplifier's natural frequency [rad/s] (tests/cfmu/modelDescription.xml)
 
 
@@ -54,7 +55,8 @@ def test_exported_ssd_and_ssv_validate_against_fmpys_ssp_schemas(tmp_path, fmu_c
     result = export_ssp(system, tmp_path / "pd.ssp", embed_fmus=True, fmu_dir=fmu_cache)
     with zipfile.ZipFile(result.path) as z:
         names = set(z.namelist())
-        assert names == {SSD_NAME, "resources/plant.ssv", "resources/plant.fmu", "resources/ctrl.fmu"}
+        assert names == {SSD_NAME, "resources/plant.ssv", "resources/plant.fmu", "resources/ctrl.fmu",
+                         f"resources/{SOURCE}.fmu"}
         validate("SystemStructureDescription.xsd", z.read(SSD_NAME))
         validate("SystemStructureParameterValues.xsd", z.read("resources/plant.ssv"))
         ssd = etree.fromstring(z.read(SSD_NAME))
@@ -62,8 +64,9 @@ def test_exported_ssd_and_ssv_validate_against_fmpys_ssp_schemas(tmp_path, fmu_c
     written = {(c.get("startElement") + "." + c.get("startConnector"), c.get("endElement") + "." +
                 c.get("endConnector")) for c in ssd.findall(".//ssd:Connection", ns)}
     coupled = {(a.name, b.name) for a, b in check_system(load_system(system), fmu_cache).connections}
-    assert written == coupled and len(coupled) == 22   # 6 sensors, 3 rates, 4 quaternion to ctrl; 9 commands back
-    assert any("disturbance source" in n for n in result.notes)    # says what a plain importer loses
+    assert len(coupled) == 22           # 6 sensors, 3 rates, 4 quaternion to ctrl; 9 commands back
+    assert written == coupled | {(f"{SOURCE}.beam1.force1", "plant.beam1.force1")}   # and the disturbance
+    assert any(SOURCE in n for n in result.notes)
 
 
 def test_fmpy_reads_our_archive(tmp_path, fmu_cache):
@@ -72,21 +75,25 @@ def test_fmpy_reads_our_archive(tmp_path, fmu_cache):
     system = shortened(SCENARIO_DIR / "pd_rom_impulse.toml", tmp_path, 0.1)
     path = export_ssp(system, tmp_path / "pd.ssp", embed_fmus=True, fmu_dir=fmu_cache).path
     ssd = read_ssd(str(path))
-    assert [c.name for c in ssd.system.elements] == ["plant", "ctrl"]
-    assert [c.source for c in ssd.system.elements] == ["resources/plant.fmu", "resources/ctrl.fmu"]
-    assert len(ssd.system.connections) == 22
+    assert [c.name for c in ssd.system.elements] == ["plant", "ctrl", SOURCE]
+    assert [c.source for c in ssd.system.elements] == ["resources/plant.fmu", "resources/ctrl.fmu",
+                                                       f"resources/{SOURCE}.fmu"]
+    assert len(ssd.system.connections) == 23
 
 
-def test_fmpy_simulate_ssp_runs_our_archive_without_the_annotated_disturbance(tmp_path, fmu_cache):
-    """docs/ssp.md: a plain importer runs the archive but not the disturbance of the flexsat annotation."""
+def test_fmpy_simulate_ssp_applies_the_disturbance_of_our_archive(tmp_path, fmu_cache):
+    """docs/ssp.md: a plain importer gets the disturbance too (the source FMU): the impulse's peak tip deflection
+    (undisturbed it was 5e-6 m), larger than ours by FMPy's stepping (Jacobi: the controller acts one step late,
+    from zero inputs in its first step; measured 26.5 mm against 20.6 mm)."""
     from fmpy.ssp.simulation import simulate_ssp
     system = shortened(SCENARIO_DIR / "pd_rom_impulse.toml", tmp_path, 0.3)
     path = export_ssp(system, tmp_path / "pd.ssp", embed_fmus=True, fmu_dir=fmu_cache).path
     rows = simulate_ssp(str(path), stop_time=0.3, step_size=0.01)
     assert len(rows) == 30
     run_system(path, tmp_path / "ours", fmu_cache)
-    ours = load_results(tmp_path / "ours")[1]["plant.beam1.tip_deflection"]
-    assert np.max(np.abs(rows["plant.beam1.tip_deflection"])) < 1e-3 * np.max(np.abs(ours))
+    ours = np.max(np.abs(load_results(tmp_path / "ours")[1]["plant.beam1.tip_deflection"]))
+    theirs = np.max(np.abs(rows["plant.beam1.tip_deflection"]))
+    assert ours > 5e-3 and ours < theirs < 1.5 * ours, (theirs, ours)
 
 
 # --- round trip ------------------------------------------------------------------------------------------------

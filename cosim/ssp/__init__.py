@@ -7,9 +7,10 @@ An .ssp is a zip archive holding SystemStructure.ssd (the system: components, th
 parameter bindings, the default experiment), parameter sets (.ssv) and, usually, the FMUs under resources/.
 The reader translates an archive into the same system description a TOML system file gives
 (cosim/system_file.py), so the coupling checks of cosim/system.py and the master run it unchanged; what the
-master cannot honour is refused by name (docs/ssp.md). What SSP 1.0 has no element for (the communication step,
-the stepping order, the scenario's disturbance sources, the recorded variables, rollback, metrics) travels in
-one annotation of type `org.flexsat.system` holding the TOML of those sections.
+master cannot honour is refused by name (docs/ssp.md). The scenario's disturbance sources are written as C source
+FMUs connected to the inputs they drive (cosim/ssp/write.py); what SSP 1.0 has no element for (the
+communication step, the stepping order, the recorded variables, rollback, metrics) travels in one annotation of
+type `org.flexsat.system` holding the TOML of those sections.
 """
 from __future__ import annotations
 

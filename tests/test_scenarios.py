@@ -1,0 +1,76 @@
+"""The shipped scenarios (scenarios/): one per controller and paper disturbance (section V.A: impulse, sine,
+random), each run end to end by `flexsat run` with its open-loop twin, and each closed loop damping the tip
+vibration of its open-loop twin.
+
+PD and NMPC run their full 10 s here (about 1 s each); NARX-NND (about 12 s a run, plus its training on the ROM
+at first use) runs 2 s in the default suite, where only completion is checked (its reduction over a 2 s
+window is not a property of the design), and its full 10 s under `-m validation`.
+"""
+import json
+import tomllib
+from pathlib import Path
+
+import pytest
+import tomli_w
+
+from flexsat.app.cli import main
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+CONTROLLERS = {"pd": "pd_controller", "nmpc": "nmpc_controller", "narx": "narx_controller"}
+DISTURBANCES = ("impulse", "sine", "random")
+# The smallest RMS tip reduction against open loop (worst beam, %) each disturbance must show over 10 s: the
+# impulse and the random load are damped by more than half by every controller (measured 49-67 %); the 1 Hz
+# sine forces the beam well below its first mode, where damping buys little (measured 7.6-10.3 %).
+MIN_REDUCTION = {"impulse": 40.0, "random": 40.0, "sine": 3.0}
+
+
+def scenario(controller: str, disturbance: str) -> Path:
+    return SCENARIO_DIR / f"{controller}_rom_{disturbance}.toml"
+
+
+def test_every_controller_has_a_scenario_under_each_disturbance():
+    for controller, fmu in CONTROLLERS.items():
+        for disturbance in DISTURBANCES:
+            path = scenario(controller, disturbance)
+            data = tomllib.loads(path.read_text())
+            assert data["fmus"]["ctrl"]["fmu"] == fmu and data["fmus"]["plant"]["fmu"] == "rom_plant", path
+            assert {s["kind"] for s in data["scenario"]["sources"]} == {disturbance}, path
+            twin = tomllib.loads((SCENARIO_DIR / data["metrics"]["open_loop"]).read_text())
+            assert twin["scenario"] == data["scenario"] and list(twin["fmus"]) == ["plant"], path
+
+
+def run(path: Path, out: Path, stop_time: float | None = None) -> dict:
+    """`flexsat run` on `path` (shortened to `stop_time` with its twin, in a copy) -> summary.json."""
+    if stop_time is not None:
+        folder = out.parent / "shortened"
+        folder.mkdir(exist_ok=True)
+        for name in (path.name, tomllib.loads(path.read_text())["metrics"]["open_loop"]):
+            data = tomllib.loads((SCENARIO_DIR / name).read_text())
+            data["system"]["stop_time"] = stop_time
+            (folder / name).write_text(tomli_w.dumps(data))
+        path = folder / path.name
+    assert main(["run", str(path), "--out", str(out)]) == 0
+    return json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.parametrize("controller", ["pd", "nmpc"])
+@pytest.mark.parametrize("disturbance", DISTURBANCES)
+def test_scenario_runs_and_damps_the_open_loop_vibration(tmp_path, controller, disturbance):
+    summary = run(scenario(controller, disturbance), tmp_path / "run")
+    assert summary["result"]["status"] == "completed" and summary["result"]["steps"] == 1000
+    assert summary["metrics"]["tip_headline"]["reduction_rms_percent"] > MIN_REDUCTION[disturbance]
+
+
+@pytest.mark.parametrize("disturbance", DISTURBANCES)
+def test_narx_scenario_runs(tmp_path, disturbance):
+    summary = run(scenario("narx", disturbance), tmp_path / "run", stop_time=2.0)
+    assert summary["result"]["status"] == "completed" and summary["result"]["steps"] == 200
+    assert summary["reference"]["status"] == "completed"
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("disturbance", DISTURBANCES)
+def test_narx_scenario_damps_the_open_loop_vibration(tmp_path, disturbance):
+    summary = run(scenario("narx", disturbance), tmp_path / "run")
+    assert summary["result"]["steps"] == 1000
+    assert summary["metrics"]["tip_headline"]["reduction_rms_percent"] > MIN_REDUCTION[disturbance]
