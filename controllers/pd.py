@@ -13,6 +13,9 @@ them unstable (a limit cycle at the 100 V bound); k_d = 0.5 with a 40 ms filter 
 with margin, and gives calm commands. Controller comparisons use instead the best of a documented sweep on their
 impulse scenario, `controllers.tuning.SWEPT_BEST_PD` (k_d = 2: lower RMS, but the commands ride the noise at the
 bound), so that PD is never detuned to lose.
+
+The law itself is defined once, in controllers/pd_law.py (CasADi); this class evaluates it, and the C FMU
+(fmus/c/pd_controller.c) runs its generated C.
 """
 from __future__ import annotations
 
@@ -20,10 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexsat.plant.kinematics import attitude_error
 from flexsat.core.params import SatelliteParams
+from flexsat.plant.rom_core import callable_function
 
 from .base import Controller
+from .pd_law import GAIN_NAMES, pd_law
 
 
 @dataclass
@@ -35,27 +39,26 @@ class PDGains:
     derivative_filter: float = 0.04  # [s]
 
 
+
 class PDController(Controller):
-    _state_attributes = ("_command", "_s_prev", "_s_rate")
+    _state_attributes = ("_command", "_s_prev", "_s_rate", "_has_prev")
 
     def __init__(self, params: SatelliteParams, gains: PDGains | None = None, sample_time: float = 0.01):
         super().__init__(params, sample_time)
         self.gains = gains or PDGains()
+        self._law = callable_function(pd_law(self.n_pzt), "the PD law")
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
         self._command = np.zeros(self.n_pzt + 3)
-        self._s_prev = None
+        self._s_prev = np.zeros(self.n_pzt)
         self._s_rate = np.zeros(self.n_pzt)
+        self._has_prev = 0.0
 
     def step(self, t: float, dt: float, y) -> np.ndarray:
-        g = self.gains
-        s, q, w = self.split_measurements(y)
-        if self._s_prev is not None:
-            a = dt / (g.derivative_filter + dt)
-            self._s_rate = (1 - a) * self._s_rate + a * (s - self._s_prev) / dt
-        self._s_prev = s.copy()
-        voltages = -g.pzt_kp * s - g.pzt_kd * self._s_rate
-        torque = -g.attitude_kp * attitude_error(q) - g.attitude_kd * w
-        self._command = self.saturate(np.concatenate([voltages, torque]))
+        command, s_prev, s_rate = self._law(y, self._s_prev, self._s_rate, self._has_prev,
+                                            [getattr(self.gains, n) for n in GAIN_NAMES],
+                                            self.command_min, self.command_max, dt)
+        self._command, self._s_prev, self._s_rate = (np.ravel(v) for v in (command, s_prev, s_rate))
+        self._has_prev = 1.0
         return self._command

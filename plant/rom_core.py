@@ -3,6 +3,8 @@
     generate_source(dims) -> str      the C of ROMEquations(dims).functions() (CasADi code generation)
     RomCore(dims, p)                  dynamics / linearize / step / outputs / mass_matrix with the data p bound:
                                       through the compiled C when gcc is available, else CasADi's evaluator
+    c_source(functions), compile_source(source, what), callable_function(f, what)
+                                      the same for any CasADi function (the PD law, controllers/pd_law.py)
 
 The C depends only on the model's dimensions (the data are an input), so it is compiled once per size and kept
 in a cache folder keyed by the SHA-256 of the source: $FLEXSAT_CACHE/rom_core, default ~/.cache/flexsat/rom_core.
@@ -44,10 +46,14 @@ def equations(dims: Dimensions) -> ROMEquations:
 def generate_source(dims: Dimensions, names: tuple[str, ...] | None = None) -> str:
     """Self-contained C (needs only math.h and string.h) of the functions `names` of ROMEquations(dims)
     (default: all)."""
+    return c_source([f for f in equations(dims).functions() if names is None or f.name() in names])
+
+
+def c_source(functions: list[ca.Function]) -> str:
+    """CasADi's self-contained C of `functions` (double, casadi_int = long long), warning-free under -Wextra."""
     gen = ca.CodeGenerator("rom_core.c", {"casadi_real": "double", "casadi_int": "long long int"})
-    for f in equations(dims).functions():
-        if names is None or f.name() in names:
-            gen.add(f)
+    for f in functions:
+        gen.add(f)
     return _mark_parameters_used(gen.dump())
 
 
@@ -72,14 +78,19 @@ def cache_dir() -> Path:
 
 def compiled_library(dims: Dimensions, name: str) -> Path | None:
     """Path of the compiled function `name` for `dims` (compiled on first use); None without gcc (warns)."""
-    source = generate_source(dims, (name,))
+    return compile_source(generate_source(dims, (name,)), "the ROM")
+
+
+def compile_source(source: str, what: str) -> Path | None:
+    """A shared library of C `source` in cache_dir(), keyed by its SHA-256 (compiled on first use); None without
+    gcc (warns that `what` runs on CasADi's evaluator)."""
     digest = hashlib.sha256((source + " ".join(CFLAGS)).encode()).hexdigest()[:20]
     target = cache_dir() / f"rom_core_{digest}.so"
     if target.is_file():
         return target
     gcc = shutil.which("gcc")
     if gcc is None:
-        warnings.warn("gcc not found: the ROM runs on CasADi's evaluator (slower); install gcc for the compiled "
+        warnings.warn(f"gcc not found: {what} runs on CasADi's evaluator (slower); install gcc for the compiled "
                       "core", RuntimeWarning, stacklevel=3)
         return None
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -89,7 +100,7 @@ def compiled_library(dims: Dimensions, name: str) -> Path | None:
         lib = Path(tmp) / target.name
         done = subprocess.run([gcc, *CFLAGS, "-o", str(lib), str(c_file), "-lm"], capture_output=True, text=True)
         if done.returncode != 0:
-            raise CoreBuildError(f"gcc failed on the generated ROM core:\n{done.stderr[-4000:]}")
+            raise CoreBuildError(f"gcc failed on the generated C of {what}:\n{done.stderr[-4000:]}")
         os.replace(lib, target)          # atomic: concurrent processes see a whole library or none
     return target
 
@@ -267,3 +278,15 @@ class RomCore:
 @functools.lru_cache(maxsize=None)
 def _load(path: str) -> ctypes.CDLL:
     return ctypes.CDLL(path)
+
+
+def callable_function(f: ca.Function, what: str) -> NativeFunction | EvaluatedFunction:
+    """`f` compiled from its generated C (compile_source) and loaded, or on CasADi's evaluator where it cannot be
+    compiled (no gcc, an unwritable cache folder: warns)."""
+    try:
+        path = compile_source(c_source([f]), what)
+    except (OSError, CoreBuildError) as exc:
+        warnings.warn(f"{what} cannot be compiled ({exc}); it runs on CasADi's evaluator", RuntimeWarning,
+                      stacklevel=2)
+        path = None
+    return EvaluatedFunction(f) if path is None else NativeFunction(_load(str(path)), f)

@@ -138,6 +138,49 @@ def test_c_rom_with_c_pd_matches_the_python_closed_loop(c_fmus, kind):
     assert _relative_error(c.commands, python.commands) < 1e-9
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_the_pd_law_agrees_in_python_compiled_evaluated_and_in_the_c_fmu(c_fmus, seed):
+    """One definition (controllers/pd_law.py), three paths: the Python controller on the compiled generated C, the
+    same on CasADi's evaluator, and the C FMU; random gains, limits, measurements (both signs of q0, some
+    saturating) and step sizes: all agree to 1e-12."""
+    from flexsat.controllers.pd import PDGains
+    from flexsat.controllers.pd_law import GAIN_NAMES, pd_law
+    from flexsat.plant.rom_core import EvaluatedFunction, NativeFunction
+
+    rng = np.random.default_rng(seed)
+    p = default_params()
+    gains = PDGains(*rng.uniform([0.0, 0.0, 0.0, 0.0, 0.005], [2.0, 3.0, 2.0, 3.0, 0.1]))
+    v_max, tau = rng.uniform(5.0, 150.0, p.n_patches), rng.uniform(0.05, 1.0)
+    v_min = -rng.uniform(5.0, 150.0, p.n_patches)
+    compiled, evaluated = PDController(p, gains), PDController(p, gains)
+    assert isinstance(compiled._law, NativeFunction)
+    evaluated._law = EvaluatedFunction(pd_law(p.n_patches))
+    for ctrl in (compiled, evaluated):
+        ctrl.command_min = np.r_[v_min, np.full(3, -tau)]
+        ctrl.command_max = np.r_[v_max, np.full(3, tau)]
+    start = {n: getattr(gains, n) for n in GAIN_NAMES} | {"params.wheels.torque_max": tau}
+    for k, (i, j, _) in enumerate(p.patches()):
+        start[f"params.beams[{i + 1}].patches[{j + 1}].voltage_min"] = v_min[k]
+        start[f"params.beams[{i + 1}].patches[{j + 1}].voltage_max"] = v_max[k]
+    fmu = FMUBlock(c_fmus["pd_controller"], start)
+    try:
+        t, rows = 0.0, {"compiled": [], "evaluated": [], "fmu": []}
+        for _ in range(200):
+            y = np.r_[rng.normal(0.0, 30.0, p.n_patches), rng.normal(size=4), rng.normal(0.0, 0.2, 3)]
+            dt = rng.uniform(0.001, 0.05)
+            rows["compiled"].append(compiled.step(t, dt, y).copy())
+            rows["evaluated"].append(evaluated.step(t, dt, y).copy())
+            rows["fmu"].append(fmu.step(t, dt, y).copy())
+            t += dt
+    finally:
+        fmu.close()
+    a, b, c = (np.array(rows[k]) for k in ("compiled", "evaluated", "fmu"))
+    saturated = np.isclose(np.abs(a), np.r_[v_max, np.full(3, tau)]) | np.isclose(a, np.r_[v_min, np.full(3, -tau)])
+    assert saturated.any() and (~saturated).any()             # both branches of the saturation were taken
+    assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
+    assert np.abs(a - c).max() <= 1e-12 * np.abs(a).max()
+
+
 def test_a_c_rom_built_for_another_satellite_matches_its_python_rom(tmp_path):
     """--config: other dimensions (2 modes per beam) and data (hub mass, beam length) are built into the FMU."""
     p = default_params(n_modes=2)

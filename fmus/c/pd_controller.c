@@ -1,28 +1,52 @@
 /* The PD baseline controller (controllers/pd.py) as an FMI 2.0 co-simulation FMU (scaffold: flexsat_fmi2.c).
  *
- * doStep(t, h) samples the measurements at t and outputs the saturated command held over [t, t + h):
- *     a = h / (T_f + h),   ds/dt <- (1 - a) ds/dt + a (s - s_prev) / h     (from the second sample on)
- *     V_j   = sat(-k_p s_j - k_d ds_j/dt)                                  [V], limits per patch
- *     tau_w = sat(-K_p,att 2 sign(q0) q_vec - K_d,att omega)               [N m], +-torque_max
- * with sign(0) = 1. Outputs are zero until the first step.
+ * doStep(t, h) samples the measurements at t and outputs the saturated command held over [t, t + h): one call of
+ * the generated pd_law (controllers/pd_law.py has the equations) with the gains and limits of the variable store,
+ *     command_min = [voltage_min per patch, -torque_max x 3],  command_max = [voltage_max per patch, torque_max x 3].
+ * Outputs are zero until the first step. No allocation after fmi2Instantiate.
  */
 #include <math.h>
 #include <string.h>
 
 #include "flexsat_fmi2.h"
 
+#define NCMD (NPZT + 3)
+
 struct ModelWork {
-    int unused;
+    double has_prev, h;
+    double command_min[NCMD], command_max[NCMD];
+    double s_prev_next[NPZT], s_rate_next[NPZT];
+    const double *arg[16];
+    double *res[16];
+    casadi_int_t *iw;
+    double *w;
 };
 
-ModelWork *model_alloc_work(Instance *inst) { return (ModelWork *)inst->cb.allocateMemory(1, sizeof(ModelWork)); }
-
-void model_free_work(Instance *inst) {
-    if (inst->work) inst->cb.freeMemory(inst->work);
-    inst->work = NULL;
+ModelWork *model_alloc_work(Instance *inst) {
+    casadi_int_t n_arg, n_res, n_iw, n_w;
+    ModelWork *work;
+    pd_law_work(&n_arg, &n_res, &n_iw, &n_w);
+    if (n_arg > 16 || n_res > 16) return NULL;
+    work = (ModelWork *)inst->cb.allocateMemory(1, sizeof(ModelWork));
+    if (!work) return NULL;
+    work->iw = (casadi_int_t *)inst->cb.allocateMemory((size_t)n_iw + 1, sizeof(casadi_int_t));
+    work->w = (double *)inst->cb.allocateMemory((size_t)n_w + 1, sizeof(double));
+    if (!work->iw || !work->w) {
+        if (work->iw) inst->cb.freeMemory(work->iw);
+        if (work->w) inst->cb.freeMemory(work->w);
+        inst->cb.freeMemory(work);
+        return NULL;
+    }
+    return work;
 }
 
-static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+void model_free_work(Instance *inst) {
+    if (!inst->work) return;
+    inst->cb.freeMemory(inst->work->iw);
+    inst->cb.freeMemory(inst->work->w);
+    inst->cb.freeMemory(inst->work);
+    inst->work = NULL;
+}
 
 fmi2Status model_exit_initialization(Instance *inst) {
     int k;
@@ -33,34 +57,46 @@ fmi2Status model_exit_initialization(Instance *inst) {
             return fmi2Error;
         }
     memset(&inst->s.m, 0, sizeof inst->s.m);
-    for (k = 0; k < NPZT + 3; k++) inst->s.r[VR_OUTPUT0 + k] = 0.0;
+    for (k = 0; k < NCMD; k++) inst->s.r[VR_OUTPUT0 + k] = 0.0;
     return fmi2OK;
 }
 
 fmi2Status model_do_step(Instance *inst, double t, double h) {
+    ModelWork *wk = inst->work;
     ModelState *m = &inst->s.m;
     const double *r = inst->s.r;
-    const double *s = &r[VR_INPUT0], *q = &r[VR_INPUT0 + NPZT], *w = &r[VR_INPUT0 + NPZT + 4];
     double *command = &inst->s.r[VR_OUTPUT0];
-    const double tau = r[VR_TORQUE_MAX], sign = q[0] < 0.0 ? -1.0 : 1.0;
     int k;
-    (void)t;
-    if (m->has_prev) {
-        const double a = h / (r[VR_DERIVATIVE_FILTER] + h);
-        for (k = 0; k < NPZT; k++) m->s_rate[k] = (1.0 - a) * m->s_rate[k] + a * (s[k] - m->s_prev[k]) / h;
+    for (k = 0; k < NPZT; k++) {
+        wk->command_min[k] = r[VR_VOLTAGE_MIN[k]];
+        wk->command_max[k] = r[VR_VOLTAGE_MAX[k]];
     }
-    memcpy(m->s_prev, s, sizeof m->s_prev);
-    m->has_prev = 1;
-    for (k = 0; k < NPZT; k++)
-        command[k] = clip(-r[VR_PZT_KP] * s[k] - r[VR_PZT_KD] * m->s_rate[k], r[VR_VOLTAGE_MIN[k]],
-                          r[VR_VOLTAGE_MAX[k]]);
-    for (k = 0; k < 3; k++)
-        command[NPZT + k] = clip(-r[VR_ATTITUDE_KP] * 2.0 * sign * q[k + 1] - r[VR_ATTITUDE_KD] * w[k], -tau, tau);
-    for (k = 0; k < NPZT + 3; k++)
+    for (k = NPZT; k < NCMD; k++) {
+        wk->command_min[k] = -r[VR_TORQUE_MAX];
+        wk->command_max[k] = r[VR_TORQUE_MAX];
+    }
+    wk->has_prev = m->has_prev ? 1.0 : 0.0;
+    wk->h = h;
+    wk->arg[0] = &r[VR_INPUT0];
+    wk->arg[1] = m->s_prev;
+    wk->arg[2] = m->s_rate;
+    wk->arg[3] = &wk->has_prev;
+    wk->arg[4] = &r[VR_GAINS0];
+    wk->arg[5] = wk->command_min;
+    wk->arg[6] = wk->command_max;
+    wk->arg[7] = &wk->h;
+    wk->res[0] = command;
+    wk->res[1] = wk->s_prev_next;
+    wk->res[2] = wk->s_rate_next;
+    pd_law(wk->arg, wk->res, wk->iw, wk->w, 0);
+    for (k = 0; k < NCMD; k++)
         if (!isfinite(command[k])) {
             fmu_log(inst, fmi2Error, "doStep(%g, %g): command %s is not finite", t, h,
                     REAL_VARIABLES[VR_OUTPUT0 + k].name);
             return fmi2Error;
         }
+    memcpy(m->s_prev, wk->s_prev_next, sizeof m->s_prev);
+    memcpy(m->s_rate, wk->s_rate_next, sizeof m->s_rate);
+    m->has_prev = 1;
     return fmi2OK;
 }
