@@ -198,6 +198,8 @@ def _host_arguments(md, starts: dict) -> list[str]:
 HOST_RUNS = {
     "rom_plant": {"initial.beam1.mode1": 0.02, "seed": 3, "beam1.pzt1.voltage": 20.0},
     "pd_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.01, "hub.q0": 0.99995, "pzt_kp": 0.2},
+    "nmpc_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.001, "hub.q0": 0.9999995, "hub.rate_x": 0.01,
+                        "relinearize_tol": 0.5},
 }
 
 
@@ -416,7 +418,7 @@ def test_serialized_states_round_trip_and_foreign_or_damaged_ones_are_refused(c_
         ctrl.close()
 
 
-@pytest.mark.parametrize("name", ["rom_plant", "pd_controller"])
+@pytest.mark.parametrize("name", ["rom_plant", "pd_controller", "nmpc_controller"])
 def test_random_call_sequences_under_asan_and_ubsan(c_fmus, tmp_path, name):
     """fuzz.c linked with the FMU's own sources: legal and illegal calls, no crash, no UB, no leak."""
     with zipfile.ZipFile(c_fmus[name]) as z:

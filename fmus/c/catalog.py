@@ -10,12 +10,14 @@ from typing import Callable
 from flexsat.core import params as parameters
 
 from .build import CFMUBuildError, ModelSpec, build_c_fmu
+from .nmpc_controller_spec import nmpc_controller_spec
 from .pd_controller_spec import pd_controller_spec
 from .rom_plant_spec import rom_plant_spec
 
 C_FMUS: dict[str, Callable[[parameters.SatelliteParams | None], ModelSpec]] = {
     "rom_plant": rom_plant_spec,
     "pd_controller": pd_controller_spec,
+    "nmpc_controller": nmpc_controller_spec,
 }
 
 

@@ -71,8 +71,9 @@ static void set_starts(FmuState *s) {
 
 /* May a variable of `kind` be set in the current phase? */
 static int settable(Instance *inst, const char *name, int kind) {
-    if (kind == VAR_CONSTANT || kind == VAR_OUTPUT) {
-        fmu_log(inst, fmi2Error, "%s is %s and cannot be set", name, kind == VAR_CONSTANT ? "a constant" : "an output");
+    if (kind == VAR_CONSTANT || kind == VAR_OUTPUT || kind == VAR_LOCAL) {
+        fmu_log(inst, fmi2Error, "%s is %s and cannot be set", name, kind == VAR_CONSTANT ? "a constant" :
+                kind == VAR_OUTPUT ? "an output" : "a diagnostic (local) variable");
         return 0;
     }
     if (kind == VAR_PARAMETER && inst->s.phase > PHASE_INITIALIZATION) {

@@ -17,7 +17,8 @@
 
 #include "fmi2Functions.h"
 
-enum VariableKind { VAR_INPUT, VAR_OUTPUT, VAR_PARAMETER, VAR_CONSTANT };
+/* VAR_TUNABLE: a parameter settable while stepping too; VAR_LOCAL: a diagnostic the model writes (readable). */
+enum VariableKind { VAR_INPUT, VAR_OUTPUT, VAR_PARAMETER, VAR_CONSTANT, VAR_TUNABLE, VAR_LOCAL };
 
 typedef struct {
     const char *name;

@@ -1,0 +1,134 @@
+/* Small dense linear algebra for the C NMPC (see dense_linalg.h). */
+#include <math.h>
+#include <string.h>
+
+#include "dense_linalg.h"
+
+void mat_mul(int m, int k, int n, const double *A, int ta, const double *B, int tb, double alpha, double beta,
+             double *C) {
+    int i, j, l;
+    for (j = 0; j < n; j++) {
+        double *c = C + (size_t)j * m;
+        if (beta == 0.0)
+            memset(c, 0, sizeof(double) * (size_t)m);
+        else if (beta != 1.0)
+            for (i = 0; i < m; i++) c[i] *= beta;
+        if (!ta) {                                   /* C[:, j] += alpha A[:, l] op(B)[l, j] */
+            for (l = 0; l < k; l++) {
+                const double b = alpha * (tb ? B[j + (size_t)l * n] : B[l + (size_t)j * k]);
+                const double *a = A + (size_t)l * m;
+                if (b == 0.0) continue;
+                for (i = 0; i < m; i++) c[i] += a[i] * b;
+            }
+        } else {                                     /* C[i, j] += alpha A[:, i] . op(B)[:, j] */
+            for (i = 0; i < m; i++) {
+                const double *a = A + (size_t)i * k;
+                double s = 0.0;
+                if (!tb) {
+                    const double *b = B + (size_t)j * k;
+                    for (l = 0; l < k; l++) s += a[l] * b[l];
+                } else {
+                    for (l = 0; l < k; l++) s += a[l] * B[j + (size_t)l * n];
+                }
+                c[i] += alpha * s;
+            }
+        }
+    }
+}
+
+int lu_solve(int n, double *A, int *pivots, int nrhs, double *B) {
+    int i, j, k;
+    for (k = 0; k < n; k++) {                        /* LU = P A, column k */
+        int p = k;
+        double big = fabs(A[k + (size_t)k * n]);
+        for (i = k + 1; i < n; i++)
+            if (fabs(A[i + (size_t)k * n]) > big) {
+                big = fabs(A[i + (size_t)k * n]);
+                p = i;
+            }
+        pivots[k] = p;
+        if (!(big > 0.0) || !isfinite(big)) return -1;
+        if (p != k)
+            for (j = 0; j < n; j++) {
+                const double t = A[k + (size_t)j * n];
+                A[k + (size_t)j * n] = A[p + (size_t)j * n];
+                A[p + (size_t)j * n] = t;
+            }
+        for (i = k + 1; i < n; i++) A[i + (size_t)k * n] /= A[k + (size_t)k * n];
+        for (j = k + 1; j < n; j++) {
+            const double a = A[k + (size_t)j * n];
+            if (a == 0.0) continue;
+            for (i = k + 1; i < n; i++) A[i + (size_t)j * n] -= A[i + (size_t)k * n] * a;
+        }
+    }
+    for (j = 0; j < nrhs; j++) {
+        double *b = B + (size_t)j * n;
+        for (k = 0; k < n; k++)
+            if (pivots[k] != k) {
+                const double t = b[k];
+                b[k] = b[pivots[k]];
+                b[pivots[k]] = t;
+            }
+        for (k = 0; k < n; k++)                      /* L y = P b (unit lower) */
+            for (i = k + 1; i < n; i++) b[i] -= A[i + (size_t)k * n] * b[k];
+        for (k = n - 1; k >= 0; k--) {               /* U x = y */
+            b[k] /= A[k + (size_t)k * n];
+            for (i = 0; i < k; i++) b[i] -= A[i + (size_t)k * n] * b[k];
+        }
+    }
+    return 0;
+}
+
+/* Pade-13 coefficients b_0..b_13 and the 1-norm bound theta_13 below which it is accurate to double precision. */
+static const double PADE13[14] = {64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
+                                  1187353796428800.0,  129060195264000.0,   10559470521600.0,
+                                  670442572800.0,      33522128640.0,       1323241920.0,
+                                  40840800.0,          960960.0,            16380.0,
+                                  182.0,               1.0};
+#define THETA13 5.371920351148152
+
+int matrix_exponential(int n, const double *A, double *E, double *work, int *pivots) {
+    const size_t nn = (size_t)n * (size_t)n;
+    double *As = work, *A2 = work + nn, *A4 = work + 2 * nn, *A6 = work + 3 * nn, *U = work + 4 * nn,
+           *V = work + 5 * nn, *T = work + 6 * nn;
+    const double *b = PADE13;
+    double norm = 0.0, scale;
+    int i, j, s = 0;
+    size_t q;
+    for (j = 0; j < n; j++) {
+        double column = 0.0;
+        for (i = 0; i < n; i++) {
+            if (!isfinite(A[i + (size_t)j * n])) return -1;
+            column += fabs(A[i + (size_t)j * n]);
+        }
+        if (column > norm) norm = column;
+    }
+    if (norm > THETA13) s = (int)ceil(log2(norm / THETA13));
+    scale = ldexp(1.0, -s);
+    for (q = 0; q < nn; q++) As[q] = A[q] * scale;
+    mat_mul(n, n, n, As, 0, As, 0, 1.0, 0.0, A2);
+    mat_mul(n, n, n, A2, 0, A2, 0, 1.0, 0.0, A4);
+    mat_mul(n, n, n, A4, 0, A2, 0, 1.0, 0.0, A6);
+    /* U = As [A6 (b13 A6 + b11 A4 + b9 A2) + b7 A6 + b5 A4 + b3 A2 + b1 I] */
+    for (q = 0; q < nn; q++) T[q] = b[13] * A6[q] + b[11] * A4[q] + b[9] * A2[q];
+    mat_mul(n, n, n, A6, 0, T, 0, 1.0, 0.0, V);
+    for (q = 0; q < nn; q++) V[q] += b[7] * A6[q] + b[5] * A4[q] + b[3] * A2[q];
+    for (i = 0; i < n; i++) V[i + (size_t)i * n] += b[1];
+    mat_mul(n, n, n, As, 0, V, 0, 1.0, 0.0, U);
+    /* V = A6 (b12 A6 + b10 A4 + b8 A2) + b6 A6 + b4 A4 + b2 A2 + b0 I */
+    for (q = 0; q < nn; q++) T[q] = b[12] * A6[q] + b[10] * A4[q] + b[8] * A2[q];
+    mat_mul(n, n, n, A6, 0, T, 0, 1.0, 0.0, V);
+    for (q = 0; q < nn; q++) V[q] += b[6] * A6[q] + b[4] * A4[q] + b[2] * A2[q];
+    for (i = 0; i < n; i++) V[i + (size_t)i * n] += b[0];
+    /* (V - U) E = V + U */
+    for (q = 0; q < nn; q++) {
+        T[q] = V[q] - U[q];
+        E[q] = V[q] + U[q];
+    }
+    if (lu_solve(n, T, pivots, n, E)) return -1;
+    for (i = 0; i < s; i++) {
+        mat_mul(n, n, n, E, 0, E, 0, 1.0, 0.0, T);
+        memcpy(E, T, sizeof(double) * nn);
+    }
+    return 0;
+}
