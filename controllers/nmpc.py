@@ -88,6 +88,24 @@ class NMPCSettings:
     estimator: EstimatorTuning = field(default_factory=EstimatorTuning)
 
 
+def stage_weights(m: ControlModel, w: NMPCWeights) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(K_y, K_s, K_d) of the module docstring in the scaled coordinates of control model m: the state weight
+    (tip, modal energy, attitude, rate), the input weight and the input-rate weight (shared with the LQG,
+    controllers/lqg.py, its unconstrained infinite-horizon limit)."""
+    for name in ("tip", "modal_energy", "attitude", "rate", "pzt", "wheel", "pzt_rate", "wheel_rate"):
+        if not getattr(w, name) >= 0:
+            raise ValueError(f"NMPCWeights.{name}: must be >= 0, got {getattr(w, name)}")
+    Ky = w.tip * m.tip_matrix.T @ m.tip_matrix / w.tip_ref**2
+    d = np.zeros(m.n_z)
+    d[m.modal] = d[m.modal_rate] = w.modal_energy
+    d[m.theta] = w.attitude
+    d[m.rate] = w.rate
+    Ky = Ky + np.diag(d)
+    Ks = np.diag(np.r_[np.full(m.n_pzt, w.pzt), np.full(3, w.wheel)])
+    Kd = np.diag(np.r_[np.full(m.n_pzt, w.pzt_rate), np.full(3, w.wheel_rate)])
+    return Ky, Ks, Kd
+
+
 class NMPCController(Controller):
     """LTV-MPC with a Kalman filter, on the measurement ports only (see module docstring).
 
@@ -113,7 +131,7 @@ class NMPCController(Controller):
         self.n_x = s.control_horizon * m.n_u
         self.lb = np.tile(m.input_min / m.input_scale, s.control_horizon)
         self.ub = np.tile(m.input_max / m.input_scale, s.control_horizon)
-        self.Ky, self.Ks, self.Kd = self._weights(s.weights)
+        self.Ky, self.Ks, self.Kd = stage_weights(m, s.weights)
         rest = m.discrete(np.zeros(m.n_z), np.zeros(3))
         self.terminal = solve_discrete_are(rest.Ad, rest.Bd, self.Ky, self.Ks)
         BtP = rest.Bd.T @ self.terminal
@@ -122,21 +140,6 @@ class NMPCController(Controller):
         self.solver = make_solver(s.solver, self.n_x, self.lb, self.ub)
         self.estimator = KalmanEstimator(m, s.estimator)
         self.reset()
-
-    def _weights(self, w: NMPCWeights):
-        m = self.model
-        Ky = w.tip * m.tip_matrix.T @ m.tip_matrix / w.tip_ref**2
-        d = np.zeros(m.n_z)
-        d[m.modal] = d[m.modal_rate] = w.modal_energy
-        d[m.theta] = w.attitude
-        d[m.rate] = w.rate
-        Ky = Ky + np.diag(d)
-        Ks = np.diag(np.r_[np.full(m.n_pzt, w.pzt), np.full(3, w.wheel)])
-        Kd = np.diag(np.r_[np.full(m.n_pzt, w.pzt_rate), np.full(3, w.wheel_rate)])
-        for name in ("tip", "modal_energy", "attitude", "rate", "pzt", "wheel", "pzt_rate", "wheel_rate"):
-            if not getattr(w, name) >= 0:
-                raise ValueError(f"NMPCWeights.{name}: must be >= 0, got {getattr(w, name)}")
-        return Ky, Ks, Kd
 
     def reset(self, seed: int | None = None) -> None:
         self._command = np.zeros(self.n_u)

@@ -163,5 +163,13 @@ for _spec in (
                    # adaptation on (docs/validation.md: in runs shorter than the adaptation window, 10 s, no
                    # update can happen, and it acts as the fixed NARX inverse)
                    validation_options={"adaptation": True}),
+    ControllerSpec("pd_pareto", fmu="pd_pareto_controller", slave="flexsat.fmus.pd_pareto_fmu",
+                   summary="PD tuned on its effort: lowest RMS tip on the RMS tip / RMS voltage Pareto front with at "
+                           "most 10 % of samples at a voltage bound",
+                   validation_options="flexsat.controllers.tuning:PARETO_PD_OPTIONS"),
+    ControllerSpec("ppf", fmu="ppf_controller", slave="flexsat.fmus.ppf_fmu",
+                   summary="positive position feedback per PZT patch, tuned to the ROM's first two modes"),
+    ControllerSpec("lqg", fmu="lqg_controller", slave="flexsat.fmus.lqg_fmu",
+                   summary="LQG: steady-state Kalman filter + LQR on the ROM (the NMPC's unconstrained limit)"),
 ):
     register(_spec)

@@ -220,6 +220,30 @@ def test_plant_and_controller_fmus_in_one_process_damp_the_impulse(fmu_dir, para
     assert rms(closed) < 0.6 * rms(open_loop)                     # PD: about 0.48 on this scenario
 
 
+def _baseline_blocks():
+    from flexsat.controllers.lqg import LQGController
+    from flexsat.controllers.ppf import PPFController
+    from flexsat.controllers.tuning import PARETO_PD
+
+    return {"ppf_controller": PPFController, "lqg_controller": LQGController,
+            "pd_pareto_controller": lambda p: PDController(p, PARETO_PD)}
+
+
+@pytest.mark.parametrize("name", ["ppf_controller", "lqg_controller", "pd_pareto_controller"])
+def test_baseline_controller_fmus_with_the_plant_fmu_equal_their_blocks(fmu_dir, params, tmp_path, name):
+    """The baselines of the controller comparison (docs/baselines.md) as FMUs with the ROM plant FMU: the
+    in-process closed loop of their blocks, to round-off."""
+    duration, dt, seed = 2.0, 0.01, 3
+    plant = Instance(fmu_dir / "rom_plant.fmu", "plant", {"seed": seed}, tmp=tmp_path / "p")
+    ctrl = Instance(fmu_dir / f"{name}.fmu", "ctrl", tmp=tmp_path / "c")
+    _, closed = fmu_loop(plant, ctrl, duration, dt)
+    plant.close()
+    ctrl.close()
+    reference = simulate(ROMPlant(params, seed=seed), _baseline_blocks()[name](params), duration, dt,
+                         DisturbanceSet([Impulse(**IMPULSE)]))
+    np.testing.assert_allclose(closed, reference.output("beam1.tip_deflection"), rtol=0, atol=1e-12)
+
+
 # --- command line ----------------------------------------------------------------------------------------------
 def test_cli_build_fmus_with_config_and_only(tmp_path, capsys):
     from flexsat.app.cli import main

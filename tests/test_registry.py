@@ -59,8 +59,9 @@ amplitude = 10.0
 def test_the_shipped_declarations():
     assert list(registry.plants()) == ["rom", "truth"]
     assert {"pd", "nmpc", "narx"} <= set(registry.controllers())
-    assert registry.fmu_names() == ["rom_plant", "truth_plant", "pd_controller", "nmpc_controller"]
-    assert registry.fmu_names(with_design=True)[-1] == "narx_controller"
+    assert registry.fmu_names() == ["rom_plant", "truth_plant", "pd_controller", "nmpc_controller",
+                                    "pd_pareto_controller", "ppf_controller", "lqg_controller"]
+    assert set(registry.fmu_names(with_design=True)) - set(registry.fmu_names()) == {"narx_controller"}
     for spec in registry.fmu_specs().values():
         assert spec.slave_file().is_file()
     assert registry.controller("pd").options_for_validation()["pzt_kd"] == 2.0     # the swept-best PD
@@ -73,8 +74,8 @@ def test_names_are_checked(toy):
         registry.register(registry.ControllerSpec("pd2", fmu="pd_controller", slave="x", summary=""))
     with pytest.raises(registry.RegistryError, match="design step and the resource files"):
         registry.register(registry.ControllerSpec("d", fmu="d", slave="x", summary="", design="m:f"))
-    with pytest.raises(registry.RegistryError, match="unknown controller 'lqr'; known: pd, nmpc, narx, toy"):
-        registry.controller("lqr")
+    with pytest.raises(registry.RegistryError, match="unknown controller 'hinf'; known: pd, nmpc, narx, .*toy"):
+        registry.controller("hinf")
     with pytest.raises(FMUBuildError, match="needs resource file"):
         build_fmu("narx_controller", "unused")
 

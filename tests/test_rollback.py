@@ -60,7 +60,9 @@ def _narx(params, adaptive: bool):
 def _factories():
     from flexsat.controllers.narx.controller import NARXController
     from flexsat.controllers.nmpc import NMPCController
+    from flexsat.controllers.lqg import LQGController
     from flexsat.controllers.pd import PDController
+    from flexsat.controllers.ppf import PPFController
     from flexsat.plant.rom_plant import ROMPlant
     from flexsat.plant.truth import TruthPlant
 
@@ -69,6 +71,8 @@ def _factories():
         TruthPlant: [("truth planar", lambda p: TruthPlant(p, seed=4)),
                      ("truth 3d", lambda p: TruthPlant(p, elements_per_beam=4, seed=4, configuration="3d"))],
         PDController: [("pd", lambda p: PDController(p))],
+        PPFController: [("ppf", lambda p: PPFController(p))],
+        LQGController: [("lqg", lambda p: LQGController(p))],
         NMPCController: [("nmpc", lambda p: NMPCController(p))],
         NARXController: [("narx", lambda p: _narx(p, adaptive=False)), ("narx adaptive", lambda p: _narx(p, True))],
     }
