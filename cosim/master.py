@@ -141,6 +141,12 @@ def _index_pairs(pairs) -> tuple[np.ndarray, np.ndarray]:
     return np.array([a for a, _ in pairs], dtype=int), np.array([b for _, b in pairs], dtype=int)
 
 
+def initialization_order(sequence: list[str], fed: set[str]) -> list[str]:
+    """The order in which FMUs exit initialisation: those no connection feeds (not in `fed`: sources, e.g. the
+    disturbance source FMUs of an exported system) first, then the others, each group in `sequence`."""
+    return [n for n in sequence if n not in fed] + [n for n in sequence if n in fed]
+
+
 class Master:
     """Runs a checked system, writing every communication point to `recorder`.
 
@@ -309,18 +315,12 @@ class Master:
             self._call(name, "entering initialisation", lambda: slave.enter_initialization(d.start_time,
                                                                                             d.stop_time))
         self._apply_sources(d.start_time)
-        for name in self._initialization_order():
+        for name in initialization_order(self.sequence, {b.fmu for _, b in self.system.connections}):
             slave = self.slaves[name]
             self._gather_inputs(name)
             self._call(name, "setting inputs", lambda: slave.set_inputs(self.inp, self.inp_int))
             self._call(name, "exiting initialisation", slave.exit_initialization)
             self._initial_outputs(name, slave)
-
-    def _initialization_order(self) -> list[str]:
-        """The order in which FMUs exit initialisation: those that no connection feeds (sources, e.g. the
-        disturbance source FMUs of an exported system) first, then the others, each group in `sequence`."""
-        fed = {b.fmu for _, b in self.system.connections}
-        return [n for n in self.sequence if n not in fed] + [n for n in self.sequence if n in fed]
 
     def _make_slave(self, name: str) -> Slave:
         s = self.system

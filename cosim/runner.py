@@ -32,8 +32,8 @@ from . import scenarios
 from .interrupt import InterruptGuard
 from .master import Master, RunResult
 from .recorder import Recorder, package_versions
-from .ssp.read import load_ssp
-from .system import CheckedSystem, SystemDescriptionError, check_system, load_system
+from .ssp.read import load_description
+from .system import CheckedSystem, SystemDescriptionError, check_system
 
 
 @dataclass
@@ -55,7 +55,7 @@ def run_system(path, out_dir, fmu_dir=None, progress=None, reference_dir=None, t
     out_dir = Path(out_dir)
     reference = None
     try:
-        desc = load_ssp(path, out_dir / "ssp") if Path(path).suffix == ".ssp" else load_system(path)
+        desc = load_description(path, out_dir / "ssp")
         checked = check_system(desc, fmu_dir)
         if twin and desc.metrics.open_loop and reference_dir is None:
             reference = run_system(desc.base_dir / desc.metrics.open_loop, out_dir / "open_loop", fmu_dir,

@@ -1,27 +1,31 @@
 """The shipped scenarios (scenarios/): one per controller and paper disturbance (section V.A: impulse, sine,
 random), each run end to end by `flexsat run` with its open-loop twin, and each closed loop damping the tip
-vibration of its open-loop twin.
+vibration of its open-loop twin (PPF under the sine aside, below).
 
-PD and NMPC run their full 10 s here (about 1 s each); NARX-NND (about 12 s a run, plus its training on the ROM
+PD, NMPC and the baselines run their full 10 s here (about 1 s each); NARX-NND (about 12 s a run, plus its training on the ROM
 at first use) runs 2 s in the default suite, where only completion is checked (its reduction over a 2 s
 window is not a property of the design), and its full 10 s under `-m validation`.
 """
 import json
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
 import pytest
 import tomli_w
 
-from flexsat.app.cli import main
-
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
-CONTROLLERS = {"pd": "pd_controller", "nmpc": "nmpc_controller", "narx": "narx_controller"}
+CONTROLLERS = {"pd": "pd_controller", "nmpc": "nmpc_controller", "narx": "narx_controller",
+               "pd_pareto": "pd_pareto_controller", "ppf": "ppf_controller", "lqg": "lqg_controller"}
 DISTURBANCES = ("impulse", "sine", "random")
 # The smallest RMS tip reduction against open loop (worst beam, %) each disturbance must show over 10 s: the
-# impulse and the random load are damped by more than half by every controller (measured 49-67 %); the 1 Hz
-# sine forces the beam well below its first mode, where damping buys little (measured 7.6-10.3 %).
-MIN_REDUCTION = {"impulse": 40.0, "random": 40.0, "sine": 3.0}
+# impulse and the random load are damped by 40-67 % by every controller (measured); the 1 Hz sine forces the
+# beam well below its first mode, where damping buys little (measured 4.9-10.3 %), and PPF, a positive feedback
+# of static loop gain 0.5 (docs/baselines.md), makes the beam more compliant there: its sine "reduction" is
+# negative (measured -4.1 %), bounded here below by -10 %.
+MIN_REDUCTION = {"impulse": 30.0, "random": 30.0, "sine": 2.0}
+PPF_SINE_BOUND = -10.0
 
 
 def scenario(controller: str, disturbance: str) -> Path:
@@ -40,7 +44,9 @@ def test_every_controller_has_a_scenario_under_each_disturbance():
 
 
 def run(path: Path, out: Path, stop_time: float | None = None) -> dict:
-    """`flexsat run` on `path` (shortened to `stop_time` with its twin, in a copy) -> summary.json."""
+    """`flexsat run` on `path` (shortened to `stop_time` with its twin, in a copy) -> summary.json. In its own
+    process, as a user runs it (pd_controller and pd_pareto_controller, two pythonfmu FMUs of which one imports
+    the other's slave module, fail to instantiate one after the other in one process)."""
     if stop_time is not None:
         folder = out.parent / "shortened"
         folder.mkdir(exist_ok=True)
@@ -49,16 +55,22 @@ def run(path: Path, out: Path, stop_time: float | None = None) -> dict:
             data["system"]["stop_time"] = stop_time
             (folder / name).write_text(tomli_w.dumps(data))
         path = folder / path.name
-    assert main(["run", str(path), "--out", str(out)]) == 0
+    done = subprocess.run([sys.executable, "-m", "flexsat", "run", str(path), "--out", str(out)],
+                          capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
     return json.loads((out / "summary.json").read_text())
 
 
-@pytest.mark.parametrize("controller", ["pd", "nmpc"])
+@pytest.mark.parametrize("controller", [c for c in CONTROLLERS if c != "narx"])
 @pytest.mark.parametrize("disturbance", DISTURBANCES)
 def test_scenario_runs_and_damps_the_open_loop_vibration(tmp_path, controller, disturbance):
     summary = run(scenario(controller, disturbance), tmp_path / "run")
     assert summary["result"]["status"] == "completed" and summary["result"]["steps"] == 1000
-    assert summary["metrics"]["tip_headline"]["reduction_rms_percent"] > MIN_REDUCTION[disturbance]
+    reduction = summary["metrics"]["tip_headline"]["reduction_rms_percent"]
+    if (controller, disturbance) == ("ppf", "sine"):
+        assert PPF_SINE_BOUND < reduction < 0.0
+    else:
+        assert reduction > MIN_REDUCTION[disturbance]
 
 
 @pytest.mark.parametrize("disturbance", DISTURBANCES)

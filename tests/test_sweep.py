@@ -456,3 +456,34 @@ def test_the_command_refuses_the_folder_of_another_sweep_before_starting_a_clust
     assert "holds another sweep (other.toml" in capsys.readouterr().err
     assert main(["sweep", str(path), "--out", str(out)]) == 2
     assert "pass --resume" in capsys.readouterr().err
+
+
+def test_an_ssp_archive_is_a_sweep_base_with_the_cases_of_its_system_file(tmp_path):
+    """[sweep] system = "pd.ssp" (the archive export-ssp writes of the system file): the same draws and the same
+    metrics case by case as the sweep of the TOML file; the impulse amplitude is the source FMU's parameter there
+    (docs/ssp.md) and scenario.sources[1].amplitude here."""
+    from flexsat.cosim.ssp.write import export_ssp
+    from flexsat.cosim.sweep.execution import case_tasks, install_fmus, run_case
+
+    system = short_system(tmp_path, 0.3)
+    system.write_text(system.read_text().replace('open_loop = "open_loop_impulse.toml"\n', ""))  # SSP has no twin
+    export_ssp(system, tmp_path / "pd.ssp", embed_fmus=True)
+    vary = '[sweep.vary]\n"plant.params.beams[*].youngs_modulus" = { factor = { uniform = [0.8, 1.2] } }\n'
+    plans = []
+    for base, amplitude in (("pd_rom_impulse.toml", "scenario.sources[1].amplitude"),
+                            ("pd.ssp", "disturbance_plant_beam1_force1.source1.amplitude")):
+        path = tmp_path / f"sweep-{base}.toml"
+        path.write_text(f'[sweep]\nsystem = "{base}"\nsamples = 2\nseed = 4\ncase_seeds = ["plant.seed"]\n{vary}'
+                        f'"{amplitude}" = {{ values = [5.0, 20.0] }}\n')
+        plans.append(make_plan(path))
+    toml, ssp = plans
+    assert len(ssp.cases) == len(toml.cases) == 4
+    install_fmus(ssp.shipment)                         # what the sweep's worker plugin does on each worker
+    peaks = []
+    for a, b in zip(toml.cases, ssp.cases):
+        assert list(a.values.values()) == list(b.values.values()) and a.seed == b.seed
+        ra, rb = (run_case(case_tasks(plan, [case], None)[0]) for plan, case in ((toml, a), (ssp, b)))
+        assert ra["status"] == rb["status"] == "ok", (ra["error"], rb["error"])
+        assert ra["metrics"] == rb["metrics"]
+        peaks.append(rb["metrics"]["tip.plant.beam1.tip_deflection.peak_m"])
+    assert peaks[2] > 3 * peaks[0]                     # the amplitude reached the source FMU: 20 N against 5 N

@@ -37,7 +37,7 @@ import tomli_w
 from fmpy import read_model_description
 from lxml import etree
 
-from flexsat.cosim.system_file import SystemDescription, parse_system
+from flexsat.cosim.system_file import SystemDescription, load_system, parse_system
 
 from . import (ANNOTATED_FMU_KEYS, ANNOTATED_SECTIONS, ANNOTATED_SYSTEM_KEYS, ANNOTATION_TYPE, FMU_TYPE,
                NAMESPACES, PARAMETER_SET_TYPE, SSD_NAME, SspError, tag)
@@ -46,6 +46,12 @@ TRANSFORMATIONS = ("LinearTransformation", "BooleanMappingTransformation", "Inte
                    "EnumerationMappingTransformation")
 VALUE_TYPES = {"Real": float, "Integer": int, "Boolean": lambda text: text.strip() in ("true", "1"),
                "String": str}
+
+
+def load_description(path, unpack_dir) -> SystemDescription:
+    """The system description of a TOML system file, or of an SSP archive (`.ssp`) with its FMUs extracted into
+    `unpack_dir`."""
+    return load_ssp(path, unpack_dir) if Path(path).suffix == ".ssp" else load_system(path)
 
 
 def load_ssp(path, unpack_dir) -> SystemDescription:

@@ -39,7 +39,9 @@ from pathlib import Path
 import tomli_w
 
 from flexsat.cosim.resolve import cache_dir
+from flexsat.cosim.ssp.read import load_description
 from flexsat.cosim.system import CheckedSystem, check_system, load_system
+from flexsat.cosim.system_file import SystemDescription
 
 from .sampling import Case, case_table
 from .spec import SweepFileError, SweepSpec, Variation, load_sweep
@@ -120,7 +122,7 @@ def make_plan(path) -> SweepPlan:
     where = str(spec.path)
     systems, problems = [], []
     for system_path in spec.systems:
-        desc = load_system(system_path)
+        desc = _load(system_path)
         checked = check_system(desc)
         twin = twin_data = None
         if desc.metrics.open_loop:
@@ -159,6 +161,14 @@ def make_plan(path) -> SweepPlan:
     cases = case_table(spec)
     fingerprint = _fingerprint(spec, systems, sorted(shipment), cases)
     return SweepPlan(spec, systems, cases, shipment, fingerprint)
+
+
+def _load(path: Path) -> SystemDescription:
+    """A system file, or an SSP archive whose FMUs are extracted once into the FMU cache, under the archive's
+    hash (the case files name them there)."""
+    if path.suffix != ".ssp":
+        return load_system(path)
+    return load_description(path, cache_dir() / f"ssp-{hashlib.sha256(path.read_bytes()).hexdigest()[:16]}")
 
 
 def write_case_files(plan: SweepPlan, case: Case, folder) -> Path:

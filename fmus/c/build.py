@@ -94,6 +94,7 @@ class ModelSpec:
     variables: list[Variable]
     defines: dict[str, int]             # sizes and value references for model_config.h
     model_header: str                   # the model's header, included by model_config.h
+    fmu_state: bool = True              # get/set/serialize FMU state (false: refused, FLEXSAT_NO_FMU_STATE)
 
 
 def _c_string(text: str) -> str:
@@ -126,6 +127,8 @@ def config_header(spec: ModelSpec, guid: str) -> str:
     for kind in ("Real", "Integer", "Boolean"):
         lines.append(f"#define N_{kind.upper()} {len(_by_type(spec.variables, kind))}")
     lines += [f"#define {k} {v}" for k, v in spec.defines.items()]
+    if not spec.fmu_state:
+        lines.append("#define FLEXSAT_NO_FMU_STATE 1")
     lines += [f'#include "{spec.model_header}"', "#endif", ""]
     return "\n".join(lines)
 
@@ -173,7 +176,7 @@ def model_description(spec: ModelSpec, guid: str, source_files: list[str]) -> st
         "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
-        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",
+        "canGetAndSetFMUstate": str(spec.fmu_state).lower(), "canSerializeFMUstate": str(spec.fmu_state).lower(),
         "providesDirectionalDerivative": "false"})
     files = SubElement(cs, "SourceFiles")
     for name in source_files:
@@ -255,7 +258,7 @@ def stage_sources(spec: ModelSpec, folder: Path) -> str:
     digest = hashlib.sha256()
     for name in sorted(texts):
         digest.update(name.encode() + b"\0" + texts[name].encode() + b"\0")
-    digest.update(repr(spec.defines).encode())
+    digest.update(repr((spec.defines, spec.fmu_state)).encode())
     guid = "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
     texts["model_config.h"] = config_header(spec, guid)
     folder.mkdir(parents=True, exist_ok=True)

@@ -100,11 +100,12 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
     Instance *inst;
     Instance probe;
-    (void)fmuResourceLocation; (void)visible;   /* the model data are compiled in: no resources are read */
+    (void)visible;
     if (!functions || !functions->allocateMemory || !functions->freeMemory) return NULL;
     memset(&probe, 0, sizeof probe);
     probe.cb = *functions;
     snprintf(probe.name, sizeof probe.name, "%s", instanceName ? instanceName : "?");
+    snprintf(probe.resources, sizeof probe.resources, "%s", fmuResourceLocation ? fmuResourceLocation : "");
     if (fmuType != fmi2CoSimulation) {
         fmu_log(&probe, fmi2Error, "fmi2Instantiate: %s is a co-simulation FMU only", MODEL_IDENTIFIER_STRING);
         return NULL;
@@ -388,9 +389,23 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 }
 
 /* --- FMU state ------------------------------------------------------------------------------------- */
+/* A model whose state is not all in FmuState (closed_loop.c: the nested FMUs') defines FLEXSAT_NO_FMU_STATE
+ * (canGetAndSetFMUstate="false"): the state calls then fail with a message. */
+#ifdef FLEXSAT_NO_FMU_STATE
+#define REFUSE_STATE(inst, call)                                                                          \
+    do {                                                                                                  \
+        if (inst) fmu_log(inst, fmi2Error, "%s: this FMU cannot save its state (canGetAndSetFMUstate is false)", \
+                          call);                                                                          \
+        return fmi2Error;                                                                                 \
+    } while (0)
+#else
+#define REFUSE_STATE(inst, call) (void)0
+#endif
+
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     Instance *inst = (Instance *)c;
     FmuState *copy;
+    REFUSE_STATE(inst, "fmi2GetFMUstate");
     if (!allowed(inst, "fmi2GetFMUstate", ANY) || !state) return fmi2Error;
     copy = *state ? (FmuState *)*state : (FmuState *)inst->cb.allocateMemory(1, sizeof(FmuState));
     if (!copy) {
@@ -404,6 +419,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     Instance *inst = (Instance *)c;
+    REFUSE_STATE(inst, "fmi2SetFMUstate");
     if (!allowed(inst, "fmi2SetFMUstate", ANY)) return fmi2Error;
     if (!state) {
         fmu_log(inst, fmi2Error, "fmi2SetFMUstate: no state given");
@@ -423,6 +439,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
     Instance *inst = (Instance *)c;
+    REFUSE_STATE(inst, "fmi2SerializedFMUstateSize");
     (void)state;
     if (!allowed(inst, "fmi2SerializedFMUstateSize", ANY) || !size) return fmi2Error;
     *size = sizeof(SerialHeader) + sizeof(FmuState);
@@ -432,6 +449,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte serializedState[], size_t size) {
     Instance *inst = (Instance *)c;
     SerialHeader header;
+    REFUSE_STATE(inst, "fmi2SerializeFMUstate");
     if (!allowed(inst, "fmi2SerializeFMUstate", ANY) || !state || !serializedState) return fmi2Error;
     if (size < sizeof header + sizeof(FmuState)) {
         fmu_log(inst, fmi2Error, "fmi2SerializeFMUstate: %u bytes given, %u needed", (unsigned)size,
@@ -453,6 +471,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     Instance *inst = (Instance *)c;
     SerialHeader header;
     FmuState *copy;
+    REFUSE_STATE(inst, "fmi2DeSerializeFMUstate");
     if (!allowed(inst, "fmi2DeSerializeFMUstate", ANY) || !serializedState || !state) return fmi2Error;
     if (size != sizeof header + sizeof(FmuState)) {
         fmu_log(inst, fmi2Error, "fmi2DeSerializeFMUstate: %u bytes, this FMU's states have %u",

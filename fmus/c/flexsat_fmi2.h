@@ -66,6 +66,7 @@ typedef struct {
     fmi2CallbackFunctions cb;
     int logging;
     char name[128];
+    char resources[4096];  /* fmuResourceLocation given to fmi2Instantiate (a model that reads resources) */
 } Instance;
 
 /* Logging through the environment's callback: errors and warnings always, the rest with debug logging on. */

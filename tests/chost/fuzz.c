@@ -8,6 +8,7 @@
  * states (get, set, free, serialise, deserialise intact, truncated or corrupted). The program aborts if a
  * successful doStep leaves a non-finite Real; the sanitizers abort on memory errors, undefined behaviour and
  * leaks. Prints "steps N restores M" (successful doSteps and state restores) and exits 0 after CALLS calls.
+ * The resource location given to fmi2Instantiate is $FUZZ_RESOURCES (unset: NULL).
  */
 #include <math.h>
 #include <stdint.h>
@@ -63,7 +64,8 @@ int main(int argc, char **argv) {
         switch (action) {
         case 0:
             if (!c) c = fmi2Instantiate("fuzz", pick(8) ? fmi2CoSimulation : fmi2ModelExchange,
-                                        pick(6) ? MODEL_GUID : "{not-this-fmu}", NULL, &cb, fmi2False, pick(2));
+                                        pick(6) ? MODEL_GUID : "{not-this-fmu}", getenv("FUZZ_RESOURCES"), &cb,
+                                        fmi2False, pick(2));
             break;
         case 1:
             if (c && pick(4) == 0) {
