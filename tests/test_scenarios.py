@@ -17,7 +17,7 @@ import tomli_w
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 CONTROLLERS = {"pd": "pd_controller", "nmpc": "nmpc_controller", "narx": "narx_controller",
-               "pd_pareto": "pd_pareto_controller", "ppf": "ppf_controller", "lqg": "lqg_controller"}
+               "ppf": "ppf_controller", "lqg": "lqg_controller"}
 DISTURBANCES = ("impulse", "sine", "random")
 # The smallest RMS tip reduction against open loop (worst beam, %) each disturbance must show over 10 s: the
 # impulse and the random load are damped by 40-67 % by every controller (measured); the 1 Hz sine forces the
@@ -44,9 +44,8 @@ def test_every_controller_has_a_scenario_under_each_disturbance():
 
 
 def run(path: Path, out: Path, stop_time: float | None = None) -> dict:
-    """`flexsat run` on `path` (shortened to `stop_time` with its twin, in a copy) -> summary.json. In its own
-    process, as a user runs it (pd_controller and pd_pareto_controller, two pythonfmu FMUs of which one imports
-    the other's slave module, fail to instantiate one after the other in one process)."""
+    """`flexsat run` on `path` (shortened to `stop_time` with its twin, in a copy) -> summary.json, in its own
+    process, as a user runs it."""
     if stop_time is not None:
         folder = out.parent / "shortened"
         folder.mkdir(exist_ok=True)
