@@ -24,7 +24,7 @@ from flexsat.core.schema import ConfigError
 
 from . import exit_codes
 
-COMMANDS = ["modes", "demo", "build-fmus", "run", "export-ssp", "sweep", "validate", "narx"]
+COMMANDS = ["modes", "demo", "build-fmus", "run", "export-ssp", "sweep", "validate", "narx", "compare"]
 
 
 def _module(command: str):

@@ -130,13 +130,10 @@ class Validation:
         return (f"reused from the FMU cache {cache_dir(self.fmu_dir)} (same sources, parameters and seed): "
                 f"{', '.join(self.reused)}; --fresh rebuilds")
 
-    def run(self, name: str, plant: str, controller: str | None, source: dict, duration: float,
-            noise: bool) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """(time, signals) of one co-simulation run into out/runs/<name>/. Runs are deterministic (seeded), so a
-        run identical to an earlier one but for its name (the validity sweep repeats the open-loop impulses) is
-        not repeated: its folder holds its system.toml and `results_in.txt` naming the folder with the results."""
-        folder = self.out / "runs" / name
-        folder.mkdir(parents=True, exist_ok=True)
+    def system_tables(self, name: str, plant: str, controller: str | None, source: dict, duration: float,
+                      noise: bool) -> dict:
+        """The system file (docs/cosim.md) of one run as TOML tables: `plant` (a key of self.fmus) alone or in
+        closed loop with `controller` at its validation options, under the disturbance `source`."""
         plant_parameters = {"noise": noise, "seed": self.config.seed}
         if plant.startswith("truth"):
             plant_parameters["elements_per_beam"] = self.config.truth_elements
@@ -150,6 +147,16 @@ class Validation:
             system["fmus"]["ctrl"] = {"fmu": str(self.fmus[controller]),
                                       "parameters": registry.controller(controller).options_for_validation()}
             system["connections"] = [{"from": "plant", "to": "ctrl"}, {"from": "ctrl", "to": "plant"}]
+        return system
+
+    def run(self, name: str, plant: str, controller: str | None, source: dict, duration: float,
+            noise: bool) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """(time, signals) of one co-simulation run into out/runs/<name>/. Runs are deterministic (seeded), so a
+        run identical to an earlier one but for its name (the validity sweep repeats the open-loop impulses) is
+        not repeated: its folder holds its system.toml and `results_in.txt` naming the folder with the results."""
+        folder = self.out / "runs" / name
+        folder.mkdir(parents=True, exist_ok=True)
+        system = self.system_tables(name, plant, controller, source, duration, noise)
         path = folder / "system.toml"
         path.write_text(tomli_w.dumps(system))
         key = json.dumps({**system, "system": {**system["system"], "name": None}}, sort_keys=True)
@@ -165,10 +172,12 @@ class Validation:
         return load_results(folder)
 
     # --- sections ---------------------------------------------------------------------------------------------
-    def run_information(self) -> None:
-        """What produced this report: flexsat version, date, seeds, the configuration and the parameter sets."""
+    def run_information(self, configuration: dict | None = None, command: str = "flexsat validate") -> None:
+        """What produced this report: flexsat version, date, seeds, the configuration and the parameter sets
+        (`configuration`: the plain data of the command's own configuration, default the validation's)."""
         import flexsat
         cfg, r = self.config, self.report
+        configuration = dataclasses.asdict(cfg) if configuration is None else configuration
         info = {"flexsat_version": flexsat.__version__,
                 "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "seed": cfg.seed, "parameters": cfg.params or "default_params() (Table I)"}
@@ -178,8 +187,8 @@ class Validation:
                 + [["truth perturbation", cfg.truth_perturbation.describe() or "none"],
                    ["ROM perturbation", cfg.rom_perturbation.describe() or "none"]])
         r.paragraph("Seed: the sensor noise of every run, the random disturbances and the controllers' designs "
-                    "(NARX training). The configuration of this run (TOML, `flexsat validate --config`):")
-        r.preformatted(tomli_w.dumps({k: v for k, v in dataclasses.asdict(cfg).items() if v is not None}))
+                    f"(NARX training). The configuration of this run (TOML, `{command} --config`):")
+        r.preformatted(tomli_w.dumps(_without_none(configuration)))
 
     def frequencies(self) -> None:
         """Bare beams (the patches' passive mass and stiffness left out, `SatelliteParams.bare`): on a fixed hub the
@@ -383,11 +392,15 @@ class Validation:
                      "ROM [mm]")
         self._paper_figures(runs)
 
-    def _paper_figures(self, runs) -> None:
+    PAPER_FIGURES = [("nmpc", "truth", "Fig. 5 / 6", "NMPC vs PD, nominal truth plant"),
+                     ("narx", "truth_perturbed", "Fig. 7 / 8",
+                      "NARX-NND vs PD, perturbed truth plant (model uncertainty)")]
+
+    def _paper_figures(self, runs, pairs=None) -> None:
+        """The paper's Figs. 5-8 from `runs` {(plant, controller): (t, signals)}: for each (controller, plant,
+        figure, title) of `pairs` (default PAPER_FIGURES), its modal coefficients and PZT modal force against PD's."""
         r = self.report
-        pairs = [("nmpc", "truth", "Fig. 5 / 6", "NMPC vs PD, nominal truth plant"),
-                 ("narx", "truth_perturbed", "Fig. 7 / 8", "NARX-NND vs PD, perturbed truth plant (model uncertainty)")]
-        for ctrl, plant, fig, title in pairs:
+        for ctrl, plant, fig, title in pairs or self.PAPER_FIGURES:
             if ctrl not in self.config.controllers or "pd" not in self.config.controllers:
                 continue
             t, _ = runs[(plant, "pd")]
@@ -435,6 +448,11 @@ class Validation:
         return self.report, self.metrics
 
 
+def _without_none(data: dict) -> dict:
+    """A configuration's plain data without its unset (None) entries, nested tables too (TOML has no null)."""
+    return {k: _without_none(v) if isinstance(v, dict) else v for k, v in data.items() if v is not None}
+
+
 def _check_layout(params: parameters.SatelliteParams, source: str) -> None:
     """Any number and layout of beams is validated; the disturbances act at beam 1's first force station and the
     open-loop sensor comparison reads its first patch, so beam 1 needs both (refused before anything runs)."""
@@ -476,13 +494,18 @@ def _tips(sig: dict, n_beams: int) -> np.ndarray:
     return np.column_stack([sig[f"plant.beam{i + 1}.tip_deflection"] for i in range(n_beams)])
 
 
+def patch_voltages(sig: dict) -> np.ndarray:
+    """The PZT voltages [V] the plant received, samples x patches (its `.voltage` inputs, by name)."""
+    return np.column_stack([sig[k] for k in sorted(sig) if k.startswith("plant.") and k.endswith(".voltage")])
+
+
 def _performance(t, sig: dict, reference: dict, n_beams: int, lower, upper, settling_fraction: float) -> dict:
     """Closed-loop performance against the open-loop `reference` on the same plant. The tip figures are the
     headline ones of core/metrics.py (worst beam); the settling time is the last beam's to settle into
     `settling_fraction` of the open-loop peak."""
     tips, ref_tips = _tips(sig, n_beams), _tips(reference, n_beams)
     band = settling_fraction * metrics.tip_peak(ref_tips)
-    commands = np.column_stack([sig[k] for k in sorted(sig) if k.startswith("plant.") and k.endswith(".voltage")])
+    commands = patch_voltages(sig)
     return {"rms_tip_m": metrics.tip_rms(tips), "rms_tip_per_beam_m": metrics.tip_rms_per_beam(tips).tolist(),
             "peak_tip_m": metrics.tip_peak(tips),
             "reduction_percent": metrics.reduction_percent(metrics.tip_rms(tips), metrics.tip_rms(ref_tips)),

@@ -7,17 +7,7 @@ from pythonfmu import Fmi2Variability
 
 from flexsat.controllers.pd import PDController, PDGains
 from flexsat.fmus import adapter
-
-
-def pd_options(default: PDGains) -> dict[str, adapter.Option]:
-    """The PD gains as FMU options, starting at `default` (also used by fmus/pd_pareto_fmu.py)."""
-    return {
-        "pzt_kp": adapter.Option(default.pzt_kp, "1", "PZT proportional gain [V/V]"),
-        "pzt_kd": adapter.Option(default.pzt_kd, "s", "PZT derivative gain [V/(V/s)]"),
-        "attitude_kp": adapter.Option(default.attitude_kp, "N.m/rad", "attitude proportional gain"),
-        "attitude_kd": adapter.Option(default.attitude_kd, "N.m.s/rad", "attitude derivative gain"),
-        "derivative_filter": adapter.Option(default.derivative_filter, "s", "sensor-rate filter time constant"),
-    }
+from flexsat.fmus.pd_options import pd_options
 
 
 class FlexsatPDController(adapter.BlockSlave):

@@ -1,6 +1,7 @@
 """The project's FMUs (fmus/): build, validate, simulate, whole-state rollback, plant + controller in one process."""
 from __future__ import annotations
 
+import gc
 import zipfile
 import xml.etree.ElementTree as ET
 
@@ -226,22 +227,25 @@ def _baseline_blocks():
     from flexsat.controllers.tuning import PARETO_PD
 
     return {"ppf_controller": PPFController, "lqg_controller": LQGController,
-            "pd_pareto_controller": lambda p: PDController(p, PARETO_PD)}
+            "pd_pareto_controller": lambda p: PDController(p, PARETO_PD), "pd_controller": PDController}
 
 
-@pytest.mark.parametrize("name", ["ppf_controller", "lqg_controller", "pd_pareto_controller"])
+@pytest.mark.parametrize("name", ["ppf_controller", "lqg_controller", "pd_pareto_controller", "pd_controller"])
 def test_baseline_controller_fmus_with_the_plant_fmu_equal_their_blocks(fmu_dir, params, tmp_path, name):
     """The baselines of the controller comparison (docs/baselines.md) as FMUs with the ROM plant FMU: the
-    in-process closed loop of their blocks, to round-off."""
-    duration, dt, seed = 2.0, 0.01, 3
-    plant = Instance(fmu_dir / "rom_plant.fmu", "plant", {"seed": seed}, tmp=tmp_path / "p")
-    ctrl = Instance(fmu_dir / f"{name}.fmu", "ctrl", tmp=tmp_path / "c")
-    _, closed = fmu_loop(plant, ctrl, duration, dt)
-    plant.close()
-    ctrl.close()
+    in-process closed loop of their blocks, to round-off; twice in one process (a new instance after the first
+    was freed, as `flexsat compare` does: fmus/pd_options.py says what crashed there)."""
+    duration, dt, seed = 1.0, 0.01, 3
     reference = simulate(ROMPlant(params, seed=seed), _baseline_blocks()[name](params), duration, dt,
                          DisturbanceSet([Impulse(**IMPULSE)]))
-    np.testing.assert_allclose(closed, reference.output("beam1.tip_deflection"), rtol=0, atol=1e-12)
+    for run in range(2):
+        plant = Instance(fmu_dir / "rom_plant.fmu", "plant", {"seed": seed}, tmp=tmp_path / f"p{run}")
+        ctrl = Instance(fmu_dir / f"{name}.fmu", "ctrl", tmp=tmp_path / f"c{run}")
+        _, closed = fmu_loop(plant, ctrl, duration, dt)
+        plant.close()
+        ctrl.close()
+        gc.collect()
+        np.testing.assert_allclose(closed, reference.output("beam1.tip_deflection"), rtol=0, atol=1e-12)
 
 
 # --- command line ----------------------------------------------------------------------------------------------
