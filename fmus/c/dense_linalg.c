@@ -4,28 +4,35 @@
 
 #include "dense_linalg.h"
 
-void mat_mul(int m, int k, int n, const double *A, int ta, const double *B, int tb, double alpha, double beta,
-             double *C) {
+void mat_mul(int m, int k, int n, const double *restrict A, int ta, const double *restrict B, int tb, double alpha,
+             double beta, double *restrict C) {
     int i, j, l;
     for (j = 0; j < n; j++) {
-        double *c = C + (size_t)j * m;
+        double *restrict c = C + (size_t)j * m;
         if (beta == 0.0)
             memset(c, 0, sizeof(double) * (size_t)m);
         else if (beta != 1.0)
             for (i = 0; i < m; i++) c[i] *= beta;
-        if (!ta) {                                   /* C[:, j] += alpha A[:, l] op(B)[l, j] */
-            for (l = 0; l < k; l++) {
+        if (!ta) {                                   /* C[:, j] += alpha A[:, l] op(B)[l, j], 4 columns at a time */
+            for (l = 0; l + 3 < k; l += 4) {
+                double b[4];
+                int q;
+                const double *restrict a0 = A + (size_t)l * m, *restrict a1 = a0 + m, *restrict a2 = a1 + m,
+                                       *restrict a3 = a2 + m;
+                for (q = 0; q < 4; q++) b[q] = alpha * (tb ? B[j + (size_t)(l + q) * n] : B[l + q + (size_t)j * k]);
+                for (i = 0; i < m; i++) c[i] += a0[i] * b[0] + a1[i] * b[1] + a2[i] * b[2] + a3[i] * b[3];
+            }
+            for (; l < k; l++) {
                 const double b = alpha * (tb ? B[j + (size_t)l * n] : B[l + (size_t)j * k]);
-                const double *a = A + (size_t)l * m;
-                if (b == 0.0) continue;
+                const double *restrict a = A + (size_t)l * m;
                 for (i = 0; i < m; i++) c[i] += a[i] * b;
             }
         } else {                                     /* C[i, j] += alpha A[:, i] . op(B)[:, j] */
             for (i = 0; i < m; i++) {
-                const double *a = A + (size_t)i * k;
+                const double *restrict a = A + (size_t)i * k;
                 double s = 0.0;
                 if (!tb) {
-                    const double *b = B + (size_t)j * k;
+                    const double *restrict b = B + (size_t)j * k;
                     for (l = 0; l < k; l++) s += a[l] * b[l];
                 } else {
                     for (l = 0; l < k; l++) s += a[l] * B[j + (size_t)l * n];

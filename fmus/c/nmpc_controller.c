@@ -38,6 +38,7 @@ struct ModelWork {
     DAQPProblem qp;
     double qp_H[NQP * NQP], qp_f[NQP], qp_lb[NQP], qp_ub[NQP], qp_x[NQP], qp_lam[NQP], f[NQP];
     int sense[NQP];
+    int hessian_loaded;                  /* qp_H is the H whose factorisation DAQP holds */
     /* linearisation */
     const double *arg[MAX_ARGS];
     double *res[MAX_ARGS];
@@ -49,9 +50,10 @@ struct ModelWork {
     int expm_pivots[NAUG_MAX];
     /* condensing */
     double powers[(NPRED + 1) * NZ * NZ], columns[NPRED * NZ * NB], sums[NPRED * NZ * NB];
-    double gam[NPRED * NZ * NQP], qg[NPRED * NZ * NQP], block[NQP * NQP];
+    double gam[NPRED * NZ * NQP], qg[NPRED * NZ * NQP], qgt[NQP * NZ], block[NQP * NQP];
     /* Kalman filter */
-    double y_m[NMEAS], innovation[NMEAS], CP[NMEAS * NZ], S[NMEAS * NMEAS], KT[NMEAS * NZ];
+    double y_m[NMEAS], innovation[NMEAS], CP[NMEAS * NZ], S[NMEAS * NMEAS], KT[NMEAS * NZ], K[NZ * NMEAS],
+           KR[NZ * NMEAS];
     double T1[NZ * NZ], T2[NZ * NZ], zn[NZ];
     int pivots[NMEAS];
     double Q_sample[NZ * NZ], Q_other[NZ * NZ], Q_other_dt;       /* process noise Q(dt), a function of dt only */
@@ -62,15 +64,29 @@ struct ModelWork {
 static int zero_order_hold(ModelWork *wk, const double *A, const double *B, int m, double dt, double *Ad,
                            double *Bd) {
     const int n = NZ, na = NZ + m;
+    double norm = 0.0, scale[NAUG_MAX];
     int i, j;
     memset(wk->aug, 0, sizeof(double) * (size_t)na * (size_t)na);
-    for (j = 0; j < n; j++)
-        for (i = 0; i < n; i++) wk->aug[i + j * na] = A[i + j * n] * dt;
-    for (j = 0; j < m; j++)
-        for (i = 0; i < n; i++) wk->aug[i + (n + j) * na] = B[i + j * n] * dt;
+    for (j = 0; j < n; j++) {
+        double column = 0.0;
+        for (i = 0; i < n; i++) {
+            wk->aug[i + j * na] = A[i + j * n] * dt;
+            column += fabs(wk->aug[i + j * na]);
+        }
+        norm = fmax(norm, column);
+    }
+    /* The exponential's (1, 2) block is linear in the input columns: each is scaled to at most the 1-norm of
+     * A dt (so that a large affine column does not add squarings) and the result scaled back. */
+    for (j = 0; j < m; j++) {
+        double column = 0.0;
+        for (i = 0; i < n; i++) column += fabs(B[i + j * n] * dt);
+        scale[j] = (column > norm && norm > 0.0) ? norm / column : 1.0;
+        for (i = 0; i < n; i++) wk->aug[i + (n + j) * na] = B[i + j * n] * dt * scale[j];
+    }
     if (matrix_exponential(na, wk->aug, wk->aug_exp, wk->expm_work, wk->expm_pivots)) return -1;
     for (j = 0; j < n; j++) memcpy(Ad + j * n, wk->aug_exp + j * na, sizeof(double) * n);
-    for (j = 0; j < m; j++) memcpy(Bd + j * n, wk->aug_exp + (n + j) * na, sizeof(double) * n);
+    for (j = 0; j < m; j++)
+        for (i = 0; i < n; i++) Bd[i + j * n] = wk->aug_exp[i + (n + j) * na] / scale[j];
     return 0;
 }
 
@@ -260,17 +276,15 @@ static void condense(Instance *inst) {
         if (s >= NCTRL - 1)
             memcpy(gam + (size_t)(NCTRL - 1) * NU * NZ, wk->sums + (s - NCTRL + 1) * nb, sizeof(double) * NU * NZ);
         mat_mul(NZ, NZ, ncols, weight, 0, gam, 0, 1.0, 0.0, qg);
-        mat_mul(ncols, NZ, ncols, gam, 1, qg, 0, 1.0, 0.0, wk->block);
+        for (j = 0; j < NZ; j++)                                /* (Q_s Gamma_s)^T, ncols x NZ */
+            for (i = 0; i < ncols; i++) wk->qgt[i + j * ncols] = qg[j + i * NZ];
+        mat_mul(ncols, NZ, ncols, wk->qgt, 0, gam, 0, 1.0, 0.0, wk->block);
         for (j = 0; j < ncols; j++)
             for (i = 0; i < ncols; i++) m->H[i + j * NQP] += wk->block[i + j * ncols];
-        mat_mul(ncols, NZ, NZ, qg, 1, wk->powers + (s + 1) * nn, 0, 1.0, 0.0, wk->block);
+        mat_mul(ncols, NZ, NZ, wk->qgt, 0, wk->powers + (s + 1) * nn, 0, 1.0, 0.0, wk->block);
         for (j = 0; j < NZ; j++)
             for (i = 0; i < ncols; i++) m->F[i + j * NQP] += wk->block[i + j * ncols];
-        for (i = 0; i < ncols; i++) {
-            double acc = 0.0;
-            for (k = 0; k < NZ; k++) acc += qg[k + i * NZ] * kappa[k];
-            m->g0[i] += acc;
-        }
+        mat_mul(ncols, NZ, 1, wk->qgt, 0, kappa, 0, 1.0, 1.0, m->g0);
     }
     for (j = 0; j < NQP; j++)
         for (i = 0; i < j; i++) {
@@ -302,7 +316,10 @@ static int solve_qp(Instance *inst, const double *f, int *exitflag, double *resi
     ModelState *m = &inst->s.m;
     DAQPResult result;
     int k, flag, ok;
-    memcpy(wk->qp_H, m->H, sizeof wk->qp_H);
+    /* H into DAQP only when it is not the one DAQP holds: its factorisation is a function of H alone, and the
+     * working set is set from `sense` on every solve, so a solve depends only on (H, f, warm start) */
+    const int new_hessian = !wk->hessian_loaded || memcmp(wk->qp_H, m->H, sizeof wk->qp_H) != 0;
+    if (new_hessian) memcpy(wk->qp_H, m->H, sizeof wk->qp_H);
     memcpy(wk->qp_f, f, sizeof wk->qp_f);
     for (k = 0; k < NQP; k++) {
         const double lam = m->has_multipliers ? m->multipliers[k + NU < NQP ? k + NU : k] : 0.0;
@@ -311,7 +328,9 @@ static int solve_qp(Instance *inst, const double *f, int *exitflag, double *resi
     wk->daqp->settings->iter_limit = inst->s.i[IVR_ITERATION_LIMIT];
     inst->s.i[IVR_STATS + 1]++;                               /* solves */
     *residual = 0.0;
-    flag = daqp_update_ldp(DAQP_UPDATE_Rinv | DAQP_UPDATE_v | DAQP_UPDATE_sense, wk->daqp, &wk->qp);
+    flag = daqp_update_ldp((new_hessian ? DAQP_UPDATE_Rinv : 0) | DAQP_UPDATE_v | DAQP_UPDATE_sense, wk->daqp,
+                           &wk->qp);
+    wk->hessian_loaded = flag >= 0;
     if (flag < 0) {
         *exitflag = flag;
         return 0;
@@ -357,19 +376,18 @@ static int kalman_update(Instance *inst, const double *y) {
     for (i = 0; i < NMEAS; i++) wk->S[i + i * NMEAS] += R[i];
     memcpy(wk->KT, wk->CP, sizeof wk->KT);
     if (lu_solve(NMEAS, wk->S, wk->pivots, NZ, wk->KT)) return -1;      /* K^T = (C P C^T + R)^-1 C P */
-    mat_mul(NZ, NMEAS, 1, wk->KT, 1, wk->innovation, 0, 1.0, 1.0, m->z);
+    for (j = 0; j < NMEAS; j++)
+        for (i = 0; i < NZ; i++) {
+            wk->K[i + j * NZ] = wk->KT[j + i * NMEAS];
+            wk->KR[i + j * NZ] = wk->K[i + j * NZ] * R[j];
+        }
+    mat_mul(NZ, NMEAS, 1, wk->K, 0, wk->innovation, 0, 1.0, 1.0, m->z);
     /* P = (I - K C) P (I - K C)^T + K R K^T */
-    mat_mul(NZ, NMEAS, NZ, wk->KT, 1, MEAS_C, 0, -1.0, 0.0, wk->T1);
+    mat_mul(NZ, NMEAS, NZ, wk->K, 0, MEAS_C, 0, -1.0, 0.0, wk->T1);
     for (i = 0; i < NZ; i++) wk->T1[i + i * NZ] += 1.0;
     mat_mul(NZ, NZ, NZ, wk->T1, 0, m->P, 0, 1.0, 0.0, wk->T2);
     mat_mul(NZ, NZ, NZ, wk->T2, 0, wk->T1, 1, 1.0, 0.0, m->P);
-    for (j = 0; j < NZ; j++)
-        for (i = 0; i < NZ; i++) {
-            double s = 0.0;
-            int k;
-            for (k = 0; k < NMEAS; k++) s += wk->KT[k + i * NMEAS] * R[k] * wk->KT[k + j * NMEAS];
-            m->P[i + j * NZ] += s;
-        }
+    mat_mul(NZ, NMEAS, NZ, wk->KR, 0, wk->K, 1, 1.0, 1.0, m->P);
     return 0;
 }
 
