@@ -7,12 +7,15 @@ every registered FMU that needs no design step. An FMU whose controller has a de
 trained on the ROM of the parameter set, about 30 s) is built when named in --only; its design files go to
 DIR/<name>-design/, seeded by --seed.
 --language c: C FMUs of the ROM plant and the PD controller (fmus/c/), with linux64 and win64 binaries and their
-sources; nothing Python at run time. Without gcc it names what to install and exits with status 2; without the
-mingw cross-compiler it builds linux64 binaries only and warns."""
+sources; nothing Python at run time; with --only narx_controller also the NARX controller, after its design step
+(as above; the trained network goes into the FMU's resources/narx_model.bin, adaptation off). Without gcc it names
+what to install and exits with status 2; without the mingw cross-compiler it builds linux64 binaries only and
+warns."""
 from __future__ import annotations
 
 import sys
 import warnings
+from pathlib import Path
 
 from flexsat.app import exit_codes
 from flexsat.fmus import registry
@@ -27,8 +30,8 @@ def register(p) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder for the .fmu files")
     add_config_argument(p)
     p.add_argument("--language", choices=("python", "c"), default="python",
-                   help="python: pythonfmu FMUs (default); c: C FMUs of rom_plant and pd_controller that need no "
-                        "Python (linux64 + win64 binaries and sources)")
+                   help="python: pythonfmu FMUs (default); c: C FMUs of rom_plant and pd_controller (and, with "
+                        "--only, narx_controller) that need no Python (linux64 + win64 binaries and sources)")
     designed = [n for n in registry.fmu_names(with_design=True) if n not in registry.fmu_names()]
     p.add_argument("--only", nargs="+", metavar="NAME",
                    help=f"build only these (default: {', '.join(registry.fmu_names())}; with a design step "
@@ -66,19 +69,25 @@ def _run_c(args) -> int:
     from fmpy.validation import validate_fmu
 
     from flexsat.fmus.c.build import CFMUBuildError, CompilerMissing
-    from flexsat.fmus.c.catalog import build_c, c_fmu_names
+    from flexsat.fmus.c.catalog import build_c, c_fmu_names, needs_design
 
+    known = c_fmu_names(with_design=True)
     names = args.only or c_fmu_names()
-    unknown = [n for n in names if n not in c_fmu_names()]
+    unknown = [n for n in names if n not in known]
     if unknown:
-        raise ValueError(f"no C build of FMU {unknown[0]!r}; C FMUs: {', '.join(c_fmu_names())}")
+        raise ValueError(f"no C build of FMU {unknown[0]!r}; C FMUs: {', '.join(known)}")
     params = load_params(args.config)
     failed = 0
     for name in names:
         try:
+            design = None
+            if needs_design(name):
+                spec = registry.fmu(name)
+                print(f"{name}: design step {spec.design} (seed {args.seed}) ...", flush=True)
+                design = spec.design_step()(params, Path(args.out) / f"{name}-design", args.seed)
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", RuntimeWarning)
-                path = build_c(name, args.out, params)
+                path = build_c(name, args.out, params, design=design)
             for w in caught:
                 print(f"{name}: warning: {w.message}", file=sys.stderr)
             problems = validate_fmu(str(path))

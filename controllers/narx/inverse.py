@@ -91,6 +91,7 @@ class NARXInverse:
         return out[0], (out[1:] - out[0]).T / self.delta
 
     delta = 1e-3                   # [V]
+    backtracks = 4                 # halvings towards the current iterate before a Gauss-Newton step is given up
 
     def command(self, y_lags, s_past, previous=None) -> np.ndarray:
         """S(t) [V]. y_lags (dy, n_y) newest first; s_past (ds - 1, n_s) = [S(t-1), S(t-2), ...]; previous =
@@ -109,7 +110,7 @@ class NARXInverse:
             A = np.vstack([G, np.diag(reg), np.diag(move)])
             b = np.concatenate([G @ S - y0, np.zeros(len(S)), move * prev])
             candidate = lsq_linear(A, b, bounds=(self.v_min, self.v_max), method="bvls").x
-            for _ in range(4):                              # backtracking: keep only descent steps
+            for _ in range(self.backtracks):                # backtracking: keep only descent steps
                 y_c, G_c = self.linearisation(y_lags, s_past, candidate)
                 c_cost = objective(candidate, y_c)
                 if c_cost < cost:

@@ -5,6 +5,7 @@ Each FMU holds
     sources/                      every C file (listed in <SourceFiles>) and header, so that a tool can compile it
     binaries/linux64/<name>.so    gcc
     binaries/win64/<name>.dll     x86_64-w64-mingw32-gcc (imports only KERNEL32 and msvcrt), when installed
+    resources/                    data files the model reads at instantiation (the NARX network), if any
 
 The sources are the FMI scaffold (flexsat_fmi2.c), the model (rom_plant.c, pd_controller.c) and generated files:
 model_config.h (sizes, GUID, value references), variables.c (names, kinds, starts, ranges) and, for the ROM,
@@ -27,7 +28,7 @@ import tempfile
 import uuid
 import warnings
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
@@ -90,8 +91,10 @@ class ModelSpec:
     sources: tuple[str, ...]            # static files from fmus/c/ (.c and .h)
     generated: dict[str, str]           # file name -> text (rom_core.c, rom_data.c, ...)
     variables: list[Variable]
-    defines: dict[str, int]             # sizes and value references for model_config.h
+    defines: dict[str, int | float | str]   # sizes, limits and value references for model_config.h
     model_header: str                   # the model's header, included by model_config.h
+    resources: dict[str, bytes] = field(default_factory=dict)   # resources/<name>: read at instantiation
+    fixed_step: bool = False            # the model takes only steps of its sample time
 
 
 def _c_string(text: str) -> str:
@@ -167,7 +170,8 @@ def model_description(spec: ModelSpec, guid: str, source_files: list[str]) -> st
         "variableNamingConvention": "structured", "numberOfEventIndicators": "0"})
     cs = SubElement(root, "CoSimulation", {
         "modelIdentifier": spec.identifier, "needsExecutionTool": "false",
-        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "canHandleVariableCommunicationStepSize": "false" if spec.fixed_step else "true",
+        "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
         "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",
@@ -267,12 +271,14 @@ def build_c_fmu(spec: ModelSpec, out_dir: str | Path, toolchains: list[Toolchain
                 extra_flags: tuple[str, ...] = (), cache: bool = True) -> Path:
     """Stage, compile for every toolchain and zip `spec` into out_dir/<identifier>.fmu.
 
-    cache: reuse an FMU built before from the same sources, flags and platforms (cache_dir()).
+    cache: reuse the binaries and sources built before from the same sources, flags and platforms (cache_dir());
+    the resources (e.g. a retrained network) are added to the FMU afterwards and need no recompilation.
     """
     toolchains = available_toolchains() if toolchains is None else toolchains
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / f"{spec.identifier}.fmu"
+    partial = target.with_suffix(".fmu.part")
     with tempfile.TemporaryDirectory(prefix="flexsat_cfmu_") as tmp:
         stage = Path(tmp)
         sources = stage / "sources"
@@ -280,22 +286,25 @@ def build_c_fmu(spec: ModelSpec, out_dir: str | Path, toolchains: list[Toolchain
         key = hashlib.sha256(repr((guid, extra_flags, [t.platform for t in toolchains])).encode()).hexdigest()[:20]
         cached = cache_dir() / f"{spec.identifier}_{key}.fmu"
         if cache and cached.is_file():
-            shutil.copyfile(cached, target)
-            return target
-        for tool in toolchains:
-            binary = stage / "binaries" / tool.platform / f"{spec.identifier}{tool.suffix}"
-            binary.parent.mkdir(parents=True, exist_ok=True)
-            compile_binary(tool, sources, binary, extra_flags)
-        c_files = sorted(p.name for p in sources.glob("*.c"))
-        (stage / "modelDescription.xml").write_text(model_description(spec, guid, c_files))
-        partial = target.with_suffix(".fmu.part")
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
-            for path in sorted(stage.rglob("*")):
-                if path.is_file():
-                    z.write(path, path.relative_to(stage).as_posix())
-        partial.replace(target)
-    if cache:
-        cached.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(target, cached.with_suffix(".part"))
-        cached.with_suffix(".part").replace(cached)
+            shutil.copyfile(cached, partial)
+        else:
+            for tool in toolchains:
+                binary = stage / "binaries" / tool.platform / f"{spec.identifier}{tool.suffix}"
+                binary.parent.mkdir(parents=True, exist_ok=True)
+                compile_binary(tool, sources, binary, extra_flags)
+            c_files = sorted(p.name for p in sources.glob("*.c"))
+            (stage / "modelDescription.xml").write_text(model_description(spec, guid, c_files))
+            with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
+                for path in sorted(stage.rglob("*")):
+                    if path.is_file():
+                        z.write(path, path.relative_to(stage).as_posix())
+            if cache:
+                cached.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(partial, cached.with_suffix(".part"))
+                cached.with_suffix(".part").replace(cached)
+    if spec.resources:
+        with zipfile.ZipFile(partial, "a", zipfile.ZIP_DEFLATED) as z:
+            for name, data in sorted(spec.resources.items()):
+                z.writestr(f"resources/{name}", data)
+    partial.replace(target)
     return target

@@ -94,16 +94,51 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     return fmi2OK;
 }
 
+static int hex_digit(char ch) {
+    if (ch >= '0' && ch <= '9') return ch - '0';
+    if (ch >= 'a' && ch <= 'f') return ch - 'a' + 10;
+    if (ch >= 'A' && ch <= 'F') return ch - 'A' + 10;
+    return -1;
+}
+
+/* The file path of a resource location URI (FMI 2.0 section 2.1.7): "file:///C:/dir/resources/",
+ * "file://localhost/dir", "file:/dir" -> "C:/dir/resources/", "/dir", "/dir", percent escapes decoded; a plain
+ * path is taken as it is. Returns 0 if it does not fit into `out`. */
+static int resource_path(const char *uri, char *out, size_t size) {
+    size_t j = 0;
+    const char *p = uri;
+    if (strncmp(p, "file://localhost/", 17) == 0) p += 16;
+    else if (strncmp(p, "file:///", 8) == 0) p += 7;
+    else if (strncmp(p, "file:/", 6) == 0) p += 5;
+    if (p[0] == '/' && p[1] && p[2] == ':') p++;          /* /C:/... on Windows */
+    for (; *p; p++) {
+        char ch = *p;
+        if (ch == '%' && hex_digit(p[1]) >= 0 && hex_digit(p[2]) >= 0) {
+            ch = (char)(16 * hex_digit(p[1]) + hex_digit(p[2]));
+            p += 2;
+        }
+        if (j + 1 >= size) return 0;
+        out[j++] = ch;
+    }
+    out[j] = '\0';
+    return 1;
+}
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
     Instance *inst;
     Instance probe;
-    (void)fmuResourceLocation; (void)visible;   /* the model data are compiled in: no resources are read */
+    (void)visible;
     if (!functions || !functions->allocateMemory || !functions->freeMemory) return NULL;
     memset(&probe, 0, sizeof probe);
     probe.cb = *functions;
     snprintf(probe.name, sizeof probe.name, "%s", instanceName ? instanceName : "?");
+    if (fmuResourceLocation && !resource_path(fmuResourceLocation, probe.resources, sizeof probe.resources)) {
+        fmu_log(&probe, fmi2Error, "fmi2Instantiate: the resource location is longer than %u bytes",
+                (unsigned)sizeof probe.resources - 1);
+        return NULL;
+    }
     if (fmuType != fmi2CoSimulation) {
         fmu_log(&probe, fmi2Error, "fmi2Instantiate: %s is a co-simulation FMU only", MODEL_IDENTIFIER_STRING);
         return NULL;
@@ -120,7 +155,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     set_starts(&inst->s);
     inst->work = model_alloc_work(inst);
     if (!inst->work) {
-        fmu_log(inst, fmi2Error, "fmi2Instantiate: out of memory");
+        fmu_log(inst, fmi2Error, "fmi2Instantiate: %s could not be set up (out of memory, or see the message "
+                "before)", MODEL_IDENTIFIER_STRING);
         functions->freeMemory(inst);
         return NULL;
     }

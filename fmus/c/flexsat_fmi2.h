@@ -58,6 +58,8 @@ typedef struct {
 
 typedef struct ModelWork ModelWork;   /* the model's scratch memory, allocated once, never serialised */
 
+#define RESOURCE_PATH_BYTES 4096
+
 typedef struct {
     FmuState s;
     FmuState scratch;      /* a deserialised state under validation */
@@ -65,12 +67,15 @@ typedef struct {
     fmi2CallbackFunctions cb;
     int logging;
     char name[128];
+    char resources[RESOURCE_PATH_BYTES];   /* the FMU's resources/ folder as a file path, "" if none was given */
 } Instance;
 
 /* Logging through the environment's callback: errors and warnings always, the rest with debug logging on. */
 void fmu_log(const Instance *inst, fmi2Status status, const char *format, ...);
 
-/* Model hooks. Each returns fmi2OK or logs the reason and returns fmi2Error. */
+/* Model hooks. Each returns fmi2OK or logs the reason and returns fmi2Error. model_alloc_work runs in
+ * fmi2Instantiate (inst->resources is set) and returns NULL after logging why (out of memory, a missing or
+ * malformed resource file). */
 ModelWork *model_alloc_work(Instance *inst);
 void model_free_work(Instance *inst);
 fmi2Status model_exit_initialization(Instance *inst);     /* parameters -> initial state and outputs */

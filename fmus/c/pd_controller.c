@@ -9,6 +9,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "attitude_pd.h"
 #include "flexsat_fmi2.h"
 
 struct ModelWork {
@@ -21,8 +22,6 @@ void model_free_work(Instance *inst) {
     if (inst->work) inst->cb.freeMemory(inst->work);
     inst->work = NULL;
 }
-
-static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
 fmi2Status model_exit_initialization(Instance *inst) {
     int k;
@@ -42,7 +41,6 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
     const double *r = inst->s.r;
     const double *s = &r[VR_INPUT0], *q = &r[VR_INPUT0 + NPZT], *w = &r[VR_INPUT0 + NPZT + 4];
     double *command = &inst->s.r[VR_OUTPUT0];
-    const double tau = r[VR_TORQUE_MAX], sign = q[0] < 0.0 ? -1.0 : 1.0;
     int k;
     (void)t;
     if (m->has_prev) {
@@ -52,10 +50,9 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
     memcpy(m->s_prev, s, sizeof m->s_prev);
     m->has_prev = 1;
     for (k = 0; k < NPZT; k++)
-        command[k] = clip(-r[VR_PZT_KP] * s[k] - r[VR_PZT_KD] * m->s_rate[k], r[VR_VOLTAGE_MIN[k]],
-                          r[VR_VOLTAGE_MAX[k]]);
-    for (k = 0; k < 3; k++)
-        command[NPZT + k] = clip(-r[VR_ATTITUDE_KP] * 2.0 * sign * q[k + 1] - r[VR_ATTITUDE_KD] * w[k], -tau, tau);
+        command[k] = flexsat_clip(-r[VR_PZT_KP] * s[k] - r[VR_PZT_KD] * m->s_rate[k], r[VR_VOLTAGE_MIN[k]],
+                                  r[VR_VOLTAGE_MAX[k]]);
+    attitude_pd(q, w, r[VR_ATTITUDE_KP], r[VR_ATTITUDE_KD], r[VR_TORQUE_MAX], &command[NPZT]);
     for (k = 0; k < NPZT + 3; k++)
         if (!isfinite(command[k])) {
             fmu_log(inst, fmi2Error, "doStep(%g, %g): command %s is not finite", t, h,

@@ -2,11 +2,15 @@
  *
  *     host LIBRARY GUID STEPS DT FIRST_OUTPUT_VR N_OUTPUTS [rVR=VALUE | iVR=VALUE | bVR=0/1 | uVR=VALUE] ...
  *
- * Loads LIBRARY (dlopen, or LoadLibrary on Windows), instantiates it, sets the given Real (r), Integer (i) and
+ * Loads LIBRARY (dlopen, or LoadLibrary on Windows), instantiates it with the resource location of an unzipped
+ * FMU (LIBRARY's folder binaries/<platform>/ next to resources/: file:///.../resources), sets the given Real (r), Integer (i) and
  * Boolean (b) start values, initialises, holds the Real inputs uVR=VALUE from the first step, runs STEPS steps
  * of DT and prints the outputs FIRST_OUTPUT_VR .. + N_OUTPUTS - 1 after initialisation and after every step,
  * one line each, as %.17g. Exit status 1 on any FMI error.
  */
+#ifndef _WIN32
+#define _XOPEN_SOURCE 700      /* realpath */
+#endif
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -17,12 +21,26 @@
 #include <windows.h>
 typedef HMODULE Library;
 static Library open_library(const char *path) { return LoadLibraryA(path); }
+static int full_path(const char *path, char *out, size_t size) {
+    DWORD n = GetFullPathNameA(path, (DWORD)size, out, NULL);
+    size_t k;
+    for (k = 0; k < n; k++)
+        if (out[k] == '\\') out[k] = '/';
+    return n > 0 && n < size;
+}
 static void *symbol(Library lib, const char *name) { return (void *)GetProcAddress(lib, name); }
 static void close_library(Library lib) { FreeLibrary(lib); }
 #else
 #include <dlfcn.h>
 typedef void *Library;
 static Library open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static int full_path(const char *path, char *out, size_t size) {
+    char *real = realpath(path, NULL);
+    int ok = real && strlen(real) < size;
+    if (ok) strcpy(out, real);
+    free(real);
+    return ok;
+}
 static void *symbol(Library lib, const char *name) { return dlsym(lib, name); }
 static void close_library(Library lib) { dlclose(lib); }
 #endif
@@ -48,6 +66,8 @@ int main(int argc, char **argv) {
     double dt, t = 0.0;
     unsigned first, n_out, j;
     double *y;
+    char path[4096], uri[4200], *cut;
+    int levels;
     if (argc < 7) {
         fprintf(stderr, "usage: host LIBRARY GUID STEPS DT FIRST_OUTPUT_VR N_OUTPUTS [rVR=V|iVR=V|bVR=V|uVR=V]...\n");
         return 2;
@@ -73,7 +93,13 @@ int main(int argc, char **argv) {
         dt = atof(argv[4]);
         first = (unsigned)atoi(argv[5]);
         n_out = (unsigned)atoi(argv[6]);
-        c = fmi2Instantiate("host", fmi2CoSimulation, argv[2], NULL, &cb, fmi2False, fmi2False);
+        if (!full_path(argv[1], path, sizeof path)) {
+            fprintf(stderr, "cannot resolve %s\n", argv[1]);
+            return 1;
+        }
+        for (levels = 0; levels < 3 && (cut = strrchr(path, '/')) != NULL; levels++) *cut = '\0';
+        snprintf(uri, sizeof uri, "file://%s%s/resources", path[0] == '/' ? "" : "/", path);
+        c = fmi2Instantiate("host", fmi2CoSimulation, argv[2], uri, &cb, fmi2False, fmi2False);
         if (!c) {
             fprintf(stderr, "fmi2Instantiate failed\n");
             return 1;

@@ -1,0 +1,390 @@
+/* The NARX controller (controllers/narx/controller.py, adaptation off) as an FMI 2.0 co-simulation FMU
+ * (scaffold: flexsat_fmi2.c). The trained network is read at instantiation from resources/narx_model.bin
+ * (controllers/narx/plain_format.py, docs/narx.md "Plain weight format"); no recompilation for a new model.
+ *
+ * doStep(t, h), h = the sample time, samples the measurements at t and outputs the command held over [t, t + h):
+ *   lags      y(t), ..., y(t-dy+1) (the first measurement fills all of them), S(t-1), ..., S(t-ds+1)
+ *   network   z_y(k+1) = W2 act(W1 phi(k) + b1) + b2, phi(k) = [z_y(k), ..., z_y(k-dy+1), z_S(k), ...,
+ *             z_S(k-ds+1)], z_y = (y - mean_y) / std_y, z_S = (S - mean_S) / std_S, act = ReLU or tanh
+ *   inverse   S(t) = argmin_{v_min <= S <= v_max} sum_{h=1..H} ||y_hat(t+h | S)||^2 + lambda ||S / S_max||^2
+ *                    + lambda_d ||(S - S(t-1)) / S_max||^2,  S held over the horizon H, y_hat the network run
+ *             in free-run mode; Gauss-Newton from S(t-1) (NARX_ITERATIONS iterations), each a bounded linear
+ *             least-squares problem (box_lsq.c, the BVLS of SciPy's lsq_linear) and up to NARX_BACKTRACKS
+ *             halvings towards the current iterate until the objective falls (else stop); dy_hat/dS by forward
+ *             differences of NARX_DELTA volts, as inverse.py does
+ *   wheels    the attitude PD of controllers/pd.py (attitude_pd.c)
+ *   command   saturated to the voltage and torque limits; S(t) enters the input lags.
+ * Outputs are zero until the first step. The work memory is allocated once, at instantiation, for the largest
+ * horizon (NARX_MAX_HORIZON): a step allocates nothing. */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "attitude_pd.h"
+#include "box_lsq.h"
+#include "flexsat_fmi2.h"
+#include "plain_arrays.h"
+
+struct ModelWork {
+    int n_y, n_s, dy, ds, hidden, n_in, tanh_activation;
+    double *y_mean, *y_std, *s_mean, *s_std, *w1, *b1, *w2, *b2;      /* the network and its normalisation */
+    double *zy, *zs_past, *zs_now, *ylist, *phi, *act, *command;      /* rollout scratch */
+    double *out;             /* (n_s + 1) rollouts x H n_y predicted outputs [V] */
+    double *G, *Gc, *y0, *yc, *A, *b, *S, *cand, *reg, *move, *lsq;   /* inverse scratch */
+    int *lsq_int;
+    double *block;           /* every array above lives in this one allocation */
+};
+
+static void join_path(const Instance *inst, const char *file, char *path, size_t size) {
+    const size_t n = strlen(inst->resources);
+    const int slash = n > 0 && (inst->resources[n - 1] == '/' || inst->resources[n - 1] == '\\');
+    snprintf(path, size, "%s%s%s", inst->resources, slash ? "" : "/", file);
+}
+
+/* --- loading ------------------------------------------------------------------------------------------- */
+static int take_vector(const PlainFile *f, const char *name, long n, double *out, int positive, char *error) {
+    const long shape[1] = {n};
+    const PlainArray *a = plain_array(f, name, PLAIN_FLOAT64, 1, shape, error);
+    long k;
+    if (!a) return 0;
+    for (k = 0; k < n; k++) {
+        out[k] = plain_float64(a, (size_t)k);
+        if (!isfinite(out[k]) || (positive && !(out[k] > 0.0))) {
+            snprintf(error, PLAIN_ERROR_BYTES, "array %s: element %ld is %g (expected finite%s)", name, k, out[k],
+                     positive ? " and positive" : "");
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int take_matrix(const PlainFile *f, const char *name, long rows, long cols, double *out, char *error) {
+    const long shape[2] = {rows, cols};
+    const PlainArray *a = plain_array(f, name, PLAIN_FLOAT64, 2, shape, error);
+    size_t k;
+    if (!a) return 0;
+    for (k = 0; k < a->count; k++) {
+        out[k] = plain_float64(a, k);
+        if (!isfinite(out[k])) {
+            snprintf(error, PLAIN_ERROR_BYTES, "array %s: element %u is not finite", name, (unsigned)k);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int take_integer(const PlainFile *f, const char *name, int lo, int hi, int *out, char *error) {
+    const long shape[1] = {1};
+    const PlainArray *a = plain_array(f, name, PLAIN_INT32, 1, shape, error);
+    if (!a) return 0;
+    *out = (int)plain_int32(a, 0);
+    if (*out < lo || *out > hi) {
+        snprintf(error, PLAIN_ERROR_BYTES, "%s = %d is outside [%d, %d]", name, *out, lo, hi);
+        return 0;
+    }
+    return 1;
+}
+
+/* Shapes of the network in `f` (checked against this FMU's NPZT sensors and voltages and the limits). */
+static int read_shapes(const PlainFile *f, ModelWork *w, char *error) {
+    const long any[2] = {-1, -1};
+    const PlainArray *hidden;
+    if (strcmp(f->kind, "narx") != 0) {
+        snprintf(error, PLAIN_ERROR_BYTES, "holds a \"%s\", not a NARX network (kind \"narx\")", f->kind);
+        return 0;
+    }
+    if (!take_integer(f, "output_lags", 1, NARX_MAX_LAGS, &w->dy, error)) return 0;
+    if (!take_integer(f, "input_lags", 1, NARX_MAX_LAGS, &w->ds, error)) return 0;
+    if (!take_integer(f, "activation", 0, 1, &w->tanh_activation, error)) return 0;
+    if (!(hidden = plain_array(f, "hidden.weight", PLAIN_FLOAT64, 2, any, error))) return 0;
+    w->n_y = w->n_s = NPZT;
+    w->n_in = w->dy * w->n_y + w->ds * w->n_s;
+    w->hidden = (int)hidden->dims[0];
+    if (w->hidden < 1 || w->hidden > NARX_MAX_HIDDEN) {
+        snprintf(error, PLAIN_ERROR_BYTES, "%d hidden neurons, outside [1, %d]", w->hidden, NARX_MAX_HIDDEN);
+        return 0;
+    }
+    if ((long)hidden->dims[1] != w->n_in) {
+        snprintf(error, PLAIN_ERROR_BYTES, "hidden.weight has %u columns; output_lags %d x %d sensors + "
+                 "input_lags %d x %d voltages need %d", (unsigned)hidden->dims[1], w->dy, NPZT, w->ds, NPZT,
+                 w->n_in);
+        return 0;
+    }
+    return 1;
+}
+
+/* Carves every array of the work memory out of one allocation. */
+static int allocate_arrays(Instance *inst, ModelWork *w) {
+    const int n = w->n_s, ny = w->n_y, H = NARX_MAX_HORIZON, rows = NARX_MAX_HORIZON * NPZT + 2 * NPZT;
+    const size_t sizes[] = {
+        (size_t)ny, (size_t)ny, (size_t)n, (size_t)n, (size_t)w->hidden * w->n_in, (size_t)w->hidden,
+        (size_t)ny * w->hidden, (size_t)ny,
+        (size_t)w->dy * ny, (size_t)NARX_MAX_LAGS * n, (size_t)n, (size_t)w->dy * ny, (size_t)w->n_in,
+        (size_t)w->hidden, (size_t)n,
+        (size_t)(n + 1) * H * ny,
+        (size_t)H * ny * n, (size_t)H * ny * n, (size_t)H * ny, (size_t)H * ny, (size_t)rows * n, (size_t)rows,
+        (size_t)n, (size_t)n, (size_t)n, (size_t)n, (size_t)box_lsq_doubles(rows, n)};
+    double **targets[] = {&w->y_mean, &w->y_std, &w->s_mean, &w->s_std, &w->w1, &w->b1, &w->w2, &w->b2,
+                          &w->zy, &w->zs_past, &w->zs_now, &w->ylist, &w->phi, &w->act, &w->command, &w->out,
+                          &w->G, &w->Gc, &w->y0, &w->yc, &w->A, &w->b, &w->S, &w->cand, &w->reg, &w->move,
+                          &w->lsq};
+    size_t total = 0, k;
+    double *p;
+    for (k = 0; k < sizeof sizes / sizeof sizes[0]; k++) total += sizes[k];
+    w->block = (double *)inst->cb.allocateMemory(total, sizeof(double));
+    w->lsq_int = (int *)inst->cb.allocateMemory(3 * (size_t)n, sizeof(int));
+    if (!w->block || !w->lsq_int) return 0;
+    for (p = w->block, k = 0; k < sizeof sizes / sizeof sizes[0]; p += sizes[k], k++) *targets[k] = p;
+    return 1;
+}
+
+static int read_network(const PlainFile *f, ModelWork *w, char *error) {
+    return take_vector(f, "y_mean", w->n_y, w->y_mean, 0, error) && take_vector(f, "y_std", w->n_y, w->y_std, 1, error)
+        && take_vector(f, "s_mean", w->n_s, w->s_mean, 0, error) && take_vector(f, "s_std", w->n_s, w->s_std, 1, error)
+        && take_matrix(f, "hidden.weight", w->hidden, w->n_in, w->w1, error)
+        && take_vector(f, "hidden.bias", w->hidden, w->b1, 0, error)
+        && take_matrix(f, "out.weight", w->n_y, w->hidden, w->w2, error)
+        && take_vector(f, "out.bias", w->n_y, w->b2, 0, error);
+}
+
+static void free_work(Instance *inst, ModelWork *w) {
+    if (!w) return;
+    if (w->block) inst->cb.freeMemory(w->block);
+    if (w->lsq_int) inst->cb.freeMemory(w->lsq_int);
+    inst->cb.freeMemory(w);
+}
+
+ModelWork *model_alloc_work(Instance *inst) {
+    char path[RESOURCE_PATH_BYTES + 64], error[PLAIN_ERROR_BYTES];
+    unsigned char *bytes = NULL;
+    size_t size = 0;
+    PlainFile file;
+    ModelWork *w;
+    int ok;
+    if (!inst->resources[0]) {
+        fmu_log(inst, fmi2Error, "fmi2Instantiate: no resource location given: %s reads its trained network from "
+                "resources/%s", MODEL_IDENTIFIER_STRING, NARX_MODEL_FILE);
+        return NULL;
+    }
+    join_path(inst, NARX_MODEL_FILE, path, sizeof path);
+    w = (ModelWork *)inst->cb.allocateMemory(1, sizeof(ModelWork));
+    if (!w) return NULL;
+    memset(w, 0, sizeof *w);
+    ok = plain_read_file(path, inst->cb.allocateMemory, &bytes, &size, error) && plain_parse(bytes, size, &file, error)
+         && read_shapes(&file, w, error);
+    if (ok && !allocate_arrays(inst, w)) {
+        snprintf(error, sizeof error, "out of memory for the network");
+        ok = 0;
+    }
+    if (ok) ok = read_network(&file, w, error);
+    if (bytes) inst->cb.freeMemory(bytes);
+    if (!ok) {
+        fmu_log(inst, fmi2Error, "fmi2Instantiate: %s: %s (the NARX network file, written by "
+                "controllers/narx/plain_format.py; docs/narx.md)", path, error);
+        free_work(inst, w);
+        return NULL;
+    }
+    return w;
+}
+
+void model_free_work(Instance *inst) {
+    free_work(inst, inst->work);
+    inst->work = NULL;
+}
+
+/* --- the network --------------------------------------------------------------------------------------- */
+/* Predicted outputs out[h n_y + o] [V], h = 0..H-1, for `command` [V] held over the horizon, from the
+ * normalised lags w->zy (newest first) and w->zs_past (chronological, ds - 1 rows). */
+static void rollout(ModelWork *w, const double *command, int H, double *out) {
+    const int ny = w->n_y, n = w->n_s, dy = w->dy, ds = w->ds;
+    int h, i, j, k;
+    for (i = 0; i < n; i++) w->zs_now[i] = (command[i] - w->s_mean[i]) / w->s_std[i];
+    memcpy(w->ylist, w->zy, sizeof(double) * (size_t)(dy * ny));
+    for (h = 0; h < H; h++) {
+        double *z = &out[h * ny];
+        memcpy(w->phi, w->ylist, sizeof(double) * (size_t)(dy * ny));
+        for (j = 0; j < ds; j++) {
+            const int index = h + ds - 1 - j;        /* into [S(t-ds+1), ..., S(t-1), S(t) held] */
+            memcpy(&w->phi[dy * ny + j * n], index >= ds - 1 ? w->zs_now : &w->zs_past[index * n],
+                   sizeof(double) * (size_t)n);
+        }
+        for (k = 0; k < w->hidden; k++) {
+            const double *row = &w->w1[k * w->n_in];
+            double a = 0.0;
+            for (i = 0; i < w->n_in; i++) a += row[i] * w->phi[i];
+            a += w->b1[k];
+            w->act[k] = w->tanh_activation ? tanh(a) : (a > 0.0 ? a : 0.0);
+        }
+        for (i = 0; i < ny; i++) {
+            const double *row = &w->w2[i * w->hidden];
+            double a = 0.0;
+            for (k = 0; k < w->hidden; k++) a += row[k] * w->act[k];
+            z[i] = a + w->b2[i];
+        }
+        memmove(&w->ylist[ny], w->ylist, sizeof(double) * (size_t)((dy - 1) * ny));
+        memcpy(w->ylist, z, sizeof(double) * (size_t)ny);
+        for (i = 0; i < ny; i++) z[i] = z[i] * w->y_std[i] + w->y_mean[i];
+    }
+}
+
+/* y_hat(S) (H n_y) and dy_hat/dS (H n_y x n_s, row-major) by forward differences of NARX_DELTA [V]. */
+static void linearisation(ModelWork *w, const double *S, int H, double *y, double *G) {
+    const int n = w->n_s, rows = H * w->n_y;
+    int i, r;
+    rollout(w, S, H, w->out);
+    for (i = 0; i < n; i++) {
+        memcpy(w->command, S, sizeof(double) * (size_t)n);
+        w->command[i] = S[i] + NARX_DELTA;
+        rollout(w, w->command, H, &w->out[(size_t)(i + 1) * rows]);
+    }
+    for (r = 0; r < rows; r++) {
+        y[r] = w->out[r];
+        for (i = 0; i < n; i++) G[r * n + i] = (w->out[(size_t)(i + 1) * rows + r] - w->out[r]) / NARX_DELTA;
+    }
+}
+
+static double objective(const ModelWork *w, const double *S, const double *y, int rows, const double *prev) {
+    double e = 0.0, effort = 0.0, move = 0.0;
+    int k;
+    for (k = 0; k < rows; k++) e += y[k] * y[k];
+    for (k = 0; k < w->n_s; k++) {
+        const double a = w->reg[k] * S[k], d = w->move[k] * (S[k] - prev[k]);
+        effort += a * a;
+        move += d * d;
+    }
+    return e + effort + move;
+}
+
+/* S(t) into w->S (inverse.py NARXInverse.command); 0 if a least-squares subproblem was rank deficient. */
+static int inverse(ModelWork *w, const ModelState *m, int H, const double *lo, const double *hi,
+                   double effort_weight, double move_weight) {
+    const int n = w->n_s, ny = w->n_y, rows = H * ny, m_rows = rows + 2 * n;
+    const double *prev = m->command;
+    double cost, *swap;
+    int i, j, r, iteration;
+    for (j = 0; j < w->dy; j++)
+        for (i = 0; i < ny; i++) w->zy[j * ny + i] = (m->y_lags[j * ny + i] - w->y_mean[i]) / w->y_std[i];
+    for (j = 0; j < w->ds - 1; j++)                  /* chronological: row j is S(t-(ds-1-j)) */
+        for (i = 0; i < n; i++)
+            w->zs_past[j * n + i] = (m->s_past[(w->ds - 2 - j) * n + i] - w->s_mean[i]) / w->s_std[i];
+    for (i = 0; i < n; i++) {
+        const double s_max = fmax(fabs(lo[i]), fabs(hi[i]));
+        w->reg[i] = sqrt(effort_weight) / s_max;
+        w->move[i] = sqrt(move_weight) / s_max;
+        w->S[i] = flexsat_clip(prev[i], lo[i], hi[i]);
+    }
+    linearisation(w, w->S, H, w->y0, w->G);
+    cost = objective(w, w->S, w->y0, rows, prev);
+    for (iteration = 0; iteration < NARX_ITERATIONS; iteration++) {
+        int accepted = 0, halvings;
+        double c_cost = 0.0;
+        memset(w->A, 0, sizeof(double) * (size_t)m_rows * n);
+        for (r = 0; r < rows; r++) {
+            double gs = 0.0;
+            for (i = 0; i < n; i++) {
+                w->A[r * n + i] = w->G[r * n + i];
+                gs += w->G[r * n + i] * w->S[i];
+            }
+            w->b[r] = gs - w->y0[r];
+        }
+        for (i = 0; i < n; i++) {
+            w->A[(rows + i) * n + i] = w->reg[i];
+            w->b[rows + i] = 0.0;
+            w->A[(rows + n + i) * n + i] = w->move[i];
+            w->b[rows + n + i] = w->move[i] * prev[i];
+        }
+        if (box_lsq(w->A, w->b, m_rows, n, lo, hi, w->cand, w->lsq, w->lsq_int) < 0) return 0;
+        for (halvings = 0; halvings < NARX_BACKTRACKS; halvings++) {
+            linearisation(w, w->cand, H, w->yc, w->Gc);
+            c_cost = objective(w, w->cand, w->yc, rows, prev);
+            if (c_cost < cost) {
+                accepted = 1;
+                break;
+            }
+            for (i = 0; i < n; i++) w->cand[i] = 0.5 * (w->cand[i] + w->S[i]);
+        }
+        if (!accepted) break;
+        memcpy(w->S, w->cand, sizeof(double) * (size_t)n);
+        swap = w->y0; w->y0 = w->yc; w->yc = swap;
+        swap = w->G; w->G = w->Gc; w->Gc = swap;
+        cost = c_cost;
+    }
+    return 1;
+}
+
+/* --- FMI hooks ----------------------------------------------------------------------------------------- */
+/* Settings a step relies on; a restored or deserialised state is checked too. */
+static int settings_ok(Instance *inst, double *lo, double *hi) {
+    const double *r = inst->s.r;
+    const int H = inst->s.i[VR_HORIZON];
+    int k;
+    if (H < 1 || H > NARX_MAX_HORIZON) {
+        fmu_log(inst, fmi2Error, "horizon = %d is outside [1, %d]", H, NARX_MAX_HORIZON);
+        return 0;
+    }
+    if (!(r[VR_EFFORT_WEIGHT] >= 0.0) || !(r[VR_MOVE_WEIGHT] >= 0.0)) {
+        fmu_log(inst, fmi2Error, "effort_weight and move_weight must be >= 0");
+        return 0;
+    }
+    for (k = 0; k < NPZT; k++) {
+        lo[k] = r[VR_VOLTAGE_MIN[k]];
+        hi[k] = r[VR_VOLTAGE_MAX[k]];
+        if (!(lo[k] < hi[k])) {
+            fmu_log(inst, fmi2Error, "%s must be below %s", REAL_VARIABLES[VR_VOLTAGE_MIN[k]].name,
+                    REAL_VARIABLES[VR_VOLTAGE_MAX[k]].name);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+fmi2Status model_exit_initialization(Instance *inst) {
+    double lo[NPZT], hi[NPZT];
+    int k;
+    if (!settings_ok(inst, lo, hi)) return fmi2Error;
+    memset(&inst->s.m, 0, sizeof inst->s.m);
+    for (k = 0; k < NPZT + 3; k++) inst->s.r[VR_OUTPUT0 + k] = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status model_do_step(Instance *inst, double t, double h) {
+    ModelState *m = &inst->s.m;
+    ModelWork *w = inst->work;
+    double *r = inst->s.r;
+    const double *s = &r[VR_INPUT0], *q = &r[VR_INPUT0 + NPZT], *rate = &r[VR_INPUT0 + NPZT + 4];
+    double lo[NPZT], hi[NPZT], command[NPZT + 3];
+    int k;
+    if (fabs(h - NARX_SAMPLE_TIME) > 1e-9 * NARX_SAMPLE_TIME) {
+        fmu_log(inst, fmi2Error, "doStep(%g, %g): the NARX model runs only at its sample time %g s (a fixed-step "
+                "FMU)", t, h, NARX_SAMPLE_TIME);
+        return fmi2Error;
+    }
+    if (!settings_ok(inst, lo, hi)) return fmi2Error;
+    if (!m->started) {
+        for (k = 0; k < w->dy; k++) memcpy(&m->y_lags[k * NPZT], s, sizeof(double) * NPZT);
+        m->started = 1;
+    } else {
+        memmove(&m->y_lags[NPZT], m->y_lags, sizeof(double) * (size_t)((w->dy - 1) * NPZT));
+        memcpy(m->y_lags, s, sizeof(double) * NPZT);
+    }
+    if (!inverse(w, m, inst->s.i[VR_HORIZON], lo, hi, r[VR_EFFORT_WEIGHT], r[VR_MOVE_WEIGHT])) {
+        fmu_log(inst, fmi2Error, "doStep(%g, %g): the inverse's least-squares problem is rank deficient (set "
+                "effort_weight > 0)", t, h);
+        return fmi2Error;
+    }
+    for (k = 0; k < NPZT; k++) command[k] = flexsat_clip(w->S[k], lo[k], hi[k]);
+    attitude_pd(q, rate, NARX_ATTITUDE_KP, NARX_ATTITUDE_KD, r[VR_TORQUE_MAX], &command[NPZT]);
+    for (k = 0; k < NPZT + 3; k++)
+        if (!isfinite(command[k])) {
+            fmu_log(inst, fmi2Error, "doStep(%g, %g): command %s is not finite", t, h,
+                    REAL_VARIABLES[VR_OUTPUT0 + k].name);
+            return fmi2Error;
+        }
+    if (w->ds > 1) {
+        memmove(&m->s_past[NPZT], m->s_past, sizeof(double) * (size_t)((w->ds - 2) * NPZT));
+        memcpy(m->s_past, command, sizeof(double) * NPZT);
+    }
+    memcpy(m->command, command, sizeof command);
+    memcpy(&r[VR_OUTPUT0], command, sizeof command);
+    return fmi2OK;
+}
