@@ -12,7 +12,7 @@
  *             least-squares problem (box_lsq.c, the BVLS of SciPy's lsq_linear) and up to NARX_BACKTRACKS
  *             halvings towards the current iterate until the objective falls (else stop); dy_hat/dS by forward
  *             differences of NARX_DELTA volts, as inverse.py does
- *   wheels    the attitude PD of controllers/pd.py (attitude_pd.c)
+ *   wheels    the attitude PD of controllers/pd.py with its PZT gains zero: the generated pd_law.c
  *   command   saturated to the voltage and torque limits; S(t) enters the input lags.
  * Outputs are zero until the first step. The work memory is allocated once, at instantiation, for the largest
  * horizon (NARX_MAX_HORIZON): a step allocates nothing. */
@@ -20,7 +20,6 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "attitude_pd.h"
 #include "box_lsq.h"
 #include "flexsat_fmi2.h"
 #include "plain_arrays.h"
@@ -33,7 +32,14 @@ struct ModelWork {
     double *G, *Gc, *y0, *yc, *A, *b, *S, *cand, *reg, *move, *lsq;   /* inverse scratch */
     int *lsq_int;
     double *block;           /* every array above lives in this one allocation */
+    double pd_gains[5], pd_min[NPZT + 3], pd_max[NPZT + 3], pd_command[NPZT + 3], pd_has_prev, pd_h;
+    const double *pd_arg[16];
+    double *pd_res[16];
+    casadi_int_t *pd_iw;
+    double *pd_w;
 };
+
+static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
 static void join_path(const Instance *inst, const char *file, char *path, size_t size) {
     const size_t n = strlen(inst->resources);
@@ -130,6 +136,12 @@ static int allocate_arrays(Instance *inst, ModelWork *w) {
                           &w->lsq};
     size_t total = 0, k;
     double *p;
+    casadi_int_t n_arg, n_res, n_iw, n_w;
+    pd_law_work(&n_arg, &n_res, &n_iw, &n_w);
+    if (n_arg > 16 || n_res > 16) return 0;
+    w->pd_iw = (casadi_int_t *)inst->cb.allocateMemory((size_t)n_iw + 1, sizeof(casadi_int_t));
+    w->pd_w = (double *)inst->cb.allocateMemory((size_t)n_w + 1, sizeof(double));
+    if (!w->pd_iw || !w->pd_w) return 0;
     for (k = 0; k < sizeof sizes / sizeof sizes[0]; k++) total += sizes[k];
     w->block = (double *)inst->cb.allocateMemory(total, sizeof(double));
     w->lsq_int = (int *)inst->cb.allocateMemory(3 * (size_t)n, sizeof(int));
@@ -151,6 +163,8 @@ static void free_work(Instance *inst, ModelWork *w) {
     if (!w) return;
     if (w->block) inst->cb.freeMemory(w->block);
     if (w->lsq_int) inst->cb.freeMemory(w->lsq_int);
+    if (w->pd_iw) inst->cb.freeMemory(w->pd_iw);
+    if (w->pd_w) inst->cb.freeMemory(w->pd_w);
     inst->cb.freeMemory(w);
 }
 
@@ -271,7 +285,7 @@ static int inverse(ModelWork *w, const ModelState *m, int H, const double *lo, c
         const double s_max = fmax(fabs(lo[i]), fabs(hi[i]));
         w->reg[i] = sqrt(effort_weight) / s_max;
         w->move[i] = sqrt(move_weight) / s_max;
-        w->S[i] = flexsat_clip(prev[i], lo[i], hi[i]);
+        w->S[i] = clip(prev[i], lo[i], hi[i]);
     }
     linearisation(w, w->S, H, w->y0, w->G);
     cost = objective(w, w->S, w->y0, rows, prev);
@@ -347,11 +361,47 @@ fmi2Status model_exit_initialization(Instance *inst) {
     return fmi2OK;
 }
 
+/* The attitude PD's command (pd_law, PZT gains zero) into w->pd_command; its sensor memory updated. */
+static int attitude(Instance *inst, const double *lo, const double *hi) {
+    ModelWork *w = inst->work;
+    ModelState *m = &inst->s.m;
+    const double gains[5] = {0.0, 0.0, NARX_ATTITUDE_KP, NARX_ATTITUDE_KD, NARX_DERIVATIVE_FILTER};
+    double s_prev[NPZT], s_rate[NPZT];
+    int k;
+    memcpy(w->pd_gains, gains, sizeof gains);
+    for (k = 0; k < NPZT; k++) {
+        w->pd_min[k] = lo[k];
+        w->pd_max[k] = hi[k];
+    }
+    for (k = NPZT; k < NPZT + 3; k++) {
+        w->pd_min[k] = -inst->s.r[VR_TORQUE_MAX];
+        w->pd_max[k] = inst->s.r[VR_TORQUE_MAX];
+    }
+    w->pd_has_prev = m->pd_has_prev ? 1.0 : 0.0;
+    w->pd_h = NARX_SAMPLE_TIME;
+    w->pd_arg[0] = &inst->s.r[VR_INPUT0];
+    w->pd_arg[1] = m->pd_s_prev;
+    w->pd_arg[2] = m->pd_s_rate;
+    w->pd_arg[3] = &w->pd_has_prev;
+    w->pd_arg[4] = w->pd_gains;
+    w->pd_arg[5] = w->pd_min;
+    w->pd_arg[6] = w->pd_max;
+    w->pd_arg[7] = &w->pd_h;
+    w->pd_res[0] = w->pd_command;
+    w->pd_res[1] = s_prev;
+    w->pd_res[2] = s_rate;
+    if (pd_law(w->pd_arg, w->pd_res, w->pd_iw, w->pd_w, 0) != 0) return 0;
+    memcpy(m->pd_s_prev, s_prev, sizeof s_prev);
+    memcpy(m->pd_s_rate, s_rate, sizeof s_rate);
+    m->pd_has_prev = 1;
+    return 1;
+}
+
 fmi2Status model_do_step(Instance *inst, double t, double h) {
     ModelState *m = &inst->s.m;
     ModelWork *w = inst->work;
     double *r = inst->s.r;
-    const double *s = &r[VR_INPUT0], *q = &r[VR_INPUT0 + NPZT], *rate = &r[VR_INPUT0 + NPZT + 4];
+    const double *s = &r[VR_INPUT0];
     double lo[NPZT], hi[NPZT], command[NPZT + 3];
     int k;
     if (fabs(h - NARX_SAMPLE_TIME) > 1e-9 * NARX_SAMPLE_TIME) {
@@ -372,8 +422,9 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
                 "effort_weight > 0)", t, h);
         return fmi2Error;
     }
-    for (k = 0; k < NPZT; k++) command[k] = flexsat_clip(w->S[k], lo[k], hi[k]);
-    attitude_pd(q, rate, NARX_ATTITUDE_KP, NARX_ATTITUDE_KD, r[VR_TORQUE_MAX], &command[NPZT]);
+    if (!attitude(inst, lo, hi)) return fmi2Error;
+    for (k = 0; k < NPZT; k++) command[k] = clip(w->S[k], lo[k], hi[k]);
+    for (k = NPZT; k < NPZT + 3; k++) command[k] = clip(w->pd_command[k], -r[VR_TORQUE_MAX], r[VR_TORQUE_MAX]);
     for (k = 0; k < NPZT + 3; k++)
         if (!isfinite(command[k])) {
             fmu_log(inst, fmi2Error, "doStep(%g, %g): command %s is not finite", t, h,

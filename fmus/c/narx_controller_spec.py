@@ -19,6 +19,7 @@ from flexsat.controllers.narx.inverse import InverseSettings, NARXInverse
 from flexsat.controllers.narx.model import NARXModel
 from flexsat.controllers.narx.plain_format import model_bytes
 from flexsat.controllers.pd import PDGains
+from flexsat.controllers.pd_law import pd_law_source
 from flexsat.core import params as parameters
 from flexsat.core import ports
 from flexsat.fmus.narx_fmu import FlexsatNarxController
@@ -26,8 +27,8 @@ from flexsat.fmus.narx_fmu import FlexsatNarxController
 from .build import CFMUBuildError, ModelSpec, Variable
 from .pd_controller_spec import controller_ports, limit_data, parameter_set_variables
 
-STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", "attitude_pd.c", "attitude_pd.h", "box_lsq.c", "box_lsq.h",
-                  "plain_arrays.c", "plain_arrays.h", "narx_controller.c", "narx_controller.h")
+STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", "box_lsq.c", "box_lsq.h", "plain_arrays.c", "plain_arrays.h",
+                  "pd_law.h", "narx_controller.c", "narx_controller.h")
 RESOURCE = "narx_model.bin"          # resources/<RESOURCE>: the network (controllers/narx/plain_format.py)
 MAX_HORIZON = 500                    # [samples]: the work memory is allocated for this horizon at instantiation
 MAX_LAGS = 8                         # output and input lags the state's lag buffers hold
@@ -81,11 +82,13 @@ def narx_controller_spec(params: parameters.SatelliteParams | None, design: dict
                    NARX_DELTA=repr(NARXInverse.delta), NARX_SAMPLE_TIME=repr(Controller.sample_time),
                    NARX_ATTITUDE_KP=repr(float(attitude.attitude_kp)),
                    NARX_ATTITUDE_KD=repr(float(attitude.attitude_kd)),
+                   NARX_DERIVATIVE_FILTER=repr(float(attitude.derivative_filter)),
                    NARX_MODEL_FILE=f'"{RESOURCE}"')
     return ModelSpec(
         identifier="narx_controller",
         description=(f"{FlexsatNarxController.description} (C; the trained network is read from "
                      f"resources/{RESOURCE}; online adaptation is off: {PYTHON_FMU} adapts)"),
-        sources=STATIC_SOURCES, generated={"narx_data.c": limit_data(variables, "narx_controller")},
+        sources=STATIC_SOURCES, generated={"narx_data.c": limit_data(variables, "narx_controller"),
+                                           "pd_law.c": pd_law_source(n_pzt)},
         variables=variables, defines=defines, model_header="narx_controller.h",
         resources={RESOURCE: model_bytes(model)}, fixed_step=True)

@@ -1,6 +1,9 @@
-/* The PD controller C FMU: its state (model_config.h defines NPZT and the value references first). */
+/* The PD controller C FMU: its state (model_config.h defines NPZT and the value references first) and the
+ * generated law it calls (pd_law.c: CasADi's C of controllers/pd_law.py, the one definition of the law). */
 #ifndef FLEXSAT_PD_CONTROLLER_H
 #define FLEXSAT_PD_CONTROLLER_H
+
+#include "pd_law.h"
 
 typedef struct {
     double s_prev[NPZT];     /* sensor voltages of the previous sample [V] */

@@ -3,20 +3,21 @@
 Same ports (core/ports.py) and option names (pzt_kp, pzt_kd, attitude_kp, attitude_kd, derivative_filter) as the
 Python FMU fmus/pd_fmu.py; the gains, the filter and the command limits (params.beams[i].patches[j].voltage_min,
 voltage_max, params.wheels.torque_max) are settable, every other parameter of the set is a constant.
-The control law is written in C in pd_controller.c (tests/test_c_fmus.py holds it to controllers/pd.py).
+The control law is the generated C of controllers/pd_law.py (pd_law.c), the definition the Python controller
+evaluates too; pd_controller.c only gathers its inputs from the variable store.
 """
 from __future__ import annotations
 
 from flexsat.controllers.pd import PDGains
+from flexsat.controllers.pd_law import GAIN_NAMES, pd_law_source
 from flexsat.core import params as parameters
 from flexsat.core import ports
 
 from .. import parameters as flat_parameters
 from .build import ModelSpec, Variable
 
-STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", "attitude_pd.c", "attitude_pd.h", "pd_controller.c",
-                  "pd_controller.h")
-GAINS = {
+STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", "pd_controller.c", "pd_controller.h", "pd_law.h")
+GAINS = {                        # declared in pd_law's order (GAIN_NAMES): value references VR_GAINS0 + k
     "pzt_kp": ("1", "PZT proportional gain [V/V]", None),
     "pzt_kd": ("s", "PZT derivative gain [V/(V/s)]", None),
     "attitude_kp": ("N.m/rad", "attitude proportional gain", None),
@@ -72,17 +73,20 @@ def pd_controller_spec(params: parameters.SatelliteParams | None = None) -> Mode
     params = params or parameters.default_params()
     defaults = PDGains()
     variables = controller_ports(params)
-    for name, (unit, text, minimum) in GAINS.items():
+    for name in GAIN_NAMES:
+        unit, text, minimum = GAINS[name]
         variables.append(Variable(name, "Real", "parameter", float(getattr(defaults, name)), text, unit,
                                   minimum=minimum))
     variables += parameter_set_variables(params, "PD law")
     reals = [v.name for v in variables]
     n_pzt = params.n_patches
     defines = dict(NPZT=n_pzt, VR_INPUT0=0, VR_OUTPUT0=n_pzt + 7,
-                   **{f"VR_{g.upper()}": reals.index(g) for g in GAINS},
+                   VR_GAINS0=reals.index(GAIN_NAMES[0]),
                    VR_TORQUE_MAX=reals.index("params.wheels.torque_max"))
     return ModelSpec(
         identifier="pd_controller",
         description="flexsat PD baseline: collocated PD on each PZT, attitude PD on the reaction wheels (C)",
-        sources=STATIC_SOURCES, generated={"pd_data.c": limit_data(variables, "pd_controller")},
-        variables=variables, defines=defines, model_header="pd_controller.h")
+        sources=STATIC_SOURCES, generated={"pd_data.c": limit_data(variables, "pd_controller"),
+                                           "pd_law.c": pd_law_source(n_pzt)}, variables=variables,
+        defines=defines,
+        model_header="pd_controller.h")
