@@ -14,6 +14,7 @@ from flexsat.core import params as parameters
 
 from .. import registry
 from .build import CFMUBuildError, ModelSpec, build_c_fmu
+from .nmpc_controller_spec import nmpc_controller_spec
 from .pd_controller_spec import pd_controller_spec
 from .rom_plant_spec import rom_plant_spec
 
@@ -26,6 +27,7 @@ def _narx_controller_spec(params, design):
 C_FMUS: dict[str, Callable[..., ModelSpec]] = {
     "rom_plant": rom_plant_spec,
     "pd_controller": pd_controller_spec,
+    "nmpc_controller": nmpc_controller_spec,
     "narx_controller": _narx_controller_spec,
 }
 
