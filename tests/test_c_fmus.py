@@ -464,20 +464,27 @@ def test_serialized_states_round_trip_and_foreign_or_damaged_ones_are_refused(c_
 @pytest.mark.parametrize("name", ["rom_plant", "pd_controller", "nmpc_controller"])
 def test_random_call_sequences_under_asan_and_ubsan(c_fmus, tmp_path, name):
     """fuzz.c linked with the FMU's own sources: legal and illegal calls, no crash, no UB, no leak."""
-    with zipfile.ZipFile(c_fmus[name]) as z:
-        z.extractall(tmp_path)
-    exe = tmp_path / "fuzz"
-    sources = sorted(str(p) for p in (tmp_path / "sources").glob("*.c"))
+    assert fuzz_under_sanitizers(c_fmus[name], tmp_path, seeds=4) > 20    # the sequences did reach stepping
+
+
+def fuzz_under_sanitizers(fmu: Path, folder: Path, seeds: int, calls: int = 4000, resources: bool = False) -> int:
+    """Unzip `fmu` into `folder`, build tests/chost/fuzz.c with its sources under AddressSanitizer (leaks too) and
+    UBSan, run `seeds` sequences of `calls` calls (with the resources/ URI if `resources`); the successful doSteps."""
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(folder)
+    exe = folder / "fuzz"
+    sources = sorted(str(p) for p in (folder / "sources").glob("*.c"))
     subprocess.run(["gcc", "-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-                    "-fno-omit-frame-pointer", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", f"-I{tmp_path / 'sources'}",
+                    "-fno-omit-frame-pointer", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", f"-I{folder / 'sources'}",
                     "-o", str(exe), str(HOST.parent / "fuzz.c"), *sources, "-lm"], check=True)
     steps = 0
-    for seed in range(4):
-        done = subprocess.run([str(exe), str(seed), "4000"], capture_output=True, text=True, timeout=600,
+    for seed in range(seeds):
+        uri = [f"file://{folder / 'resources'}"] if resources else []
+        done = subprocess.run([str(exe), str(seed), str(calls), *uri], capture_output=True, text=True, timeout=600,
                               env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"))
         assert done.returncode == 0, done.stderr[-3000:]
         steps += int(done.stdout.split()[1])
-    assert steps > 20                               # the sequences did reach stepping
+    return steps
 
 
 @pytest.fixture(scope="session")
@@ -495,20 +502,27 @@ def fmpy_only_python() -> Path:
     return python
 
 
+def fmpy_only_rows(python: Path, path: Path, folder: Path, starts: dict, input_literal: str = "None") -> np.ndarray:
+    """fmpy.simulate_fmu of `path` for 0.5 s (steps of 0.01 s) in the Python `python` (no flexsat there), start
+    values `starts`, input `input_literal` (Python source of a structured array); the result rows."""
+    script = (f"import numpy as np\nfrom fmpy import simulate_fmu\n"
+              f"r = simulate_fmu({str(path)!r}, stop_time=0.5, step_size=0.01, output_interval=0.01, "
+              f"start_values={starts!r}, input={input_literal})\n"
+              f"np.save({str(folder / 'out.npy')!r}, np.array([list(row) for row in r]))\n")
+    done = subprocess.run([str(python), "-c", script], capture_output=True, text=True, cwd=folder,
+                          env={"PATH": "/usr/bin:/bin", "HOME": str(folder)})
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = np.load(folder / "out.npy")
+    assert rows.shape[0] == 51 and np.all(np.isfinite(rows))
+    return rows
+
+
 @pytest.mark.parametrize("name", list(HOST_RUNS))
 def test_fmpy_without_flexsat_runs_each_c_fmu(c_fmus, fmpy_only_python, tmp_path, name):
     path = c_fmus[name]
     inputs = {v.name for v in read_model_description(str(path)).modelVariables if v.causality == "input"}
     starts = {k: v for k, v in HOST_RUNS[name].items() if k not in inputs}
-    script = (f"import numpy as np\nfrom fmpy import simulate_fmu\n"
-              f"r = simulate_fmu({str(path)!r}, stop_time=0.5, step_size=0.01, output_interval=0.01, "
-              f"start_values={starts!r})\n"
-              f"np.save({str(tmp_path / 'out.npy')!r}, np.array([list(row) for row in r]))\n")
-    done = subprocess.run([str(fmpy_only_python), "-c", script], capture_output=True, text=True, cwd=tmp_path,
-                          env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)})
-    assert done.returncode == 0, done.stderr[-2000:]
-    rows = np.load(tmp_path / "out.npy")
-    assert rows.shape[0] == 51 and np.all(np.isfinite(rows))
+    rows = fmpy_only_rows(fmpy_only_python, path, tmp_path, starts)
     if name == "rom_plant":
         mode = read_model_description(str(path))
         names = ["time"] + [v.name for v in mode.modelVariables if v.causality == "output"]

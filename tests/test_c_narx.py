@@ -5,6 +5,8 @@ The trained network comes from the design cache that `flexsat demo` and the othe
 (cosim/resolve.cached_fmu: the narx_controller design, keyed by the sources, the parameters and the seed)."""
 from __future__ import annotations
 
+import os
+import re
 import shutil
 import subprocess
 import zipfile
@@ -22,14 +24,17 @@ from flexsat.controllers.narx.model import NARXModel
 from flexsat.controllers.narx.plain_format import read_arrays, write_model
 from flexsat.core.params import default_params
 from flexsat.cosim.resolve import cached_fmu
-from flexsat.fmus.c.build import CFMUBuildError
+from flexsat.fmus.c import build as cbuild
+from flexsat.fmus.c.build import FMI_HEADERS, CFMUBuildError
 from flexsat.fmus.c.catalog import build_c
 from flexsat.plant.disturbances import DisturbanceSet, Impulse, RandomVibration
 from flexsat.plant.rom_plant import ROMPlant
 
 from tests.conftest import REDUCED
 from tests.fmu_block import FMUBlock
-from tests.test_c_fmus import _host_arguments, _fmpy_run, host  # noqa: F401  (host: the plain C host fixture)
+from tests.test_c_fmus import (HOST, MINGW, NO_MINGW, NO_WINE, WINE, _fmpy_run, _host_arguments,  # noqa: F401
+                               fmpy_only_python, fmpy_only_rows, fuzz_under_sanitizers,
+                               host)        # fixtures: the plain C host, a venv without flexsat
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None,
                                 reason="gcc is not installed: the C FMUs cannot be built (apt-get install gcc)")
@@ -74,6 +79,7 @@ def test_c_narx_validates_and_has_the_python_fmus_ports_options_and_parameters(c
         assert cv[name].causality == "parameter" and cv[name].type == pv[name].type
         assert (cv[name].unit, cv[name].description) == (pv[name].unit, pv[name].description)
         assert float(cv[name].start) == float(pv[name].start)
+    assert cv["nnd_probability"].causality == "local" and "no update" in cv["nnd_probability"].description
     adaptation = cv["adaptation"]
     assert adaptation.variability == "constant" and adaptation.start in (False, "false")
     assert "Python narx_controller FMU" in adaptation.description and "adaptation is off" in c.description
@@ -92,7 +98,6 @@ def test_c_narx_validates_and_has_the_python_fmus_ports_options_and_parameters(c
 
 
 def _source_files(path: Path) -> list[str]:
-    import re
     with zipfile.ZipFile(path) as z:
         return re.findall(r'<File name="([^"]+)"', z.read("modelDescription.xml").decode())
 
@@ -123,14 +128,13 @@ def _python_step(controller: NARXController, y_history: np.ndarray, c_commands: 
 
 
 def test_c_narx_gives_the_python_controllers_commands_on_a_recorded_closed_loop(c_narx, narx_design, closed_loop):
-    """The recorded measurements replayed into the C FMU; each C command against the Python controller's command
-    from the same state (the same lags and previous command).
+    """The recorded measurements replayed into the C FMU: its commands against the recorded ones and, each step,
+    against the Python controller's command from the same state (the same lags and previous command): within
+    1e-9 of the command range (measured: 3.6e-12 V step by step).
 
-    A step-by-step comparison because the inverse, replayed without its plant, amplifies any difference in its
-    own past commands (measured: about x3 per step). The bound is 1e-7 of the command range (measured: 5e-8,
-    4.8e-6 V) because the forward-difference Jacobian of inverse.py (delta = 1e-3 V) turns rounding in the last
-    bit of the network's outputs into 1e-9 to 1e-6 V differences of S: a 1e-15 relative change of the lags moves
-    S by up to 8e-10 V in Python itself, and torch's BLAS sums in another order than C."""
+    Step by step because the inverse, replayed without its plant, amplifies any difference in its own past
+    commands (measured: about x3 per step). Before inverse.py took its Jacobian exactly (forward sensitivities)
+    this was 5e-8 (4.8e-6 V): forward differences of 1e-3 V turned rounding in the last bit into that."""
     measurements, python_commands = closed_loop
     fmu = FMUBlock(c_narx)
     try:
@@ -144,9 +148,40 @@ def test_c_narx_gives_the_python_controllers_commands_on_a_recorded_closed_loop(
     assert np.all(np.abs(reference[:, 6:]).max(axis=0) > 0)    # and the wheels
     error = np.abs(c - reference).max(axis=0)
     print("C NARX vs Python NARX: max |difference| per command [V, N m]", error)
-    assert (error / scale).max() < 1e-7
-    # The first step starts from the same (empty) state in both: the replayed Python closed loop agrees too.
-    assert np.abs(c[0] - python_commands[0]).max() <= 1e-7 * scale.max()
+    assert (error / scale).max() < 1e-9
+    # Replayed as a whole, the C FMU reproduces the recorded closed loop's commands too (measured: 7e-10 V).
+    assert (np.abs(c - python_commands).max(axis=0) / scale).max() < 1e-9
+
+
+def test_the_c_discriminator_gives_the_python_nnd_probability(c_narx, narx_design, closed_loop):
+    """nnd_probability of the C FMU against OnlineAdapter.probability of the Python controller with adaptation on,
+    over a replay shorter than the adaptation window (so that no update can happen: the same commands)."""
+    from flexsat.controllers.narx.nnd import load_discriminator
+    measurements, python_commands = closed_loop
+    disc, mean, std, nnd = load_discriminator(narx_design["narx_nnd.pt"])
+    assert len(measurements) < nnd.window
+    python = NARXController.with_adaptation(default_params(), NARXModel.load(narx_design[MODEL_FILE]), disc, mean,
+                                            std, nnd, inverse=CLOSED_LOOP_INVERSE)
+    fmu = FMUBlock(c_narx)
+    ref = fmu.by_name["nnd_probability"].valueReference
+    try:
+        c, p_python, commands = [], [], []
+        for k, y in enumerate(measurements):
+            commands.append(python.step(k * 0.01, 0.01, y))
+            p_python.append(python.adapter.probability)
+            fmu.step(k * 0.01, 0.01, y)
+            c.append(fmu.fmu.getReal([ref])[0])
+    finally:
+        fmu.close()
+    assert python.adapter.updates == 0 and np.abs(np.array(commands) - python_commands).max() == 0.0
+    p_python, c = np.array(p_python), np.array(c)
+    evaluated = np.flatnonzero(np.diff(p_python) != 0) + 1
+    assert len(evaluated) >= 3 and p_python.max() > 0.0          # the discriminator ran, and said something
+    print("nnd probability: Python", p_python[evaluated], "max |C - Python|", np.abs(c - p_python).max())
+    assert np.abs(c - p_python).max() < 1e-9
+    # Near p = 1 the probability hides differences: the logits too (their resolution there is about 4e-12).
+    logit = lambda p: np.log(p[evaluated] / (1.0 - p[evaluated]))       # noqa: E731
+    assert np.abs(logit(c) - logit(p_python)).max() < 1e-6
 
 
 def test_a_retrained_network_needs_no_recompilation(c_narx, narx_design, tmp_path, closed_loop):
@@ -257,7 +292,6 @@ def test_a_plain_c_host_runs_the_c_narx(c_narx, host, tmp_path):  # noqa: F811
 
 
 def test_the_c_narx_linux_binary_needs_no_python(c_narx, tmp_path):
-    import re
     with zipfile.ZipFile(c_narx) as z:
         lib = Path(z.extract("binaries/linux64/narx_controller.so", tmp_path))
     undefined = subprocess.run(["nm", "-D", "--undefined-only", str(lib)], capture_output=True, text=True,
@@ -265,3 +299,65 @@ def test_the_c_narx_linux_binary_needs_no_python(c_narx, tmp_path):
     assert not [line for line in undefined.splitlines() if re.search(r"\b_?Py", line)]
     needed = subprocess.run(["objdump", "-p", str(lib)], capture_output=True, text=True, check=True).stdout
     assert set(re.findall(r"NEEDED\s+(\S+)", needed)) <= {"libm.so.6", "libc.so.6"}
+
+
+@pytest.mark.skipif(MINGW is None, reason=NO_MINGW)
+def test_the_c_narx_win64_dll_imports_only_kernel32_and_msvcrt(c_narx, tmp_path):
+    with zipfile.ZipFile(c_narx) as z:
+        dll = Path(z.extract("binaries/win64/narx_controller.dll", tmp_path))
+    dump = subprocess.run(["x86_64-w64-mingw32-objdump", "-p", str(dll)], capture_output=True, text=True,
+                          check=True).stdout
+    assert set(re.findall(r"DLL Name: (\S+)", dump)) == {"KERNEL32.dll", "msvcrt.dll"}
+
+
+@pytest.mark.skipif(MINGW is None, reason=NO_MINGW)
+@pytest.mark.skipif(WINE is None, reason=NO_WINE)
+def test_the_c_narx_win64_build_under_wine_gives_the_linux64_outputs(c_narx, host, tmp_path):  # noqa: F811
+    """The DLL reads resources/narx_model.bin through a file:///Z:/... URI under Wine and computes what the .so
+    computes (gcc and mingw may contract differently: within 1e-9 of the range, measured bit-identical)."""
+    exe = tmp_path / "host.exe"
+    subprocess.run([MINGW, "-std=c99", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", "-o", str(exe), str(HOST)], check=True)
+    linux = _host_run(host, c_narx, tmp_path / "a")
+    assert linux.returncode == 0, linux.stderr
+    env = dict(os.environ, WINEDEBUG="-all", WINEPREFIX=str(Path.home() / ".cache" / "flexsat" / "wine"))
+    md = read_model_description(str(c_narx))
+    with zipfile.ZipFile(c_narx) as z:
+        z.extractall(tmp_path / "b")
+    args = [md.guid, str(HOST_STEPS), "0.01", *_host_arguments(md, HOST_START)]
+    win = subprocess.run([WINE, str(exe), str(tmp_path / "b" / "binaries" / "win64" / "narx_controller.dll"), *args],
+                         capture_output=True, text=True, env=env, timeout=600)
+    assert win.returncode == 0, win.stderr[-2000:]
+    a, b = np.loadtxt(linux.stdout.splitlines()), np.loadtxt(win.stdout.splitlines())
+    assert a.shape == b.shape and np.abs(a[-1, :6]).max() > 1.0
+    assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max()
+
+
+def test_fmpy_without_flexsat_runs_the_c_narx(c_narx, fmpy_only_python, tmp_path):  # noqa: F811
+    held = "np.array([(0.0, 0.3), (1.0, 0.3)], dtype=[('time', float), ('beam1.pzt1.sensor', float)])"
+    rows = fmpy_only_rows(fmpy_only_python, c_narx, tmp_path, {"move_weight": 30.0}, held)
+    assert np.abs(rows[:, 1:7]).max() > 1.0            # the inverse acted on the held sensor voltage
+
+
+def test_random_call_sequences_on_the_c_narx_under_asan_and_ubsan(c_narx, tmp_path):
+    """fuzz.c linked with the FMU's own sources, instantiated with its resources: no crash, no UB, no leak."""
+    assert fuzz_under_sanitizers(c_narx, tmp_path, seeds=6, resources=True) > 20   # the sequences reached stepping
+
+
+def test_build_fmus_language_c_only_narx_controller_runs_the_design_step(monkeypatch, tmp_path, narx_design, capsys):
+    """The CLI path: the design step (here the cached design's files, as a stub-free stand-in for 30 s of training
+    with the same result), then the C build and fmpy's validation."""
+    from flexsat.app.cli import main
+    from flexsat.fmus import registry
+    spec = registry.fmu("narx_controller")
+    calls = []
+
+    def cached_design(params, out_dir, seed):
+        calls.append((out_dir, seed))
+        return {k: v for k, v in narx_design.items() if k in spec.resources}
+
+    monkeypatch.setattr(type(spec), "design_step", lambda self: cached_design)
+    assert main(["build-fmus", "--out", str(tmp_path), "--language", "c", "--only", "narx_controller",
+                 "--seed", "3"]) == 0
+    assert calls == [(tmp_path / "narx_controller-design", 3)]
+    assert "design step" in capsys.readouterr().out
+    assert validate_fmu(str(tmp_path / "narx_controller.fmu")) == []

@@ -16,10 +16,17 @@ so the default holds S over a fraction of the first mode's period.
 
 y_hat is piecewise linear in S (ReLU network): the problem is solved by Gauss-Newton from S(t-1), each
 iteration a bounded linear least-squares problem in the n_s voltages (scipy lsq_linear, exact box
-constraint) followed by backtracking (a step is kept only if the true objective decreases), with
-dy_hat/dS from one batched rollout of S and S + delta e_i (delta = 1e-3 V: exact for a piecewise-linear
-network unless an activation kink lies within delta; torch.func.jacfwd gives the same to 1e-9 and costs 30x
-more here). The saturation limits are therefore respected exactly.
+constraint) followed by backtracking (a step is kept only if the true objective decreases). The saturation
+limits are therefore respected exactly. y_hat and dy_hat/dS come from one rollout with forward sensitivities
+(`response`): with phi(k) the regressors and a(k) = W1 phi(k) + b1,
+
+    dz(k+1)/dS = W2 diag(act'(a(k))) W1 dphi(k)/dS,   dphi/dS = [dz(k)/dS, ..., dz(k-dy+1)/dS, d z_S/dS ...],
+
+d z_S/dS = diag(1 / std_S) for the held input, 0 for the past inputs, dz/dS = 0 for the measured lags;
+act' = 1 (a > 0) else 0 for ReLU (torch's convention at 0), 1 - tanh^2 for tanh; dy_hat/dS = diag(std_y) dz/dS.
+Exact (the derivative of the active linear piece); forward differences (delta = 1e-3 V, used before) agree to
+1e-8 but turn rounding in the last bit of y_hat into differences of 1e-9 to 1e-6 V in S, so that no other
+implementation (the C FMU, fmus/c/narx_controller.c) could reproduce the command to better than that.
 """
 from __future__ import annotations
 
@@ -82,15 +89,36 @@ class NARXInverse:
         return self._rollout(x) * self._y_std + self._y_mean
 
     def linearisation(self, y_lags, s_past, command) -> tuple[np.ndarray, np.ndarray]:
-        """(y_hat(S) (H n_y), dy_hat/dS (H n_y, n_s)) at S = command, by one batched rollout."""
-        fixed = self._fixed_part(y_lags, s_past)
-        n = self.model.n_s
-        batch = torch.as_tensor(np.vstack([command, command + self.delta * np.eye(n)]), dtype=DTYPE)
-        with torch.no_grad():
-            out = self._predicted(fixed, batch).numpy()
-        return out[0], (out[1:] - out[0]).T / self.delta
+        """(y_hat(S) (H n_y) [V], dy_hat/dS (H n_y, n_s) [V/V]) at S = command (module docstring)."""
+        zy, zs_past = (v.numpy() for v in self._fixed_part(y_lags, s_past))
+        return self.response(zy, zs_past, np.asarray(command, float))
 
-    delta = 1e-3                   # [V]
+    def response(self, zy: np.ndarray, zs_past: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rollout of the held `command` [V] with forward sensitivities from the normalised lags zy (dy n_y,
+        newest first) and zs_past ((ds - 1) n_s, chronological); numpy on the network's current weights."""
+        m, c = self.model, self.model.config
+        weights = {k: v.detach().numpy() for k, v in m.net.state_dict().items()}
+        w1, b1, w2, b2 = (weights[k] for k in ("hidden.weight", "hidden.bias", "out.weight", "out.bias"))
+        ny, ns, dy, ds, horizon = m.n_y, m.n_s, c.output_lags, c.input_lags, self.settings.horizon
+        relu = c.activation == "relu"
+        zs_now = (command - m.norm.s_mean) / m.norm.s_std
+        past = zs_past.reshape(-1, ns)
+        lags, sens = list(zy.reshape(dy, ny)), [np.zeros((ny, ns))] * dy
+        out, jac = np.empty((horizon, ny)), np.empty((horizon, ny, ns))
+        for h in range(horizon):
+            held = [j for j in range(ds) if h - j >= 0]                # regressor slots holding S(t)
+            u = [zs_now if h - j >= 0 else past[h + ds - 1 - j] for j in range(ds)]
+            a = w1 @ np.concatenate(lags + u) + b1
+            act = np.maximum(a, 0.0) if relu else np.tanh(a)
+            slope = (a > 0.0).astype(float) if relu else 1.0 - act ** 2
+            d_a = w1[:, :dy * ny] @ np.vstack(sens)
+            d_a += sum(w1[:, dy * ny + j * ns:dy * ny + (j + 1) * ns] for j in held) / m.norm.s_std
+            z = w2 @ act + b2
+            dz = w2 @ (slope[:, None] * d_a)
+            lags, sens = [z] + lags[:-1], [dz] + sens[:-1]
+            out[h], jac[h] = z * m.norm.y_std + m.norm.y_mean, dz * m.norm.y_std[:, None]
+        return out.ravel(), jac.reshape(horizon * ny, ns)
+
     backtracks = 4                 # halvings towards the current iterate before a Gauss-Newton step is given up
 
     def command(self, y_lags, s_past, previous=None) -> np.ndarray:

@@ -1,7 +1,7 @@
 """The trained NARX network and its discriminator in a plain binary format that C reads (fmus/c/narx_*.c).
 
     write_model(model, path)                              narx_model.bin: network, normalisation, lags
-    model_bytes(model)                                    the same file's bytes
+    model_bytes(model), discriminator_bytes(...)          the same files' bytes
     write_discriminator(path, disc, mean, std, settings)  narx_nnd.bin: discriminator, feature scaling, check timing
     read_arrays(path) -> (kind, {name: ndarray})          the reader (tests, round trips)
 
@@ -69,15 +69,24 @@ def write_model(model: NARXModel, path) -> Path:
     return _write(path, MODEL_KIND, model_arrays(model))
 
 
-def write_discriminator(path, discriminator, feature_mean, feature_std, settings) -> Path:
-    """narx_nnd.bin: the discriminator D (hidden.weight (h, 2 n_y), hidden.bias, out.weight (1, h), out.bias),
-    its feature normalisation and the check timing of NNDSettings (check_horizon, check_interval, threshold)."""
+def discriminator_arrays(discriminator, feature_mean, feature_std, settings) -> dict[str, np.ndarray]:
+    """The arrays of narx_nnd.bin: the discriminator D (hidden.weight (h, 2 n_y), hidden.bias, out.weight (1, h),
+    out.bias), its feature normalisation and the check timing of NNDSettings (check_horizon, check_interval,
+    threshold)."""
     arrays = {"check_horizon": np.array([settings.check_horizon], np.int32),
               "check_interval": np.array([settings.check_interval], np.int32),
               "threshold": np.array([settings.threshold], float),
               "feature_mean": np.asarray(feature_mean, float), "feature_std": np.asarray(feature_std, float)}
     arrays.update({k: v.detach().numpy() for k, v in discriminator.state_dict().items()})
-    return _write(path, NND_KIND, arrays)
+    return arrays
+
+
+def discriminator_bytes(discriminator, feature_mean, feature_std, settings) -> bytes:
+    return _pack(NND_KIND, discriminator_arrays(discriminator, feature_mean, feature_std, settings))
+
+
+def write_discriminator(path, discriminator, feature_mean, feature_std, settings) -> Path:
+    return _write(path, NND_KIND, discriminator_arrays(discriminator, feature_mean, feature_std, settings))
 
 
 def read_arrays(path) -> tuple[str, dict[str, np.ndarray]]:

@@ -13,6 +13,9 @@ typedef struct {
     int started;                              /* a first measurement has filled the output lags */
     double pd_s_prev[NPZT], pd_s_rate[NPZT];  /* the attitude PD's sensor memory (pd_law; its PZT gains are 0) */
     int pd_has_prev;
+    double nnd_y[NARX_MAX_WINDOW * NPZT];     /* the discriminator's window, chronological: y(k) [V] */
+    double nnd_s[NARX_MAX_WINDOW * NPZT];     /* and the S(k) applied after it [V] (the newest: 0, unknown) */
+    int nnd_count;                            /* pairs observed */
 } ModelState;
 
 extern const unsigned VR_VOLTAGE_MIN[NPZT];   /* params.beams[i].patches[j].voltage_min, per patch */

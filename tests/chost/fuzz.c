@@ -1,7 +1,9 @@
 /* Random legal and illegal FMI 2.0 call sequences against one C FMU, linked with its sources (for ASan + UBSan).
  *
- *     fuzz SEED CALLS
+ *     fuzz SEED CALLS [RESOURCE_URI]
  *
+ * RESOURCE_URI: the FMU's resource location (file:///.../resources), for a model that reads resources at
+ * instantiation (the NARX network); default none.
  * Each call is drawn at random: the life cycle (instantiate with the right or a wrong GUID, setup, enter/exit
  * initialisation, terminate, reset, free), set/get of Real, Integer and Boolean variables with any value
  * reference and any value (NaN, Inf, huge, negative), doStep with good and bad times and step sizes, and FMU
@@ -54,7 +56,9 @@ int main(int argc, char **argv) {
     size_t blob_size = 0;
     long calls, k, steps_ok = 0, restores = 0;
     double t = 0.0;
+    const char *resources;
     if (argc < 3) return 2;
+    resources = argc > 3 ? argv[3] : NULL;
     rng_state = strtoull(argv[1], NULL, 10) * 2654435761ULL + 1;
     calls = atol(argv[2]);
     for (k = 0; k < calls; k++) {
@@ -63,7 +67,8 @@ int main(int argc, char **argv) {
         switch (action) {
         case 0:
             if (!c) c = fmi2Instantiate("fuzz", pick(8) ? fmi2CoSimulation : fmi2ModelExchange,
-                                        pick(6) ? MODEL_GUID : "{not-this-fmu}", NULL, &cb, fmi2False, pick(2));
+                                        pick(6) ? MODEL_GUID : "{not-this-fmu}", resources, &cb, fmi2False,
+                                        pick(2));
             break;
         case 1:
             if (c && pick(4) == 0) {
