@@ -21,7 +21,7 @@ from flexsat.controllers.closed_loop import simulate
 from flexsat.controllers.narx.controller import NARXController
 from flexsat.controllers.narx.design import CLOSED_LOOP_INVERSE, MODEL_FILE
 from flexsat.controllers.narx.model import NARXModel
-from flexsat.controllers.narx.plain_format import read_arrays, write_model
+from flexsat.controllers.narx.plain_format import read_arrays, write_discriminator, write_model
 from flexsat.core.params import default_params
 from flexsat.cosim.resolve import cached_fmu
 from flexsat.fmus.c import build as cbuild
@@ -109,6 +109,11 @@ def test_the_weight_file_holds_the_trained_network_exactly(narx_design, tmp_path
     for name, value in model.net.state_dict().items():
         assert np.array_equal(arrays[name], value.numpy()), name
     assert np.array_equal(arrays["y_std"], model.norm.y_std) and arrays["input_lags"][0] == model.config.input_lags
+    from flexsat.controllers.narx.nnd import load_discriminator
+    disc, mean, std, nnd = load_discriminator(narx_design["narx_nnd.pt"])
+    kind, arrays = read_arrays(write_discriminator(tmp_path / "d.bin", disc, mean, std, nnd))
+    assert kind == "nnd" and arrays["check_horizon"][0] == nnd.check_horizon
+    assert np.array_equal(arrays["feature_std"], std) and np.array_equal(arrays["out.weight"], disc.out.weight.detach())
 
 
 def _python_step(controller: NARXController, y_history: np.ndarray, c_commands: np.ndarray, k: int) -> np.ndarray:
@@ -205,6 +210,32 @@ def test_a_retrained_network_needs_no_recompilation(c_narx, narx_design, tmp_pat
         second.close()
 
 
+def test_a_network_trained_by_flexsat_narx_train_runs_in_the_built_fmu(c_narx, tmp_path, closed_loop):
+    """`flexsat narx train --plain FILE` writes the weight file; put into the built FMU's resources/ (no new build,
+    other lags and width than the design's) the FMU gives that model's Python commands."""
+    from flexsat.app.cli import main
+    data, model_file, plain = tmp_path / "d.npz", tmp_path / "m.pt", tmp_path / "m.bin"
+    assert main(["narx", "collect", "--out", str(data), "--duration", "4", "--seed", "2"]) == 0
+    assert main(["narx", "train", "--data", str(data), "--out", str(model_file), "--plain", str(plain), "--epochs",
+                 "3", "--horizon", "5", "--output-lags", "3", "--hidden", "7"]) == 0
+    swapped = tmp_path / "swapped.fmu"
+    with zipfile.ZipFile(c_narx) as src, zipfile.ZipFile(swapped, "w") as dst:
+        for item in src.infolist():
+            data_bytes = plain.read_bytes() if item.filename == "resources/narx_model.bin" else src.read(item)
+            dst.writestr(item, data_bytes)
+    measurements, _ = closed_loop
+    python = NARXController(default_params(), model_file, CLOSED_LOOP_INVERSE)
+    fmu = FMUBlock(swapped)
+    try:
+        steps = 30
+        c = np.array([fmu.step(k * 0.01, 0.01, measurements[k]) for k in range(steps)])
+    finally:
+        fmu.close()
+    reference = np.array([python.step(k * 0.01, 0.01, measurements[k]) for k in range(steps)])
+    assert np.abs(reference[:, :6]).max() > 1.0
+    assert np.abs(c - reference).max() <= 1e-9 * np.abs(reference).max()
+
+
 def test_a_design_for_another_satellite_is_refused_by_name(narx_design):
     p = default_params()
     p.beams[0].patches = p.beams[0].patches[:2]
@@ -215,12 +246,12 @@ def test_a_design_for_another_satellite_is_refused_by_name(narx_design):
 
 
 # --- a missing or malformed weight file ----------------------------------------------------------------------
-def _instantiate_messages(fmu_path: Path, folder: Path, damage) -> list[str]:
-    """Unzip the FMU into `folder`, apply damage(resources/narx_model.bin), instantiate; the logged messages."""
+def _instantiate_messages(fmu_path: Path, folder: Path, damage, file: str = "narx_model.bin") -> list[str]:
+    """Unzip the FMU into `folder`, apply damage(resources/<file>), instantiate; the logged messages."""
     from fmpy.fmi2 import FMU2Slave
     with zipfile.ZipFile(fmu_path) as z:
         z.extractall(folder)
-    damage(folder / "resources" / "narx_model.bin")
+    damage(folder / "resources" / file)
     md = read_model_description(str(fmu_path))
     block = FMUBlock.__new__(FMUBlock)
     block.messages, block._keep = [], []
@@ -262,6 +293,16 @@ def test_a_missing_or_malformed_weight_file_is_refused_at_instantiation_naming_i
     damage, words = DAMAGES[case]
     text = " ".join(_instantiate_messages(c_narx, tmp_path, damage))
     assert str(tmp_path / "resources" / "narx_model.bin") in text and words in text, text
+
+
+def test_a_malformed_discriminator_file_is_refused_naming_it(c_narx, tmp_path):
+    network = tmp_path / "resources" / "narx_model.bin"
+    text = " ".join(_instantiate_messages(c_narx, tmp_path, lambda p: p.write_bytes(network.read_bytes()),
+                                          "narx_nnd.bin"))
+    assert str(tmp_path / "resources" / "narx_nnd.bin") in text and 'not a discriminator (kind "nnd")' in text
+    text = " ".join(_instantiate_messages(c_narx, tmp_path / "b", lambda p: _rewrite(p, feature_std=np.zeros(3)),
+                                          "narx_nnd.bin"))
+    assert "narx_nnd.bin" in text and "feature_std: dimension 0 is 3, expected 12" in text
 
 
 # --- portability -----------------------------------------------------------------------------------------------

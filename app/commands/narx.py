@@ -1,8 +1,9 @@
 """`flexsat narx collect|train|evaluate`: the NARX pipeline (controllers/narx, docs/narx.md).
 
     flexsat narx collect  --out data.npz [--duration 200 --seed 0 ...]   simulate a training record (ROM)
-    flexsat narx train    --data data.npz --out model.pt [--output-lags 2 --input-lags 3 ...]
-                                                                         split, train (LM), save the model
+    flexsat narx train    --data data.npz --out model.pt [--output-lags 2 --input-lags 3 ...] [--plain model.bin]
+                                                                         split, train (LM), save the model (and
+                                                                         its plain weight file for the C FMU)
     flexsat narx evaluate --model model.pt --data data.npz [--json]      one-step and free-run metrics (test split)
 
 Seeds make every step repeatable; progress bars go to stderr when it is a terminal.
@@ -51,6 +52,9 @@ def register(p) -> None:
     t.add_argument("--horizon", type=int, default=30,
                    help="multi-step refinement horizon [samples]; 0 = series-parallel only (default 30)")
     t.add_argument("--epochs", type=int, default=200, help="maximum LM epochs per stage")
+    t.add_argument("--plain", metavar="FILE", default=None,
+                   help="also write the network in the plain weight format (docs/narx.md): the C narx_controller "
+                        "FMU's resources/narx_model.bin, replaceable without recompiling")
     t.set_defaults(run=run_train)
 
     e = cmds.add_parser("evaluate", help="one-step and free-run MSE / NRMSE of a model on a dataset's test split")
@@ -80,6 +84,8 @@ def run_train(args) -> int:
     from flexsat.controllers.narx.training import TrainSettings, train
 
     exit_codes.output_file(args.out)
+    if args.plain:
+        exit_codes.output_file(args.plain)
     data = load_dataset(args.data)
     tr, va, _ = split(data)
     config = NARXConfig(output_lags=args.output_lags, input_lags=args.input_lags, hidden=args.hidden,
@@ -95,6 +101,9 @@ def run_train(args) -> int:
           f"({h['one_step']['stop_reason']}), best validation MSE {min(h['one_step']['val_mse'] or [float('nan')]):.4g}"
           + (f"; stage 2 {len(last['train_mse'])} epochs ({last['stop_reason']}), best validation MSE "
              f"{min(last['val_mse'] or [float('nan')]):.4g}" if "multi_step" in h else "") + f" -> {path}")
+    if args.plain:
+        from flexsat.controllers.narx.plain_format import write_model
+        print(f"plain weight file (C FMU resources/narx_model.bin) -> {write_model(model, args.plain)}")
     return 0
 
 
