@@ -189,6 +189,36 @@ def test_the_c_discriminator_gives_the_python_nnd_probability(c_narx, narx_desig
     assert np.abs(logit(c) - logit(p_python)).max() < 1e-6
 
 
+def test_the_fmu_state_carries_the_lag_buffers_and_the_discriminator_window(c_narx, closed_loop):
+    """Get/set and serialise/deserialise the whole state after 60 steps (lags, last command, attitude memory,
+    discriminator window): the next 40 steps repeat exactly; a fresh instance given the state continues the same."""
+    measurements, _ = closed_loop
+    fmu = FMUBlock(c_narx)
+    ref = fmu.by_name["nnd_probability"].valueReference
+    other = FMUBlock(c_narx)
+    try:
+        for k in range(60):
+            fmu.step(k * 0.01, 0.01, measurements[k])
+        state = fmu.fmu.getFMUstate()
+        blob = fmu.fmu.serializeFMUstate(state)
+
+        def run(block):
+            return np.array([np.append(block.step(k * 0.01, 0.01, measurements[k]), block.fmu.getReal([ref]))
+                             for k in range(60, 100)])
+
+        first = run(fmu)
+        fmu.fmu.setFMUstate(state)
+        again = run(fmu)
+        other.fmu.setFMUstate(other.fmu.deSerializeFMUstate(blob))
+        moved = run(other)
+        fmu.fmu.freeFMUstate(state)
+    finally:
+        fmu.close()
+        other.close()
+    assert np.array_equal(first, again) and np.array_equal(first, moved)
+    assert np.abs(first[:, :6]).max() > 1.0 and first[-1, -1] > 0.0       # commands and a probability
+
+
 def test_a_retrained_network_needs_no_recompilation(c_narx, narx_design, tmp_path, closed_loop):
     """Another network in resources/: the same binaries (from the build cache) and other commands."""
     model = NARXModel.load(narx_design[MODEL_FILE])
