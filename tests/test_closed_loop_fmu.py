@@ -139,9 +139,8 @@ def test_random_call_sequences_under_asan_and_ubsan(tmp_path):
                     "-o", str(exe), str(Path(__file__).parent / "chost" / "fuzz.c"), *sources, "-lm"], check=True)
     steps = 0
     for seed in range(2):
-        done = subprocess.run([str(exe), str(seed), "3000"], capture_output=True, text=True, timeout=600,
-                              env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1",
-                                       FUZZ_RESOURCES=(folder / "resources").as_uri()))
+        done = subprocess.run([str(exe), str(seed), "3000", (folder / "resources").as_uri()], capture_output=True,
+                              text=True, timeout=600, env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"))
         assert done.returncode == 0, done.stderr[-3000:]
         steps += int(done.stdout.split()[1])
     assert steps > 20

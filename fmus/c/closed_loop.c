@@ -90,31 +90,6 @@ static int symbol(void *library, const char *name, void *function) {
     return 1;
 }
 
-/* The folder of a file: URI ("file:///tmp/x/resources" -> "/tmp/x/resources", "file:///C:/x" -> "C:/x"),
- * percent escapes decoded; returns 0 if it is not a file: URI or does not fit. */
-static int uri_to_path(const char *uri, char *path, size_t size) {
-    size_t j = 0;
-    const char *p;
-    if (strncmp(uri, "file:", 5) != 0) return 0;
-    p = uri + 5;
-    if (strncmp(p, "//", 2) == 0) p += 2;
-#ifdef _WIN32
-    if (p[0] == '/' && p[1] && p[2] == ':') p++;
-#endif
-    for (; *p && j + 1 < size; p++) {
-        if (*p == '%' && p[1] && p[2]) {
-            char hex[3] = {p[1], p[2], 0};
-            path[j++] = (char)strtol(hex, NULL, 16);
-            p += 2;
-        } else {
-            path[j++] = *p;
-        }
-    }
-    path[j] = '\0';
-    while (j > 0 && path[j - 1] == '/') path[--j] = '\0';
-    return *p == '\0';
-}
-
 static int load(Instance *inst, int k, const char *resources) {
     Nested *n = &inst->work->n[k];
     const Component *c = &COMPONENTS[k];
@@ -151,17 +126,16 @@ static int load(Instance *inst, int k, const char *resources) {
 }
 
 ModelWork *model_alloc_work(Instance *inst) {
-    char resources[PATH_BYTES];
     int k;
     inst->work = (ModelWork *)inst->cb.allocateMemory(1, sizeof(ModelWork));
     if (!inst->work) return NULL;
-    if (!uri_to_path(inst->resources, resources, sizeof resources)) {
-        fmu_log(inst, fmi2Error, "fmi2Instantiate: resource location %s is not a file: URI", inst->resources);
+    if (!inst->resources[0]) {
+        fmu_log(inst, fmi2Error, "fmi2Instantiate: no resource location: the nested FMUs are in resources/");
         model_free_work(inst);
         return NULL;
     }
     for (k = 0; k < N_COMPONENTS; k++)
-        if (!load(inst, k, resources)) {
+        if (!load(inst, k, inst->resources)) {
             model_free_work(inst);
             return NULL;
         }
