@@ -160,8 +160,7 @@ for _spec in (
                    summary="NARX-NND: a NARX network trained on the ROM, inverse control, online adaptation",
                    design="flexsat.controllers.narx.design:design_files",
                    resources=("narx_model.pt", "narx_nnd.pt"),
-                   # adaptation on (docs/validation.md: in runs shorter than the adaptation window, 10 s, no
-                   # update can happen, and it acts as the fixed NARX inverse)
+                   # adaptation on: the family adaptation (docs/narx.md), first evaluated after 2 s
                    validation_options={"adaptation": True}),
 ):
     register(_spec)

@@ -57,6 +57,8 @@ print(json.dumps({"flexsat": sys.modules["flexsat"].__file__, "layers": sorted({
 def _untrained_narx_files(folder) -> dict:
     """The files of the narx_controller's design step, from an untrained network and discriminator (the design
     itself trains for about 30 s; the files, and what the FMU imports to read them, are the same)."""
+    from flexsat.controllers.narx.family import ModelFamily
+    from flexsat.controllers.narx.lm import FlatParameters
     from flexsat.controllers.narx.model import NARXConfig, NARXModel, Normalizer
     from flexsat.controllers.narx.nnd import Discriminator, NNDSettings, save_discriminator
 
@@ -68,9 +70,11 @@ def _untrained_narx_files(folder) -> dict:
                       Normalizer(np.zeros(n), np.ones(n), np.zeros(n), np.ones(n)))
     features = 2 * n                                     # nnd.residual_features: residual and signal energy
     nnd = NNDSettings()
+    theta = FlatParameters(model.net).get()
     return {"narx_model.pt": model.save(folder / "narx_model.pt"),
             "narx_nnd.pt": save_discriminator(folder / "narx_nnd.pt", Discriminator(features, nnd.hidden),
-                                              np.zeros(features), np.ones(features), nnd)}
+                                              np.zeros(features), np.ones(features), nnd,
+                                              ModelFamily(theta, theta, theta).as_tensors())}
 
 
 def _fmu(name: str, tmp_path):

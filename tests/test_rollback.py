@@ -57,6 +57,23 @@ def _narx(params, adaptive: bool):
     return NARXController(params, model, adapter=OnlineAdapter(model, disc, np.zeros(2 * n), np.ones(2 * n), nnd))
 
 
+def _narx_family(params):
+    """A NARX controller adapting along a model family (controllers/narx/family.py) of perturbed untrained
+    weights, ungated, with a short window, so that alpha moves within the test."""
+    import torch
+
+    from flexsat.controllers.narx.controller import NARXController
+    from flexsat.controllers.narx.family import FamilyAdapter, FamilySettings, ModelFamily
+    from flexsat.controllers.narx.lm import FlatParameters
+
+    model = _narx(params, adaptive=False).model
+    theta = FlatParameters(model.net).get()
+    step = 0.05 * torch.randn(theta.shape, generator=torch.Generator().manual_seed(1), dtype=theta.dtype)
+    family = ModelFamily(theta - step, theta, theta + step)
+    settings = FamilySettings(window=12, min_samples=8, horizon=3, stride=2, update_interval=3, gated=False)
+    return NARXController(params, model, adapter=FamilyAdapter(model, family, settings=settings))
+
+
 def _factories():
     from flexsat.controllers.narx.controller import NARXController
     from flexsat.controllers.nmpc import NMPCController
@@ -70,7 +87,8 @@ def _factories():
                      ("truth 3d", lambda p: TruthPlant(p, elements_per_beam=4, seed=4, configuration="3d"))],
         PDController: [("pd", lambda p: PDController(p))],
         NMPCController: [("nmpc", lambda p: NMPCController(p))],
-        NARXController: [("narx", lambda p: _narx(p, adaptive=False)), ("narx adaptive", lambda p: _narx(p, True))],
+        NARXController: [("narx", lambda p: _narx(p, adaptive=False)), ("narx adaptive", lambda p: _narx(p, True)),
+                         ("narx family-adaptive", _narx_family)],
     }
 
 

@@ -72,6 +72,13 @@ def residual_features(model: NARXModel, y: np.ndarray, s: np.ndarray) -> np.ndar
     return np.concatenate([np.log10(np.mean(zr**2, axis=0) + 1e-12), np.log10(np.mean(zy**2, axis=0) + 1e-12)])
 
 
+def disagreement(model: NARXModel, discriminator, feature_mean, feature_std, y: np.ndarray, s: np.ndarray) -> float:
+    """The discriminator's probability p that the pairs (y, s) (the last m + H_c samples) disagree with `model`."""
+    f = residual_features(model, y, s)
+    with torch.no_grad():
+        return float(discriminator(torch.as_tensor((f - feature_mean) / feature_std, dtype=DTYPE)))
+
+
 class Discriminator(torch.nn.Module):
     def __init__(self, n_features: int, hidden: int):
         super().__init__()
@@ -117,12 +124,17 @@ def train_discriminator(model: NARXModel, nominal: Dataset | list[Dataset], mism
 
 
 def save_discriminator(path, discriminator: Discriminator, feature_mean, feature_std,
-                       settings: NNDSettings) -> Path:
-    """The discriminator, its feature normalisation and the NND settings in one file (torch.save)."""
+                       settings: NNDSettings, family: dict | None = None) -> Path:
+    """The discriminator, its feature normalisation and the NND settings in one file (torch.save); `family`:
+    the weight vectors of the adaptation's model family (family.ModelFamily.as_tensors; read by
+    family.load_family)."""
     path = Path(path)
-    torch.save({"format": "flexsat-nnd-1", "state_dict": discriminator.state_dict(),
-                "mean": torch.as_tensor(feature_mean), "std": torch.as_tensor(feature_std),
-                "settings": json.dumps(dataclasses.asdict(settings))}, path)
+    blob = {"format": "flexsat-nnd-1", "state_dict": discriminator.state_dict(),
+            "mean": torch.as_tensor(feature_mean), "std": torch.as_tensor(feature_std),
+            "settings": json.dumps(dataclasses.asdict(settings))}
+    if family is not None:
+        blob["family"] = family
+    torch.save(blob, path)
     return path
 
 
@@ -212,9 +224,7 @@ class OnlineAdapter:
         if self._count < m + st.check_horizon or self._count % st.check_interval:
             return False
         yr, sr = self._recent(m + st.check_horizon)
-        f = residual_features(self.model, yr, sr)
-        with torch.no_grad():
-            self.probability = float(self.disc(torch.as_tensor((f - self.f_mean) / self.f_std, dtype=DTYPE)))
+        self.probability = disagreement(self.model, self.disc, self.f_mean, self.f_std, yr, sr)
         if (self.probability <= st.threshold or self._since_update < st.update_interval
                 or self._count < st.window):
             return False
