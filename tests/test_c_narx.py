@@ -219,6 +219,45 @@ def test_the_fmu_state_carries_the_lag_buffers_and_the_discriminator_window(c_na
     assert np.abs(first[:, :6]).max() > 1.0 and first[-1, -1] > 0.0       # commands and a probability
 
 
+def test_a_step_allocates_nothing(c_narx, closed_loop):
+    """Every allocation goes through the FMI allocateMemory callback: counted, none after initialisation while
+    stepping (the work memory is allocated in fmi2Instantiate from the file's shapes)."""
+    from fmpy import extract
+    from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+    measurements, _ = closed_loop
+    md = read_model_description(str(c_narx))
+    calls = {"allocate": 0}
+
+    def allocate(n, size):
+        calls["allocate"] += 1
+        return calloc(n, size)
+
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda *args: None)
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(allocate)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    unzip = extract(str(c_narx))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier="narx_controller")
+    fmu.instantiate(callbacks=cb)
+    at_instantiation = calls["allocate"]
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    inputs = [v.valueReference for v in md.modelVariables if v.causality == "input"]
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    before = calls["allocate"]
+    for k in range(100):
+        fmu.setReal(inputs, list(map(float, measurements[k])))
+        fmu.doStep(currentCommunicationPoint=k * 0.01, communicationStepSize=0.01)
+        fmu.getReal(outputs)
+    stepping = calls["allocate"] - before
+    fmu.terminate()
+    fmu.freeInstance()
+    shutil.rmtree(unzip, ignore_errors=True)
+    assert at_instantiation >= 3 and stepping == 0
+
+
 def test_a_retrained_network_needs_no_recompilation(c_narx, narx_design, tmp_path, closed_loop):
     """Another network in resources/: the same binaries (from the build cache) and other commands."""
     model = NARXModel.load(narx_design[MODEL_FILE])
