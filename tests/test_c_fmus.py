@@ -487,6 +487,26 @@ def fuzz_under_sanitizers(fmu: Path, folder: Path, seeds: int, calls: int = 4000
     return steps
 
 
+@pytest.mark.parametrize("name", ["rom_plant", "pd_controller", "nmpc_controller"])
+def test_no_heap_allocation_while_stepping(c_fmus, tmp_path, name):
+    """alloc_probe.c linked with the FMU's sources counts malloc, calloc and realloc (through the FMI callbacks
+    or directly, as DAQP's code in the NMPC would) over 200 steps with state restores: none after instantiation."""
+    with zipfile.ZipFile(c_fmus[name]) as z:
+        z.extractall(tmp_path)
+    exe = tmp_path / "probe"
+    sources = sorted(str(p) for p in (tmp_path / "sources").glob("*.c"))
+    subprocess.run(["gcc", "-std=c99", "-O0", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", f"-I{tmp_path / 'sources'}",
+                    "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc", "-o", str(exe),
+                    str(HOST.parent / "alloc_probe.c"), *sources, "-lm"], check=True)
+    done = subprocess.run([str(exe), "200"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    words = done.stdout.split()
+    assert words[0::2] == ["instantiate", "allocations", "steps"]
+    at_instantiation, while_stepping, steps = map(int, words[1::2])
+    assert at_instantiation > 0                     # the counting sees the FMU's allocations
+    assert while_stepping == 0 and steps == 200
+
+
 @pytest.fixture(scope="session")
 def fmpy_only_python() -> Path:
     """A virtual environment with fmpy (from the package index) and without flexsat; kept between sessions."""
