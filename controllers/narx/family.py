@@ -49,7 +49,7 @@ import torch
 from .data import Dataset
 from .lm import FlatParameters, LMSettings, train_lm
 from .model import DTYPE, NARXModel
-from .nnd import disagreement
+from .nnd import disagreement, shift_in_pair
 
 
 @dataclass
@@ -167,10 +167,7 @@ class FamilyAdapter:
     def observe_pair(self, y: np.ndarray, s_previous: np.ndarray) -> bool:
         """Record y(t) and S(t-1) (the input that acted over [t-1, t)); True if alpha moved."""
         st = self.settings
-        self._s[-1] = s_previous
-        self._y = np.roll(self._y, -1, axis=0)
-        self._s = np.roll(self._s, -1, axis=0)
-        self._y[-1], self._s[-1] = y, 0.0
+        self._y, self._s = shift_in_pair(self._y, self._s, y, s_previous)
         self._count += 1
         self._since_update += 1
         if self._count < st.min_samples or self._since_update < st.update_interval:

@@ -72,6 +72,16 @@ def residual_features(model: NARXModel, y: np.ndarray, s: np.ndarray) -> np.ndar
     return np.concatenate([np.log10(np.mean(zr**2, axis=0) + 1e-12), np.log10(np.mean(zy**2, axis=0) + 1e-12)])
 
 
+def shift_in_pair(y_rows: np.ndarray, s_rows: np.ndarray, y: np.ndarray, s_previous: np.ndarray):
+    """A window of pairs (y(k), S(k)), rows chronological, after the sample t: S(t-1) (the input that acted over
+    [t-1, t)) completes the newest row, then the rows shift by one and the new row holds y(t) with its S still
+    unknown (zero, never used). Returns the new (y_rows, s_rows)."""
+    s_rows[-1] = s_previous
+    y_rows, s_rows = np.roll(y_rows, -1, axis=0), np.roll(s_rows, -1, axis=0)
+    y_rows[-1], s_rows[-1] = y, 0.0
+    return y_rows, s_rows
+
+
 def disagreement(model: NARXModel, discriminator, feature_mean, feature_std, y: np.ndarray, s: np.ndarray) -> float:
     """The discriminator's probability p that the pairs (y, s) (the last m + H_c samples) disagree with `model`."""
     f = residual_features(model, y, s)
@@ -214,10 +224,7 @@ class OnlineAdapter:
         Window row k holds (y(k), S(k)); the newest row's S is still unknown (zero) and never used.
         """
         st = self.settings
-        self._s[-1] = s_previous
-        self._y = np.roll(self._y, -1, axis=0)
-        self._s = np.roll(self._s, -1, axis=0)
-        self._y[-1], self._s[-1] = y, 0.0
+        self._y, self._s = shift_in_pair(self._y, self._s, y, s_previous)
         self._count += 1
         self._since_update += 1
         m = self.model.config.max_lag

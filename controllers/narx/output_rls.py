@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from .model import NARXModel
-from .nnd import disagreement
+from .nnd import disagreement, shift_in_pair
 from .rls import RecursiveLeastSquares
 
 
@@ -108,10 +108,7 @@ class OutputLayerRLS:
     def observe_pair(self, y: np.ndarray, s_previous: np.ndarray) -> bool:
         """Record y(t) and S(t-1) (the input that acted over [t-1, t)); True if the output layer was updated."""
         st, c, norm = self.settings, self.model.config, self.model.norm
-        self._s[-1] = s_previous
-        self._y = np.roll(self._y, -1, axis=0)
-        self._s = np.roll(self._s, -1, axis=0)
-        self._y[-1], self._s[-1] = y, 0.0
+        self._y, self._s = shift_in_pair(self._y, self._s, y, s_previous)
         self._count += 1
         m = c.max_lag
         if self._count <= m:
