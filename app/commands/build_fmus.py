@@ -1,6 +1,6 @@
-"""`flexsat build-fmus --out DIR [--config FILE] [--language python|c] [--only NAME...] [--seed N]`: build the
-project's FMI 2.0 co-simulation FMUs (fmus/build.py) with a parameter set, one file DIR/<name>.fmu each, validated
-with fmpy.
+"""`flexsat build-fmus --out DIR [--config FILE] [--language python|c] [--fmi-version 2|3] [--only NAME...]
+[--seed N]`: build the project's co-simulation FMUs (fmus/build.py) with a parameter set, one file DIR/<name>.fmu
+each, validated with fmpy.
 
 --language python (default): pythonfmu FMUs; the importing side needs Python (docs/fmus.md). Without --only:
 every registered FMU that needs no design step. An FMU whose controller has a design step (narx_controller:
@@ -8,7 +8,9 @@ trained on the ROM of the parameter set, about 30 s) is built when named in --on
 DIR/<name>-design/, seeded by --seed.
 --language c: C FMUs of the ROM plant and the PD controller (fmus/c/), with linux64 and win64 binaries and their
 sources; nothing Python at run time. Without gcc it names what to install and exits with status 2; without the
-mingw cross-compiler it builds linux64 binaries only and warns."""
+mingw cross-compiler it builds linux64 binaries only and warns.
+--fmi-version 3 (with --language c): FMI 3.0 co-simulation FMUs of the same models (an FMU has one FMI version:
+build the FMI 2 and FMI 3 FMUs into two folders). The Python FMUs are FMI 2.0 only (pythonfmu)."""
 from __future__ import annotations
 
 import sys
@@ -20,7 +22,7 @@ from flexsat.fmus import registry
 from .common import add_config_argument, load_params
 
 
-HELP = "build the FMI 2.0 co-simulation FMUs (ROM plant, PD controller, ...)"
+HELP = "build the FMI co-simulation FMUs (ROM plant, PD controller, ...)"
 
 
 def register(p) -> None:
@@ -29,6 +31,8 @@ def register(p) -> None:
     p.add_argument("--language", choices=("python", "c"), default="python",
                    help="python: pythonfmu FMUs (default); c: C FMUs of rom_plant and pd_controller that need no "
                         "Python (linux64 + win64 binaries and sources)")
+    p.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
+                   help="FMI version of the C FMUs: 2 (default) or 3 (--language c only; one FMU per version)")
     designed = [n for n in registry.fmu_names(with_design=True) if n not in registry.fmu_names()]
     p.add_argument("--only", nargs="+", metavar="NAME",
                    help=f"build only these (default: {', '.join(registry.fmu_names())}; with a design step "
@@ -40,6 +44,8 @@ def register(p) -> None:
 def run(args) -> int:
     if args.language == "c":
         return _run_c(args)
+    if args.fmi_version != 2:
+        raise exit_codes.UsageError("--fmi-version 3 needs --language c: the Python FMUs (pythonfmu) are FMI 2.0 only")
     from flexsat.fmus.build import FMUBuildError, design_and_build
 
     known = registry.fmu_names(with_design=True)
@@ -78,7 +84,7 @@ def _run_c(args) -> int:
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", RuntimeWarning)
-                path = build_c(name, args.out, params)
+                path = build_c(name, args.out, params, fmi_version=args.fmi_version)
             for w in caught:
                 print(f"{name}: warning: {w.message}", file=sys.stderr)
             problems = validate_fmu(str(path))

@@ -1,10 +1,15 @@
-"""Build C FMUs (FMI 2.0 co-simulation, no Python at run time): `build_c_fmu(name, out_dir, params) -> Path`.
+"""Build C FMUs (FMI 2.0 or 3.0 co-simulation, no Python at run time): `build_c_fmu(spec, out_dir) -> Path`.
 
 Each FMU holds
     modelDescription.xml          ports, units and parameter names of the Python FMU of the same name
     sources/                      every C file (listed in <SourceFiles>) and header, so that a tool can compile it
     binaries/linux64/<name>.so    gcc
     binaries/win64/<name>.dll     x86_64-w64-mingw32-gcc (imports only KERNEL32 and msvcrt), when installed
+
+fmi_version=3 builds the FMI 3.0 FMU of the same model (an FMU has one fmiVersion, so it is a second FMU): the
+same sources plus flexsat_fmi3.c (the FMI 3 calls on the FMI 2 scaffold) and fmi3_unsupported.c, its model
+description and sources/buildDescription.xml from fmus/c/fmi3.py, binaries in binaries/x86_64-linux and
+binaries/x86_64-windows.
 
 The sources are the FMI scaffold (flexsat_fmi2.c), the model (rom_plant.c, pd_controller.c) and generated files:
 model_config.h (sizes, GUID, value references), variables.c (names, kinds, starts, ranges) and, for the ROM,
@@ -35,7 +40,8 @@ from xml.etree.ElementTree import Element, SubElement, indent, tostring
 import fmpy
 
 import flexsat
-from flexsat.core.units import unit_definitions
+from . import fmi3
+from .description import add_common, causality
 
 HERE = Path(__file__).resolve().parent
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
@@ -175,28 +181,14 @@ def model_description(spec: ModelSpec, guid: str, source_files: list[str]) -> st
     files = SubElement(cs, "SourceFiles")
     for name in source_files:
         SubElement(files, "File", name=name)
-    units = sorted({v.unit for v in spec.variables if v.unit})
-    root.append(unit_definitions(units))
-    cats = SubElement(root, "LogCategories")
-    for name, text in (("logStatusError", "errors: bad input, calls out of order, failed steps"),
-                       ("logStatusWarning", "warnings"), ("logAll", "everything else (debug logging on)")):
-        SubElement(cats, "Category", name=name, description=text)
-    SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="1.0", stepSize="0.01")
+    add_common(root, spec.variables)
     variables = SubElement(root, "ModelVariables")
     refs = value_references(spec.variables)
     outputs = []
     for k, v in enumerate(spec.variables):
-        attrs = {"name": v.name, "valueReference": str(refs[v.name]), "description": v.description}
-        if v.kind == "input":
-            attrs.update(causality="input", variability="discrete" if v.type != "Real" else "continuous")
-        elif v.kind == "output":
-            attrs.update(causality="output", variability="discrete" if v.discrete else "continuous",
-                         initial="calculated")
+        attrs = {"name": v.name, "valueReference": str(refs[v.name]), "description": v.description, **causality(v)}
+        if v.kind == "output":
             outputs.append(k + 1)
-        elif v.kind == "parameter":
-            attrs.update(causality="parameter", variability="fixed", initial="exact")
-        else:
-            attrs.update(causality="local", variability="constant", initial="exact")
         node = SubElement(variables, "ScalarVariable", attrs)
         typed = {}
         if v.kind != "output":
@@ -240,11 +232,15 @@ def compile_binary(tool: Toolchain, sources: Path, target: Path, extra: tuple[st
         raise CFMUBuildError(f"{tool.compiler} failed for {target.name}:\n{done.stderr[-4000:]}")
 
 
-def stage_sources(spec: ModelSpec, folder: Path) -> str:
-    """Write every source of `spec` into `folder`; returns the GUID (a hash of the sources)."""
+def stage_sources(spec: ModelSpec, folder: Path, fmi_version: int = 2) -> str:
+    """Write every source of `spec` (and for FMI 3 the FMI 3 interface) into `folder`; returns the GUID (FMI 3:
+    the instantiation token), a hash of the sources."""
     texts = {name: (HERE / name).read_text() for name in spec.sources}
     texts.update(spec.generated)
     texts["variables.c"] = variables_source(spec.variables)
+    if fmi_version == 3:
+        texts["flexsat_fmi3.c"] = (HERE / "flexsat_fmi3.c").read_text()
+        texts["fmi3_unsupported.c"] = fmi3.unsupported_source(texts["flexsat_fmi3.c"], "flexsat_fmi3_unsupported")
     digest = hashlib.sha256()
     for name in sorted(texts):
         digest.update(name.encode() + b"\0" + texts[name].encode() + b"\0")
@@ -264,11 +260,14 @@ def cache_dir() -> Path:
 
 
 def build_c_fmu(spec: ModelSpec, out_dir: str | Path, toolchains: list[Toolchain] | None = None,
-                extra_flags: tuple[str, ...] = (), cache: bool = True) -> Path:
+                extra_flags: tuple[str, ...] = (), cache: bool = True, fmi_version: int = 2) -> Path:
     """Stage, compile for every toolchain and zip `spec` into out_dir/<identifier>.fmu.
 
     cache: reuse an FMU built before from the same sources, flags and platforms (cache_dir()).
+    fmi_version: 2 (FMI 2.0) or 3 (FMI 3.0) co-simulation.
     """
+    if fmi_version not in (2, 3):
+        raise CFMUBuildError(f"{spec.identifier}: FMI version {fmi_version!r}; C FMUs are built for FMI 2 or 3")
     toolchains = available_toolchains() if toolchains is None else toolchains
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -276,18 +275,25 @@ def build_c_fmu(spec: ModelSpec, out_dir: str | Path, toolchains: list[Toolchain
     with tempfile.TemporaryDirectory(prefix="flexsat_cfmu_") as tmp:
         stage = Path(tmp)
         sources = stage / "sources"
-        guid = stage_sources(spec, sources)
-        key = hashlib.sha256(repr((guid, extra_flags, [t.platform for t in toolchains])).encode()).hexdigest()[:20]
+        guid = stage_sources(spec, sources, fmi_version)
+        key = hashlib.sha256(repr((guid, extra_flags, [t.platform for t in toolchains], fmi_version)).encode()
+                             ).hexdigest()[:20]
         cached = cache_dir() / f"{spec.identifier}_{key}.fmu"
         if cache and cached.is_file():
             shutil.copyfile(cached, target)
             return target
         for tool in toolchains:
-            binary = stage / "binaries" / tool.platform / f"{spec.identifier}{tool.suffix}"
+            folder = tool.platform if fmi_version == 2 else fmi3.PLATFORM_TUPLES[tool.platform]
+            binary = stage / "binaries" / folder / f"{spec.identifier}{tool.suffix}"
             binary.parent.mkdir(parents=True, exist_ok=True)
             compile_binary(tool, sources, binary, extra_flags)
         c_files = sorted(p.name for p in sources.glob("*.c"))
-        (stage / "modelDescription.xml").write_text(model_description(spec, guid, c_files))
+        if fmi_version == 2:
+            (stage / "modelDescription.xml").write_text(model_description(spec, guid, c_files))
+        else:
+            (stage / "modelDescription.xml").write_text(fmi3.model_description(
+                spec, guid, flexsat.__version__, datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")))
+            (sources / "buildDescription.xml").write_text(fmi3.build_description(spec.identifier, c_files))
         partial = target.with_suffix(".fmu.part")
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
             for path in sorted(stage.rglob("*")):

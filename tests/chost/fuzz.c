@@ -17,27 +17,7 @@
 
 #include "fmi2Functions.h"
 #include "model_config.h"
-
-static uint64_t rng_state;
-
-static uint64_t next_random(void) {
-    rng_state ^= rng_state << 13;
-    rng_state ^= rng_state >> 7;
-    rng_state ^= rng_state << 17;
-    return rng_state;
-}
-
-static int pick(int n) { return (int)(next_random() % (uint64_t)n); }
-
-static double any_value(void) {
-    static const double special[] = {0.0, -1.0, 1.0, 1e300, -1e300, 1e-300, 0.01, -0.01, 100.0};
-    switch (pick(6)) {
-    case 0: return NAN;
-    case 1: return pick(2) ? INFINITY : -INFINITY;
-    case 2: return special[pick(9)];
-    default: return ((double)pick(20001) - 10000.0) * 1e-3;
-    }
-}
+#include "fuzz_common.h"
 
 static void quiet_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                          fmi2String message, ...) {
@@ -55,7 +35,7 @@ int main(int argc, char **argv) {
     long calls, k, steps_ok = 0, restores = 0;
     double t = 0.0;
     if (argc < 3) return 2;
-    rng_state = strtoull(argv[1], NULL, 10) * 2654435761ULL + 1;
+    seed_random(argv[1]);
     calls = atol(argv[2]);
     for (k = 0; k < calls; k++) {
         int action = pick(20);
@@ -145,14 +125,8 @@ int main(int argc, char **argv) {
         }
         default: {
             if (blob && blob_size) {
-                size_t size = blob_size;
-                fmi2Byte *copy = (fmi2Byte *)malloc(blob_size);
-                memcpy(copy, blob, blob_size);
-                switch (pick(4)) {
-                case 0: size = blob_size - 1 - (size_t)pick((int)blob_size - 1); break;     /* truncated */
-                case 1: copy[pick((int)(blob_size < 64 ? blob_size : 64))] ^= 0x5a; break;   /* header corrupted */
-                default: break;
-                }
+                size_t size;
+                fmi2Byte *copy = (fmi2Byte *)damaged_copy(blob, blob_size, &size);
                 fmi2DeSerializeFMUstate(c, copy, size, &states[pick(N_STATES)]);
                 free(copy);
             }
