@@ -385,11 +385,14 @@ class Validation:
 
     def _paper_figures(self, runs) -> None:
         r = self.report
-        pairs = [("nmpc", "truth", "Fig. 5 / 6", "NMPC vs PD, nominal truth plant"),
-                 ("narx", "truth_perturbed", "Fig. 7 / 8", "NARX-NND vs PD, perturbed truth plant (model uncertainty)")]
-        for ctrl, plant, fig, title in pairs:
+        pairs = [(name, spec.paper_figure) for name, spec in registry.controllers().items() if spec.paper_figure]
+        for ctrl, figure in pairs:
             if ctrl not in self.config.controllers or "pd" not in self.config.controllers:
                 continue
+            plant, fig, title = figure.plant, figure.label, figure.title
+            if plant not in CLOSED_LOOP_PLANTS:
+                raise ValueError(f"controller {ctrl!r}: paper_figure plant {plant!r} is not a closed-loop plant of "
+                                 f"the validation ({', '.join(CLOSED_LOOP_PLANTS)})")
             t, _ = runs[(plant, "pd")]
             sigs = {name.upper(): runs[(plant, name)][1] for name in ("pd", ctrl)}
             n = min(3, self.rom_params.beams[0].n_modes)

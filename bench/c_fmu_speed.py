@@ -8,6 +8,9 @@
 2. Real-time factor of ROM + PD through `flexsat run` (scenarios/pd_rom_impulse.toml with the FMUs given as
    files), excluding start-up: simulated seconds per CPU second of the `flexsat run` process from the difference
    of a 60 s and a 10 s run; C FMUs against the Python FMUs. Aim: C >= 500x real time.
+3. Where the C pair's time goes (bench/master_overhead.py's measurements, in this process): the FMU calls alone
+   (a bare fmpy loop), the master without result files, the master writing results.csv and results.mat; each
+   as us per step and real-time factor, and as a ratio to the bare loop.
 """
 from __future__ import annotations
 
@@ -25,6 +28,8 @@ from fmpy.fmi2 import FMU2Slave
 
 from flexsat.fmus.build import build_fmu
 from flexsat.fmus.c.catalog import build_c
+from master_overhead import ROM_PD, bare_time, master_time, memory_master_time
+from master_overhead import per_step as system_per_step
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -98,6 +103,15 @@ def main() -> None:
         py_rtf = real_time_factor(tmp, py["rom_plant"], py["pd_controller"])
         print(f"ROM + PD through flexsat run, real-time factor excluding start-up: C {c_rtf:.0f}x, "
               f"Python {py_rtf:.0f}x, ratio {c_rtf / py_rtf:.1f} (aim: C >= 500x)")
+        pair = {"plant": c["rom_plant"], "ctrl": c["pd_controller"]}
+        parts = [(label, system_per_step(measure, ROM_PD, 1000, 6000, 0.01, tmp, tmp / "cache", **pair))
+                 for label, measure in (("FMU calls only (bare fmpy loop)", bare_time),
+                                        ("master, no result files", memory_master_time),
+                                        ("master + results.csv + results.mat", master_time))]
+        print("C ROM + C PD, where the time goes (CPU per 10 ms step, in process):")
+        for label, seconds in parts:
+            print(f"  {label:36s} {seconds * 1e6:7.1f} us  {0.01 / seconds:6.0f}x real time  "
+                  f"{seconds / parts[0][1]:5.2f} x bare")
 
 
 if __name__ == "__main__":

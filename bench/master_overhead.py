@@ -1,18 +1,22 @@
 """Master overhead per communication step, against the same FMUs called through fmpy in a bare loop.
 
-    /tmp/venv/bin/python bench/master_overhead.py [--quick]
+    python bench/master_overhead.py [--quick]
 
-For two systems, the time per communication step of
-    master   cosim.master.Master (Gauss-Seidel, connections, sources, NaN/Inf checks, CSV + .mat recording)
-    bare     a hand-written loop: fmpy setReal / doStep / getReal on the same FMUs, same exchanges, no checks,
-             no recording (the baseline, measured in the same run)
-is measured as the difference between a long and a short run divided by the difference in steps (start-up,
-FMU instantiation and the .mat write cancel out), in CPU time of this process (the FMUs run in it too) so that
-other load on a shared machine does not enter; best of 3. Printed: both times and the ratio master / bare
-(aim < 1.5).
+For each system, the time per communication step of
+    master    cosim.master.Master (Gauss-Seidel, connections, sources, NaN/Inf checks) with the recorder writing
+              results.csv as it goes and results.mat at the end (every port recorded, as by default)
+    no files  the same master with a recorder that keeps the rows in memory only (what the run costs without
+              its result files)
+    bare      a hand-written loop: fmpy setReal / doStep / getReal on the same FMUs, same exchanges, no checks,
+              no recording (the baseline, measured in the same run)
+is measured as the difference between a long and a short run divided by the difference in steps (start-up and
+FMU instantiation cancel out; the .mat write, proportional to the rows, does not), in CPU time of this process
+(the FMUs run in it too) so that other load on a shared machine does not enter; best of 3. Printed: the three
+times and the ratios master / bare (aim < 1.5) and no files / bare.
 
-Systems: "rom+pd" (our ROM plant and PD controller FMUs, pythonfmu, 22 exchanged signals) and "c+c" (two of
-the C test FMUs of tests/cfmu chained, 2 signals, about 2 us per doStep: the worst case for the overhead).
+Systems: "rom+pd" (our ROM plant and PD controller FMUs, pythonfmu, 22 exchanged signals), "c-rom+c-pd" (the same
+as C FMUs, fmus/c/: about 10 us of FMU work per step, where the master's share shows) and "c+c" (two of the C
+test FMUs of tests/cfmu chained, 2 signals, about 2 us per doStep: the worst case for the overhead).
 """
 from __future__ import annotations
 
@@ -23,6 +27,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))           # tests.cfmu (the C test FMU)
 
 from fmpy import extract
 from fmpy.fmi2 import FMU2Slave
@@ -30,6 +35,7 @@ from fmpy.fmi2 import FMU2Slave
 from flexsat.cosim.master import Master
 from flexsat.cosim.recorder import Recorder
 from flexsat.cosim.system import check_system, parse_system
+from flexsat.fmus.c.catalog import build_c
 from tests.cfmu.build import build_c_fmu
 
 ROM_PD = """
@@ -38,9 +44,9 @@ step = 0.01
 stop_time = {stop}
 sequence = ["ctrl", "plant"]
 [fmus.plant]
-fmu = "rom_plant"
+fmu = "{plant}"
 [fmus.ctrl]
-fmu = "pd_controller"
+fmu = "{ctrl}"
 [[connections]]
 from = "plant"
 to = "ctrl"
@@ -73,17 +79,34 @@ frequency = 20.0
 """
 
 
-def master_time(text: str, folder: Path, cache: Path) -> float:
+class MemoryRecorder(Recorder):
+    """Rows in memory only: no results.csv text, no results.mat (the recorder's file work left out)."""
+
+    def write(self, t, values, integers=()) -> None:
+        row = self.data[self.rows]
+        row[0] = t
+        row[1:] = values
+        self.rows += 1
+
+    def close(self, status: dict) -> None:
+        self._file.close()
+
+
+def master_time(text: str, folder: Path, cache: Path, recorder=Recorder) -> float:
     desc = parse_system(text, folder / "system.toml")
     checked = check_system(desc, cache)
-    rec = Recorder.for_ports(folder / "out", checked.record, desc.n_steps + 1, {})
+    rec = recorder.for_ports(folder / "out", checked.record, desc.n_steps + 1, {})
     master = Master(checked, rec)
     t0 = time.process_time()
     result = master.run()
-    elapsed = time.process_time() - t0
     rec.close(result.to_dict())
+    elapsed = time.process_time() - t0
     assert result.ok, result.message
     return elapsed
+
+
+def memory_master_time(text: str, folder: Path, cache: Path) -> float:
+    return master_time(text, folder, cache, MemoryRecorder)
 
 
 def bare_time(text: str, folder: Path, cache: Path) -> float:
@@ -143,13 +166,18 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="flexsat_bench_") as tmp:
         folder, cache = Path(tmp), Path(tmp) / "fmus"
         c_fmu = build_c_fmu(folder)
-        cases = [("rom+pd", ROM_PD, int(100 * scale), int(600 * scale), 0.01, {}),
+        c_pair = {"plant": build_c("rom_plant", folder / "c"), "ctrl": build_c("pd_controller", folder / "c")}
+        cases = [("rom+pd", ROM_PD, int(100 * scale), int(600 * scale), 0.01,
+                  {"plant": "rom_plant", "ctrl": "pd_controller"}),
+                 ("c-rom+c-pd", ROM_PD, int(1000 * scale), int(6000 * scale), 0.01, c_pair),
                  ("c+c", C_C, int(1000 * scale), int(6000 * scale), 0.001, {"fmu": c_fmu})]
-        print(f"{'system':8s} {'master [us/step]':>17s} {'bare fmpy [us/step]':>20s} {'ratio':>6s}")
+        print(f"{'system':11s} {'master [us/step]':>17s} {'no files [us/step]':>19s} {'bare fmpy [us/step]':>20s} "
+              f"{'master/bare':>12s} {'no files/bare':>14s}")
         for name, template, short, long, step, fmt in cases:
             m = per_step(master_time, template, short, long, step, folder, cache, **fmt)
+            q = per_step(memory_master_time, template, short, long, step, folder, cache, **fmt)
             b = per_step(bare_time, template, short, long, step, folder, cache, **fmt)
-            print(f"{name:8s} {m * 1e6:17.1f} {b * 1e6:20.1f} {m / b:6.2f}")
+            print(f"{name:11s} {m * 1e6:17.1f} {q * 1e6:19.1f} {b * 1e6:20.1f} {m / b:12.2f} {q / b:14.2f}")
     return 0
 
 

@@ -419,17 +419,21 @@ def tree_problems(obj, prefix: str = "") -> Iterable[Problem]:
 
 
 # --- TOML files ---------------------------------------------------------------------------------------------
-def read_toml(path: str | Path, error: type[ConfigError] = ConfigError, what: str = "file") -> dict:
-    """The table of a TOML file; a missing, unreadable or malformed file raises `error` naming the file."""
+def read_text(path: str | Path, error: type[ConfigError] = ConfigError, what: str = "file") -> str:
+    """The text of a configuration file; a missing or unreadable one raises `error` naming the file."""
     path = Path(path)
     try:
-        text = path.read_text()
+        return path.read_text()
     except FileNotFoundError:
         raise error(path, [Problem("", f"no such {what}")]) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise error(path, [Problem("", f"cannot read the {what}: {getattr(exc, 'strerror', None) or exc}")]) \
             from None
-    return parse_toml(text, path, error)
+
+
+def read_toml(path: str | Path, error: type[ConfigError] = ConfigError, what: str = "file") -> dict:
+    """The table of a TOML file; a missing, unreadable or malformed file raises `error` naming the file."""
+    return parse_toml(read_text(path, error, what), path, error)
 
 
 def parse_toml(text: str, source: str | Path, error: type[ConfigError] = ConfigError) -> dict:

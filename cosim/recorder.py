@@ -2,7 +2,9 @@
 
     DIR/results.csv   header `time,fmu.var,...`, one row per communication point, full float precision;
                       flushed to disk at least every `flush_interval` seconds of wall time and when the run stops
-    DIR/results.mat   MATLAB file (scipy.io.savemat, format 5), written when the run ends, also when it fails:
+    DIR/results.mat   MATLAB file (scipy.io.savemat, format 5, uncompressed: zlib saved about 6 % on a noisy
+                      run's doubles and cost about 20 us of CPU per row, bench/master_overhead.py), written when the
+                      run ends, also when it fails:
                       time (n x 1) [s], values (n x m, double), names and units (1 x m cell arrays), signals (a
                       struct, one n x 1 column per signal, the dots of its name replaced by '_'), metadata (nested
                       structs: system name, the full system file text, package versions, seeds, status, message;
@@ -145,7 +147,7 @@ class Recorder:
             "signals": {name: column.reshape(-1, 1) for name, column in signals.items()},
             "metadata": matlab_value(self.metadata),
             "metadata_json": json.dumps(self.metadata, default=str),
-        }, long_field_names=True, do_compression=True)
+        }, long_field_names=True, do_compression=False)
 
 
 def matlab_value(x):

@@ -25,7 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from flexsat.core.schema import POSITIVE, Checked, ConfigError, Length, Problem, Range, build, parse_toml, problem
+from flexsat.core.schema import (POSITIVE, Checked, ConfigError, Length, Problem, Range, build, parse_toml, problem,
+                                 read_text)
 
 from . import scenarios
 
@@ -158,12 +159,7 @@ class SystemDescription:
 
 def load_system(path) -> SystemDescription:
     path = Path(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = getattr(exc, "strerror", None) or str(exc)
-        raise SystemDescriptionError(path, [Problem("", f"cannot read the system file: {reason}")]) from None
-    return parse_system(text, path)
+    return parse_system(read_text(path, SystemDescriptionError, "system file"), path)
 
 
 def parse_system(text: str, path: Path | None = None) -> SystemDescription:

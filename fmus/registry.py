@@ -17,6 +17,12 @@ declaration (`register(spec)`, or an entry in the list at the end of this module
     resources            the file names the design step produces (build_fmu refuses to build without them)
     validation_options   controllers only: the FMU options `flexsat validate` runs it with: a dict, or
                          "module:attribute" naming one (e.g. the PD gains of its documented sweep)
+    paper_figure         controllers only, optional: PaperFigure(plant, label, title), the paper's figure pair
+                         (modal coefficients, PZT modal force) `flexsat validate` draws of it against the PD
+    frequencies          plants only, optional: "module:function", (params, clamped, **options) -> natural
+                         frequencies [Hz]: the plant is a choice of `flexsat modes --plant`
+    configurations       plants only: the values of the plant's `configuration` option (`flexsat modes
+                         --truth-config`), () if it has one only
 
 References are "module:attribute" strings imported on first use (`load`), so reading the registry imports
 neither torch nor Exudyn and `flexsat --help` stays fast. This module sits in the fmus layer because a
@@ -72,12 +78,30 @@ class Spec:
 
 @dataclass(frozen=True)
 class PlantSpec(Spec):
-    pass
+    frequencies: str | None = None
+    configurations: tuple[str, ...] = ()
+
+    def natural_frequencies(self, params, clamped: bool = False, configuration: str | None = None) -> list[float]:
+        """Natural frequencies [Hz] of this plant for `params` (RegistryError if it declares no `frequencies`)."""
+        if self.frequencies is None:
+            raise RegistryError(f"plant {self.name!r} declares no natural frequencies")
+        options = {"configuration": configuration} if self.configurations and configuration else {}
+        return [float(f) for f in load(self.frequencies)(params, clamped=clamped, **options)]
+
+
+@dataclass(frozen=True)
+class PaperFigure:
+    """The paper's figure pair of a controller against the PD: on `plant` (a closed-loop plant of `flexsat
+    validate`: "rom", "truth", "truth_perturbed"), captioned `label` (e.g. "Fig. 5 / 6") and `title`."""
+    plant: str
+    label: str
+    title: str
 
 
 @dataclass(frozen=True)
 class ControllerSpec(Spec):
     validation_options: Mapping[str, Any] | str = field(default_factory=dict)
+    paper_figure: PaperFigure | None = None
 
     def options_for_validation(self) -> dict[str, Any]:
         options = self.validation_options
@@ -148,20 +172,25 @@ def fmu(name: str) -> PlantSpec | ControllerSpec:
 
 for _spec in (
     PlantSpec("rom", fmu="rom_plant", slave="flexsat.fmus.rom_plant_fmu",
-              summary="coupled reduced-order model: free-floating hub and cantilever modes"),
+              summary="coupled reduced-order model: free-floating hub and cantilever modes",
+              frequencies="flexsat.plant.rom:natural_frequencies"),
     PlantSpec("truth", fmu="truth_plant", slave="flexsat.fmus.truth_plant_fmu",
-              summary="Exudyn truth plant: geometrically nonlinear beams on a rigid hub (needs exudyn)"),
+              summary="Exudyn truth plant: geometrically nonlinear beams on a rigid hub (needs exudyn)",
+              frequencies="flexsat.plant.truth:truth_frequencies", configurations=("planar", "3d")),
     ControllerSpec("pd", fmu="pd_controller", slave="flexsat.fmus.pd_fmu",
                    summary="PD baseline: collocated PD on each PZT, attitude PD on the wheels",
                    validation_options="flexsat.controllers.tuning:SWEPT_BEST_PD_OPTIONS"),
     ControllerSpec("nmpc", fmu="nmpc_controller", slave="flexsat.fmus.nmpc_fmu",
-                   summary="LTV-MPC (the paper's NMPC) with a Kalman filter, designed on the ROM"),
+                   summary="LTV-MPC (the paper's NMPC) with a Kalman filter, designed on the ROM",
+                   paper_figure=PaperFigure("truth", "Fig. 5 / 6", "NMPC vs PD, nominal truth plant")),
     ControllerSpec("narx", fmu="narx_controller", slave="flexsat.fmus.narx_fmu",
                    summary="NARX-NND: a NARX network trained on the ROM, inverse control, online adaptation",
                    design="flexsat.controllers.narx.design:design_files",
                    resources=("narx_model.pt", "narx_nnd.pt"),
                    # adaptation on (docs/validation.md: in runs shorter than the adaptation window, 10 s, no
                    # update can happen, and it acts as the fixed NARX inverse)
-                   validation_options={"adaptation": True}),
+                   validation_options={"adaptation": True},
+                   paper_figure=PaperFigure("truth_perturbed", "Fig. 7 / 8",
+                                            "NARX-NND vs PD, perturbed truth plant (model uncertainty)")),
 ):
     register(_spec)

@@ -433,3 +433,8 @@ class CoupledROM(DesignModel):
         for _ in range(n):
             x = self.core.step(x, u, d)
         return x
+
+
+def natural_frequencies(params: SatelliteParams, clamped: bool = False) -> np.ndarray:
+    """Natural frequencies [Hz] of the coupled ROM of `params` (CoupledROM.natural_frequencies)."""
+    return CoupledROM(params).natural_frequencies(clamped=clamped)

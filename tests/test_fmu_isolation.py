@@ -16,11 +16,9 @@ import numpy as np
 import pytest
 
 import flexsat
-from flexsat.core import ports
-from flexsat.core.params import default_params
-from flexsat.cosim.resolve import cached_fmu
 from flexsat.fmus import registry
-from flexsat.fmus.build import build_fmu
+
+from tests.fmu_files import fmu_for_test
 
 HOST = r"""
 import json, math, sys
@@ -51,39 +49,15 @@ slave.freeInstance()
 bundled = sorted(m for m in sys.modules if m.startswith("flexsat."))
 print(json.dumps({"flexsat": sys.modules["flexsat"].__file__, "layers": sorted({m.split(".")[1] for m in bundled}),
                   "outputs": dict(zip(outputs, values))}))
+sys.stdout.flush()
+import os
+os._exit(0)      # not through pythonfmu 0.7.0's exit-time destructor, which reads freed memory (tests/test_fmu_requirements.py)
 """
-
-
-def _untrained_narx_files(folder) -> dict:
-    """The files of the narx_controller's design step, from an untrained network and discriminator (the design
-    itself trains for about 30 s; the files, and what the FMU imports to read them, are the same)."""
-    from flexsat.controllers.narx.model import NARXConfig, NARXModel, Normalizer
-    from flexsat.controllers.narx.nnd import Discriminator, NNDSettings, save_discriminator
-
-    params = default_params()
-    sensors = [ports.sensor(i + 1, j + 1) for i, j, _ in params.patches()]
-    voltages = [ports.voltage(i + 1, j + 1) for i, j, _ in params.patches()]
-    n = len(sensors)
-    model = NARXModel(NARXConfig(output_names=sensors, input_names=voltages),
-                      Normalizer(np.zeros(n), np.ones(n), np.zeros(n), np.ones(n)))
-    features = 2 * n                                     # nnd.residual_features: residual and signal energy
-    nnd = NNDSettings()
-    return {"narx_model.pt": model.save(folder / "narx_model.pt"),
-            "narx_nnd.pt": save_discriminator(folder / "narx_nnd.pt", Discriminator(features, nnd.hidden),
-                                              np.zeros(features), np.ones(features), nnd)}
-
-
-def _fmu(name: str, tmp_path):
-    spec = registry.fmu(name)
-    if not spec.design:
-        return cached_fmu(name).path
-    assert name == "narx_controller", f"{name}: give this test the files of its design step"
-    return build_fmu(name, tmp_path / "fmu", resources=_untrained_narx_files(tmp_path))
 
 
 @pytest.mark.parametrize("name", registry.fmu_names(with_design=True))
 def test_every_fmu_runs_on_what_it_bundles(name, tmp_path):
-    fmu = _fmu(name, tmp_path)
+    fmu = fmu_for_test(name, tmp_path)
     empty = tmp_path / "cwd"
     empty.mkdir()
     # Every site-packages folder, a virtual environment's inside the checkout too: with -S no .pth file runs, so

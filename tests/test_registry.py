@@ -143,3 +143,33 @@ def test_validation_takes_its_fmus_from_the_cache_and_says_so(fmu_cache, tmp_pat
     other_seed = Validation(dataclasses.replace(config, seed=5), tmp_path / "d")
     other_seed.build()
     assert len(other_seed.reused) == 4        # no design step among these: the seed is a run-time option
+
+
+def toy_frequencies(params, clamped: bool = False) -> list[float]:
+    """A toy plant's natural frequencies [Hz]: twice as high clamped."""
+    return [2.0, 5.0] if clamped else [1.0, 2.5]
+
+
+def test_a_toy_plant_with_frequencies_is_a_choice_of_modes(capsys):
+    toy_plant = registry.PlantSpec("toyplant", fmu="toy_plant", slave="tests.toy_controller_fmu", summary="toy",
+                                   frequencies="tests.test_registry:toy_frequencies")
+    registry.register(toy_plant)
+    try:
+        assert main(["modes", "--plant", "toyplant", "--clamped", "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["frequencies_hz"] == [2.0, 5.0]
+    finally:
+        registry.unregister("toyplant")
+    with pytest.raises(SystemExit):
+        main(["modes", "--plant", "toyplant"])               # gone with its declaration
+    assert "invalid choice: 'toyplant'" in capsys.readouterr().err
+
+
+def test_modes_and_the_paper_figures_come_from_the_declarations(params):
+    from flexsat.plant.rom import CoupledROM
+
+    assert registry.plant("rom").natural_frequencies(params) == list(CoupledROM(params).natural_frequencies())
+    assert registry.plant("truth").configurations == ("planar", "3d")
+    figures = {n: s.paper_figure for n, s in registry.controllers().items() if s.paper_figure}
+    assert {n: f.plant for n, f in figures.items()} == {"nmpc": "truth", "narx": "truth_perturbed"}
+    with pytest.raises(registry.RegistryError, match="no natural frequencies"):
+        registry.PlantSpec("x", fmu="x", slave="x", summary="").natural_frequencies(params)

@@ -1,7 +1,11 @@
-"""`flexsat modes`: natural frequencies of the coupled model (free-floating hub) or of the clamped beams."""
+"""`flexsat modes`: natural frequencies of a plant (free-floating hub) or of its clamped beams.
+
+The plants offered are those of the registry (fmus/registry.py) that declare their natural frequencies."""
 from __future__ import annotations
 
 import json
+
+from flexsat.fmus import registry
 
 from .common import add_config_argument, format_table, load_params
 
@@ -10,10 +14,15 @@ HELP = "print natural frequencies of the plant model"
 
 def register(p) -> None:
     add_config_argument(p)
-    p.add_argument("--plant", choices=["rom", "truth"], default="rom",
-                   help="which model: the coupled ROM or the Exudyn truth plant (default: rom)")
-    p.add_argument("--truth-config", choices=["planar", "3d"], default="planar",
-                   help="truth plant configuration (default: planar)")
+    plants = {name: spec for name, spec in registry.plants().items() if spec.frequencies}
+    configurations = list(dict.fromkeys(c for spec in plants.values() for c in spec.configurations))
+    p.add_argument("--plant", choices=list(plants), default="rom",
+                   help="which model: " + "; ".join(f"{n}: {s.summary}" for n, s in plants.items())
+                        + " (default: rom)")
+    p.add_argument("--truth-config", choices=configurations, default=configurations[0] if configurations else None,
+                   help="configuration of a plant that has several ("
+                        + "; ".join(f"{n}: {', '.join(s.configurations)}" for n, s in plants.items()
+                                    if s.configurations) + "; default: the first)")
     p.add_argument("--clamped", action="store_true", help="beams clamped to a fixed hub")
     p.add_argument("--bare", action="store_true",
                    help="leave the PZT patches' passive mass and stiffness out of the beams (uniform beams, "
@@ -22,19 +31,12 @@ def register(p) -> None:
     p.set_defaults(run=run)
 
 
-def frequencies(plant: str, params, clamped: bool, configuration: str = "planar") -> list[float]:
-    if plant == "truth":
-        from flexsat.plant.truth import truth_frequencies     # imports Exudyn only when asked for
-        return [float(f) for f in truth_frequencies(params, clamped=clamped, configuration=configuration)]
-    from flexsat.plant.rom import CoupledROM
-    return [float(f) for f in CoupledROM(params).natural_frequencies(clamped=clamped)]
-
-
 def run(args) -> int:
     params = load_params(args.config)
     params = params.bare() if args.bare else params
-    configuration = args.truth_config if args.plant == "truth" else None
-    freqs = frequencies(args.plant, params, args.clamped, configuration or "planar")
+    spec = registry.plant(args.plant)
+    configuration = args.truth_config if args.truth_config in spec.configurations else None
+    freqs = spec.natural_frequencies(params, args.clamped, configuration)   # imports Exudyn only for the truth
     if args.json:
         print(json.dumps({"plant": args.plant, "configuration": configuration, "clamped": args.clamped,
                           "bare": args.bare, "frequencies_hz": freqs}))

@@ -34,7 +34,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from flexsat.core.schema import Checked, ConfigError, Length, Problem, Range, build, parse_toml, problem
+from flexsat.core.schema import (Checked, ConfigError, Length, Problem, Range, build, parse_toml, problem,
+                                 read_text)
 
 METHODS = ("monte-carlo", "latin-hypercube")
 DRAWS = ("uniform", "log_uniform", "normal", "values")
@@ -182,12 +183,7 @@ class SweepSpec:
 
 def load_sweep(path) -> SweepSpec:
     path = Path(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = getattr(exc, "strerror", None) or str(exc)
-        raise SweepFileError(path, [Problem("", f"cannot read the sweep file: {reason}")]) from None
-    return parse_sweep(text, path)
+    return parse_sweep(read_text(path, SweepFileError, "sweep file"), path)
 
 
 def _system_files(raw, path: Path | None, problems: list[Problem]) -> list[Path]:
