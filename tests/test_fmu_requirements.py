@@ -1,6 +1,6 @@
 """Python FMUs declare what they import (resources/requirements.txt) and run in an environment holding only that.
 
-Every registered FMU: a fresh virtual environment (no system site packages, no flexsat) gets the FMU's
+Every registered FMU (fmus/registry.py): a fresh virtual environment (no system site packages, no flexsat) gets the FMU's
 requirements.txt and fmpy from the package index, and simulates the FMU there. The truth plant (Exudyn, about
 11 MB from the index) and the NARX controller (torch, about 180 MB) take minutes to install the first time: they
 run with `-m validation` (CI: FLEXSAT_REDUCED=1, a shorter simulation); the environments are kept between
@@ -17,13 +17,15 @@ from pathlib import Path
 
 import pytest
 
+from flexsat.fmus import registry
+
 from tests.conftest import REDUCED
 from tests.fmu_files import fmu_for_test
 
 CACHE = Path(os.environ.get("FLEXSAT_CACHE", Path.home() / ".cache" / "flexsat"))
-# What each FMU needs beyond numpy and pythonfmu, found in its declaration (a test that the measurement sees it).
-SPECIFIC = {"rom_plant": "casadi", "pd_controller": "casadi", "nmpc_controller": "daqp", "truth_plant": "exudyn",
-            "narx_controller": "torch"}
+# What an FMU needs beyond numpy and pythonfmu, to be found in its declaration (a test that the measurement sees
+# it); the others import the ROM or the PD law (casadi).
+SPECIFIC = {"nmpc_controller": "daqp", "truth_plant": "exudyn", "narx_controller": "torch"}
 SLOW = {"truth_plant", "narx_controller"}
 # The host leaves with os._exit once it has printed: pythonfmu 0.7.0's library destructor
 # (finalizePythonInterpreter) reads an instance that the exit handlers freed already (valgrind, here), which
@@ -48,12 +50,12 @@ def _venv_with(requirements: list[str]) -> Path:
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.validation) if n in SLOW else n
-                                  for n in SPECIFIC])
+                                  for n in registry.fmu_names(with_design=True)])
 def test_a_python_fmu_runs_with_only_its_declared_requirements(tmp_path, name):
     path = fmu_for_test(name, tmp_path)
     with zipfile.ZipFile(path) as z:
         requirements = z.read("resources/requirements.txt").decode().split()
-    for package in ("numpy", "pythonfmu", SPECIFIC[name]):
+    for package in ("numpy", "pythonfmu", SPECIFIC.get(name, "casadi")):
         assert any(r.startswith(package + "==") for r in requirements), (package, requirements)
     assert not any(r.startswith(("tomli", "flexsat")) for r in requirements)
     python = _venv_with(requirements)

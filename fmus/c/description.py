@@ -15,14 +15,18 @@ LOG_CATEGORIES = (("logStatusError", "errors: bad input, calls out of order, fai
 
 def causality(v) -> dict[str, str]:
     """Inputs continuous (Real) or discrete; outputs calculated, discrete if they change only at communication
-    points; parameters fixed and exact; everything else a constant."""
+    points; parameters fixed (tunable: settable while stepping too) and exact; locals (diagnostics the model
+    updates) discrete and calculated; everything else a constant."""
     if v.kind == "input":
         return {"causality": "input", "variability": "continuous" if v.type == "Real" else "discrete"}
     if v.kind == "output":
         return {"causality": "output", "variability": "discrete" if v.discrete or v.type != "Real" else "continuous",
                 "initial": "calculated"}
-    if v.kind == "parameter":
-        return {"causality": "parameter", "variability": "fixed", "initial": "exact"}
+    if v.kind in ("parameter", "tunable"):
+        return {"causality": "parameter", "variability": "fixed" if v.kind == "parameter" else "tunable",
+                "initial": "exact"}
+    if v.kind == "local":
+        return {"causality": "local", "variability": "discrete", "initial": "calculated"}
     return {"causality": "local", "variability": "constant", "initial": "exact"}
 
 

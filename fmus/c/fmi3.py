@@ -101,7 +101,7 @@ def model_description(spec, token: str, version: str, generated_at: str) -> str:
         attrs = {"name": v.name, "valueReference": str(refs[v.name]), "description": v.description, **causality(v)}
         if v.kind == "output":
             outputs.append(refs[v.name])
-        if v.kind != "output":
+        if v.kind not in ("output", "local"):
             attrs["start"] = _number(v, v.start)
         if v.unit:
             attrs["unit"] = v.unit
