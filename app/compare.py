@@ -31,6 +31,7 @@ import tomli_w
 
 from flexsat.core import metrics
 from flexsat.cosim.runner import json_safe, load_results
+from flexsat.fmus import registry
 
 from . import figures
 from .compare_config import CompareConfig
@@ -139,9 +140,10 @@ class Comparison(Validation):
                      "truth (bottom)")
         kind = "impulse" if "impulse" in cfg.disturbances else next(iter(cfg.disturbances))
         runs = {(p, c): self.runs[(kind, p, c)] for p in PLANTS for c in cfg.controllers}
-        self._paper_figures(runs, [
-            ("nmpc", "truth_perturbed", "Fig. 5 / 6", f"NMPC vs PD, perturbed truth (model uncertainty), {kind}"),
-            ("narx", "truth_perturbed", "Fig. 7 / 8", f"NARX-NND vs PD, perturbed truth (model uncertainty), {kind}")])
+        self._paper_figures(runs, [     # the declared figure pairs (fmus/registry.py), all on the perturbed truth
+            (name, dataclasses.replace(spec.paper_figure, plant="truth_perturbed", title=(
+                f"{spec.paper_figure.title.split(',')[0]}, perturbed truth (model uncertainty), {kind}")))
+            for name, spec in registry.controllers().items() if spec.paper_figure])
 
     def uncertainty_set(self) -> dict:
         """The sweep's vary table: each factor of the perturbation that is not 1, uniform between 1 and it."""

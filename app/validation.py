@@ -392,17 +392,20 @@ class Validation:
                      "ROM [mm]")
         self._paper_figures(runs)
 
-    PAPER_FIGURES = [("nmpc", "truth", "Fig. 5 / 6", "NMPC vs PD, nominal truth plant"),
-                     ("narx", "truth_perturbed", "Fig. 7 / 8",
-                      "NARX-NND vs PD, perturbed truth plant (model uncertainty)")]
-
     def _paper_figures(self, runs, pairs=None) -> None:
-        """The paper's Figs. 5-8 from `runs` {(plant, controller): (t, signals)}: for each (controller, plant,
-        figure, title) of `pairs` (default PAPER_FIGURES), its modal coefficients and PZT modal force against PD's."""
+        """The paper's Figs. 5-8 from `runs` {(plant, controller): (t, signals)}: for each (controller,
+        registry.PaperFigure) of `pairs` (default: the declarations' paper_figure, fmus/registry.py), its modal
+        coefficients and PZT modal force against PD's."""
         r = self.report
-        for ctrl, plant, fig, title in pairs or self.PAPER_FIGURES:
+        if pairs is None:
+            pairs = [(name, spec.paper_figure) for name, spec in registry.controllers().items() if spec.paper_figure]
+        for ctrl, figure in pairs:
             if ctrl not in self.config.controllers or "pd" not in self.config.controllers:
                 continue
+            plant, fig, title = figure.plant, figure.label, figure.title
+            if plant not in CLOSED_LOOP_PLANTS:
+                raise ValueError(f"controller {ctrl!r}: paper_figure plant {plant!r} is not a closed-loop plant of "
+                                 f"the validation ({', '.join(CLOSED_LOOP_PLANTS)})")
             t, _ = runs[(plant, "pd")]
             sigs = {name.upper(): runs[(plant, name)][1] for name in ("pd", ctrl)}
             n = min(3, self.rom_params.beams[0].n_modes)
