@@ -138,6 +138,29 @@ def test_c_rom_with_c_pd_matches_the_python_closed_loop(c_fmus, kind):
     assert _relative_error(c.commands, python.commands) < 1e-9
 
 
+def test_c_lqg_matches_the_python_lqg_and_is_fixed_step(c_fmus):
+    """The C LQG (fmus/c/lqg_controller.c, the design of controllers/lqg.py) with the C ROM: the Python closed loop
+    to round-off, through the bounds (20 N impulse: some commands saturate); another step length is refused."""
+    from flexsat.controllers.lqg import LQGController
+
+    p = default_params()
+    dist = DisturbanceSet([PAPER_DISTURBANCES["impulse"]])
+    python = simulate(ROMPlant(p, noise=False), LQGController(p), 3.0, 0.01, dist)
+    plant, ctrl = FMUBlock(c_fmus["rom_plant"], {"noise": False}), FMUBlock(c_fmus["lqg_controller"])
+    try:
+        c = simulate(plant, ctrl, 3.0, 0.01, dist)
+        assert read_model_description(str(c_fmus["lqg_controller"])).coSimulation \
+            .canHandleVariableCommunicationStepSize is False
+        with pytest.raises(Exception):
+            ctrl.step(3.0, 0.005, np.zeros(len(ctrl.input_names)))
+    finally:
+        plant.close()
+        ctrl.close()
+    assert np.any(np.abs(python.commands[:, :6]) >= 100.0)     # the bounds acted
+    assert _relative_error(c.outputs, python.outputs) < 1e-9
+    assert _relative_error(c.commands, python.commands) < 1e-9
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_the_pd_law_agrees_in_python_compiled_evaluated_and_in_the_c_fmu(c_fmus, seed):
     """One definition (controllers/pd_law.py), three paths: the Python controller on the compiled generated C, the
@@ -243,6 +266,7 @@ HOST_RUNS = {
     "pd_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.01, "hub.q0": 0.99995, "pzt_kp": 0.2},
     "nmpc_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.001, "hub.q0": 0.9999995, "hub.rate_x": 0.01,
                         "relinearize_tol": 0.5},
+    "lqg_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.001, "hub.q0": 0.9999995, "hub.rate_x": 0.01},
 }
 
 
@@ -461,7 +485,7 @@ def test_serialized_states_round_trip_and_foreign_or_damaged_ones_are_refused(c_
         ctrl.close()
 
 
-@pytest.mark.parametrize("name", ["rom_plant", "pd_controller", "nmpc_controller"])
+@pytest.mark.parametrize("name", ["rom_plant", "pd_controller", "nmpc_controller", "lqg_controller"])
 def test_random_call_sequences_under_asan_and_ubsan(c_fmus, tmp_path, name):
     """fuzz.c linked with the FMU's own sources: legal and illegal calls, no crash, no UB, no leak."""
     with zipfile.ZipFile(c_fmus[name]) as z:

@@ -94,6 +94,7 @@ class ModelSpec:
     variables: list[Variable]
     defines: dict[str, int]             # sizes and value references for model_config.h
     model_header: str                   # the model's header, included by model_config.h
+    variable_step: bool = True          # false: a discrete design at its sample time (fixed-step FMU)
 
 
 def _c_string(text: str) -> str:
@@ -170,7 +171,7 @@ def model_description(spec: ModelSpec, guid: str, source_files: list[str]) -> st
         "variableNamingConvention": "structured", "numberOfEventIndicators": "0"})
     cs = SubElement(root, "CoSimulation", {
         "modelIdentifier": spec.identifier, "needsExecutionTool": "false",
-        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "canHandleVariableCommunicationStepSize": str(spec.variable_step).lower(), "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
         "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",

@@ -10,6 +10,7 @@ from typing import Callable
 from flexsat.core import params as parameters
 
 from .build import CFMUBuildError, ModelSpec, build_c_fmu
+from .lqg_controller_spec import lqg_controller_spec
 from .nmpc_controller_spec import nmpc_controller_spec
 from .pd_controller_spec import pd_controller_spec
 from .rom_plant_spec import rom_plant_spec
@@ -18,6 +19,7 @@ C_FMUS: dict[str, Callable[[parameters.SatelliteParams | None], ModelSpec]] = {
     "rom_plant": rom_plant_spec,
     "pd_controller": pd_controller_spec,
     "nmpc_controller": nmpc_controller_spec,
+    "lqg_controller": lqg_controller_spec,
 }
 
 
