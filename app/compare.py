@@ -183,9 +183,10 @@ class Comparison(Validation):
         write_report(plan, outcome.records, folder)
         self.metrics["sweep"] = summary = self._sweep_summary(outcome.records, folder)
         drawn = ", ".join(f"{key} x U{entry['factor']['uniform']}" for key, entry in vary.items())
+        amplitude = _amplitude_text(sw.disturbance, cfg.disturbances[sw.disturbance], self.nominal)
         r.paragraph(f"{sw.samples} Latin-hypercube samples of {drawn} "
                     f"(between the nominal truth and the perturbed one), the same draws for every controller; "
-                    f"{sw.disturbance} ({_amplitude_text(sw.disturbance, cfg.disturbances[sw.disturbance], self.nominal)}), "
+                    f"{sw.disturbance} ({amplitude}), "
                     f"{cfg.sweep_duration:g} s on the truth plant, sensor noise on. Mean and worst case over the "
                     f"samples (worst: the largest, the smallest for a reduction). The sweep's own report: "
                     f"sweep/report.html; its cases: sweep/cases.csv.")
@@ -325,7 +326,8 @@ def paper_claims(m: dict, controllers: list[str]) -> list[dict]:
                                ctrl, base, "rms_tip_m", "mm", 1e3)
                 compare_scalar(f"{NAMES[ctrl]} responds faster than {NAMES[base]} (Sec. V; settling time)",
                                ctrl, base, "settling_time_s", "s", 1.0)
-        for ctrl, plant, figs in (("nmpc", "truth", ("Fig. 5", "Fig. 6")), ("nmpc", "truth_perturbed", ("Fig. 5", "Fig. 6")),
+        for ctrl, plant, figs in (("nmpc", "truth", ("Fig. 5", "Fig. 6")),
+                                  ("nmpc", "truth_perturbed", ("Fig. 5", "Fig. 6")),
                                   ("narx", "truth_perturbed", ("Fig. 7", "Fig. 8"))):
             if ctrl in have:
                 compare_modes(f"{figs[0]}: {NAMES[ctrl]}'s modal coefficients smaller than {NAMES[base]}'s in every "

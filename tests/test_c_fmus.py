@@ -138,18 +138,25 @@ def test_c_rom_with_c_pd_matches_the_python_closed_loop(c_fmus, kind):
     assert _relative_error(c.commands, python.commands) < 1e-9
 
 
-def test_c_lqg_matches_the_python_lqg_and_is_fixed_step(c_fmus):
-    """The C LQG (fmus/c/lqg_controller.c, the design of controllers/lqg.py) with the C ROM: the Python closed loop
-    to round-off, through the bounds (20 N impulse: some commands saturate); another step length is refused."""
+def _baseline(name: str):
     from flexsat.controllers.lqg import LQGController
+    from flexsat.controllers.ppf import PPFController
 
+    return {"lqg_controller": LQGController, "ppf_controller": PPFController}[name]
+
+
+@pytest.mark.parametrize("name", ["lqg_controller", "ppf_controller"])
+def test_c_baselines_match_the_python_controllers_and_are_fixed_step(c_fmus, name):
+    """The C LQG and PPF (docs/baselines.md; their designs made by the Python controllers at build time) with the
+    C ROM: the Python closed loop to round-off, through the bounds (20 N impulse: some commands saturate); another
+    step length is refused."""
     p = default_params()
     dist = DisturbanceSet([PAPER_DISTURBANCES["impulse"]])
-    python = simulate(ROMPlant(p, noise=False), LQGController(p), 3.0, 0.01, dist)
-    plant, ctrl = FMUBlock(c_fmus["rom_plant"], {"noise": False}), FMUBlock(c_fmus["lqg_controller"])
+    python = simulate(ROMPlant(p, noise=False), _baseline(name)(p), 3.0, 0.01, dist)
+    plant, ctrl = FMUBlock(c_fmus["rom_plant"], {"noise": False}), FMUBlock(c_fmus[name])
     try:
         c = simulate(plant, ctrl, 3.0, 0.01, dist)
-        assert read_model_description(str(c_fmus["lqg_controller"])).coSimulation \
+        assert read_model_description(str(c_fmus[name])).coSimulation \
             .canHandleVariableCommunicationStepSize is False
         with pytest.raises(Exception):
             ctrl.step(3.0, 0.005, np.zeros(len(ctrl.input_names)))
@@ -267,6 +274,7 @@ HOST_RUNS = {
     "nmpc_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.001, "hub.q0": 0.9999995, "hub.rate_x": 0.01,
                         "relinearize_tol": 0.5},
     "lqg_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.001, "hub.q0": 0.9999995, "hub.rate_x": 0.01},
+    "ppf_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.001, "hub.q0": 0.9999995, "hub.rate_x": 0.01},
 }
 
 
@@ -485,7 +493,8 @@ def test_serialized_states_round_trip_and_foreign_or_damaged_ones_are_refused(c_
         ctrl.close()
 
 
-@pytest.mark.parametrize("name", ["rom_plant", "pd_controller", "nmpc_controller", "lqg_controller"])
+@pytest.mark.parametrize("name", ["rom_plant", "pd_controller", "nmpc_controller", "lqg_controller",
+                                  "ppf_controller"])
 def test_random_call_sequences_under_asan_and_ubsan(c_fmus, tmp_path, name):
     """fuzz.c linked with the FMU's own sources: legal and illegal calls, no crash, no UB, no leak."""
     with zipfile.ZipFile(c_fmus[name]) as z:

@@ -6,7 +6,7 @@ with fmpy.
 every registered FMU that needs no design step. An FMU whose controller has a design step (narx_controller:
 trained on the ROM of the parameter set, about 30 s) is built when named in --only; its design files go to
 DIR/<name>-design/, seeded by --seed.
---language c: C FMUs of the ROM plant and the PD, NMPC and LQG controllers (fmus/c/catalog.py), with linux64 and win64 binaries and their
+--language c: C FMUs of the ROM plant and the PD, NMPC, LQG and PPF controllers (fmus/c/catalog.py), with linux64 and win64 binaries and their
 sources; nothing Python at run time. Without gcc it names what to install and exits with status 2; without the
 mingw cross-compiler it builds linux64 binaries only and warns."""
 from __future__ import annotations
@@ -27,9 +27,8 @@ def register(p) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder for the .fmu files")
     add_config_argument(p)
     p.add_argument("--language", choices=("python", "c"), default="python",
-                   help="python: pythonfmu FMUs (default); c: C FMUs of rom_plant, pd_controller, nmpc_controller and "
-                        "lqg_controller that need no "
-                        "Python (linux64 + win64 binaries and sources)")
+                   help="python: pythonfmu FMUs (default); c: C FMUs of rom_plant, pd_controller, nmpc_controller, "
+                        "lqg_controller and ppf_controller that need no Python (linux64 + win64 binaries and sources)")
     designed = [n for n in registry.fmu_names(with_design=True) if n not in registry.fmu_names()]
     p.add_argument("--only", nargs="+", metavar="NAME",
                    help=f"build only these (default: {', '.join(registry.fmu_names())}; with a design step "

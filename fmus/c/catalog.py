@@ -13,6 +13,7 @@ from .build import CFMUBuildError, ModelSpec, build_c_fmu
 from .lqg_controller_spec import lqg_controller_spec
 from .nmpc_controller_spec import nmpc_controller_spec
 from .pd_controller_spec import pd_controller_spec
+from .ppf_controller_spec import ppf_controller_spec
 from .rom_plant_spec import rom_plant_spec
 
 C_FMUS: dict[str, Callable[[parameters.SatelliteParams | None], ModelSpec]] = {
@@ -20,6 +21,7 @@ C_FMUS: dict[str, Callable[[parameters.SatelliteParams | None], ModelSpec]] = {
     "pd_controller": pd_controller_spec,
     "nmpc_controller": nmpc_controller_spec,
     "lqg_controller": lqg_controller_spec,
+    "ppf_controller": ppf_controller_spec,
 }
 
 

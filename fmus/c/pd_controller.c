@@ -13,27 +13,14 @@
 #define NCMD (NPZT + 3)
 
 struct ModelWork {
-    double has_prev, h;
     double command_min[NCMD], command_max[NCMD];
     double s_prev_next[NPZT], s_rate_next[NPZT];
-    const double *arg[16];
-    double *res[16];
-    casadi_int_t *iw;
-    double *w;
+    PdLawWork law;
 };
 
 ModelWork *model_alloc_work(Instance *inst) {
-    casadi_int_t n_arg, n_res, n_iw, n_w;
-    ModelWork *work;
-    pd_law_work(&n_arg, &n_res, &n_iw, &n_w);
-    if (n_arg > 16 || n_res > 16) return NULL;
-    work = (ModelWork *)inst->cb.allocateMemory(1, sizeof(ModelWork));
-    if (!work) return NULL;
-    work->iw = (casadi_int_t *)inst->cb.allocateMemory((size_t)n_iw + 1, sizeof(casadi_int_t));
-    work->w = (double *)inst->cb.allocateMemory((size_t)n_w + 1, sizeof(double));
-    if (!work->iw || !work->w) {
-        if (work->iw) inst->cb.freeMemory(work->iw);
-        if (work->w) inst->cb.freeMemory(work->w);
+    ModelWork *work = (ModelWork *)inst->cb.allocateMemory(1, sizeof(ModelWork));
+    if (work && pd_workspace_alloc(&inst->cb, &work->law)) {
         inst->cb.freeMemory(work);
         return NULL;
     }
@@ -42,8 +29,7 @@ ModelWork *model_alloc_work(Instance *inst) {
 
 void model_free_work(Instance *inst) {
     if (!inst->work) return;
-    inst->cb.freeMemory(inst->work->iw);
-    inst->cb.freeMemory(inst->work->w);
+    pd_workspace_free(&inst->cb, &inst->work->law);
     inst->cb.freeMemory(inst->work);
     inst->work = NULL;
 }
@@ -75,20 +61,8 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
         wk->command_min[k] = -r[VR_TORQUE_MAX];
         wk->command_max[k] = r[VR_TORQUE_MAX];
     }
-    wk->has_prev = m->has_prev ? 1.0 : 0.0;
-    wk->h = h;
-    wk->arg[0] = &r[VR_INPUT0];
-    wk->arg[1] = m->s_prev;
-    wk->arg[2] = m->s_rate;
-    wk->arg[3] = &wk->has_prev;
-    wk->arg[4] = &r[VR_GAINS0];
-    wk->arg[5] = wk->command_min;
-    wk->arg[6] = wk->command_max;
-    wk->arg[7] = &wk->h;
-    wk->res[0] = command;
-    wk->res[1] = wk->s_prev_next;
-    wk->res[2] = wk->s_rate_next;
-    pd_law(wk->arg, wk->res, wk->iw, wk->w, 0);
+    pd_workspace_eval(&wk->law, &r[VR_INPUT0], m->s_prev, m->s_rate, m->has_prev, &r[VR_GAINS0], wk->command_min,
+                wk->command_max, h, command, wk->s_prev_next, wk->s_rate_next);
     for (k = 0; k < NCMD; k++)
         if (!isfinite(command[k])) {
             fmu_log(inst, fmi2Error, "doStep(%g, %g): command %s is not finite", t, h,

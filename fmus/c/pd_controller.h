@@ -12,9 +12,6 @@ typedef struct {
 extern const unsigned VR_VOLTAGE_MIN[NPZT];   /* params.beams[i].patches[j].voltage_min, per patch (pd_data.c) */
 extern const unsigned VR_VOLTAGE_MAX[NPZT];
 
-typedef long long int casadi_int_t;
-/* (y, s_prev, s_rate, has_prev, gains, command_min, command_max, h) -> (command, s_prev_next, s_rate_next) */
-int pd_law(const double **arg, double **res, casadi_int_t *iw, double *w, int mem);
-int pd_law_work(casadi_int_t *sz_arg, casadi_int_t *sz_res, casadi_int_t *sz_iw, casadi_int_t *sz_w);
+#include "pd_law_eval.h"
 
 #endif

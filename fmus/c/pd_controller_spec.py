@@ -16,7 +16,8 @@ from flexsat.core import ports
 from .. import parameters as flat_parameters
 from .build import ModelSpec, Variable
 
-STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", "pd_controller.c", "pd_controller.h")
+STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", "pd_controller.c", "pd_controller.h", "pd_law_eval.c",
+                  "pd_law_eval.h")
 GAINS = {                        # declared in pd_law's order (GAIN_NAMES): value references VR_GAINS0 + k
     "pzt_kp": ("1", "PZT proportional gain [V/V]", None),
     "pzt_kd": ("s", "PZT derivative gain [V/(V/s)]", None),

@@ -1,0 +1,28 @@
+/* One evaluation of the generated PD law (pd_law.c: CasADi's C of controllers/pd_law.py) with its workspace,
+ * for the C FMUs that run it (pd_controller.c; ppf_controller.c for its attitude PD). Included by their model
+ * headers, after the FMI 2 headers. */
+#ifndef FLEXSAT_PD_LAW_EVAL_H
+#define FLEXSAT_PD_LAW_EVAL_H
+
+typedef long long int casadi_int_t;
+/* (y, s_prev, s_rate, has_prev, gains, command_min, command_max, h) -> (command, s_prev_next, s_rate_next) */
+int pd_law(const double **arg, double **res, casadi_int_t *iw, double *w, int mem);
+int pd_law_work(casadi_int_t *sz_arg, casadi_int_t *sz_res, casadi_int_t *sz_iw, casadi_int_t *sz_w);
+
+typedef struct {
+    double has_prev, h;
+    const double *arg[16];
+    double *res[16];
+    casadi_int_t *iw;
+    double *w;
+} PdLawWork;
+
+/* Allocate the law's workspace through the environment's allocator: 0, or -1 with nothing left allocated. */
+int pd_workspace_alloc(const fmi2CallbackFunctions *cb, PdLawWork *work);
+void pd_workspace_free(const fmi2CallbackFunctions *cb, PdLawWork *work);
+/* One sample of the law (controllers/pd_law.py has the equations); no allocation. */
+void pd_workspace_eval(PdLawWork *work, const double *y, const double *s_prev, const double *s_rate, int has_prev,
+                 const double *gains, const double *command_min, const double *command_max, double h,
+                 double *command, double *s_prev_next, double *s_rate_next);
+
+#endif
