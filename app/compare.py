@@ -299,10 +299,19 @@ def paper_claims(m: dict, controllers: list[str]) -> list[dict]:
         rows.append({"claim": claim, "disturbance": kind, "plant": PLANT_LABELS.get(plant, plant),
                      "measured": measured, "verdict": verdict})
 
+    config = m.get("config", {})
+    # A settling time in the last two samples of a run is no settling: the tip was outside its band to the end.
+    end = config.get("duration", math.inf) - 2 * config.get("step", 0.0)
+
+    def settled(value):
+        return value if value < end else math.inf
+
     def compare_scalar(claim, a, b, key, unit, scale, plants=PLANTS):
         for kind, loop in loops.items():
             for plant in plants:
                 x, y = loop[a][plant][key], loop[b][plant][key]
+                if key == "settling_time_s":
+                    x, y = settled(x), settled(y)
                 add(claim, kind, plant, f"{NAMES[a]} {x * scale:.4g} {unit} vs {NAMES[b]} {y * scale:.4g} {unit}",
                     _verdict(x, y))
 
