@@ -59,4 +59,4 @@ def lqg_controller_spec(params: parameters.SatelliteParams | None = None) -> Mod
         identifier="lqg_controller",
         description="flexsat LQG: steady-state Kalman filter and LQR on the coupled ROM, saturated (C)",
         sources=STATIC_SOURCES, generated={"lqg_data.c": lqg_data(ctrl)}, variables=variables, defines=defines,
-        model_header="lqg_controller.h", variable_step=False)
+        model_header="lqg_controller.h", fixed_step=True)

@@ -3,6 +3,8 @@
 #ifndef FLEXSAT_PD_CONTROLLER_H
 #define FLEXSAT_PD_CONTROLLER_H
 
+#include "pd_law_eval.h"
+
 typedef struct {
     double s_prev[NPZT];     /* sensor voltages of the previous sample [V] */
     double s_rate[NPZT];     /* filtered sensor rate [V/s] */
@@ -11,7 +13,5 @@ typedef struct {
 
 extern const unsigned VR_VOLTAGE_MIN[NPZT];   /* params.beams[i].patches[j].voltage_min, per patch (pd_data.c) */
 extern const unsigned VR_VOLTAGE_MAX[NPZT];
-
-#include "pd_law_eval.h"
 
 #endif

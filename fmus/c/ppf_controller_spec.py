@@ -21,8 +21,8 @@ from .. import parameters as flat_parameters
 from .build import ModelSpec, Variable, _c_number
 from .nmpc_controller_spec import _array
 
-STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", "ppf_controller.c", "ppf_controller.h", "pd_law_eval.c",
-                  "pd_law_eval.h")
+STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", "ppf_controller.c", "ppf_controller.h", "pd_law.h",
+                  "pd_law_eval.c", "pd_law_eval.h")
 OPTIONS = {"filter_damping": "PPF filter damping ratio zeta_f", "gain_margin": "static loop gain kappa of each pair"}
 
 
@@ -65,4 +65,4 @@ def ppf_controller_spec(params: parameters.SatelliteParams | None = None) -> Mod
         identifier="ppf_controller",
         description="flexsat PPF: positive position feedback per PZT patch, tuned to the ROM's modes (C)",
         sources=STATIC_SOURCES, generated={"ppf_data.c": ppf_data(ctrl), "pd_law.c": pd_law_source(n_pzt)},
-        variables=variables, defines=defines, model_header="ppf_controller.h", variable_step=False)
+        variables=variables, defines=defines, model_header="ppf_controller.h", fixed_step=True)
