@@ -185,9 +185,10 @@ class Comparison(Validation):
         write_report(plan, outcome.records, folder)
         self.metrics["sweep"] = summary = self._sweep_summary(outcome.records, folder)
         drawn = ", ".join(f"{key} x U{entry['factor']['uniform']}" for key, entry in vary.items())
+        amplitude = _amplitude_text(sw.disturbance, cfg.disturbances[sw.disturbance], self.nominal)
         r.paragraph(f"{sw.samples} Latin-hypercube samples of {drawn} "
                     f"(between the nominal truth and the perturbed one), the same draws for every controller; "
-                    f"{sw.disturbance} ({_amplitude_text(sw.disturbance, cfg.disturbances[sw.disturbance], self.nominal)}), "
+                    f"{sw.disturbance} ({amplitude}), "
                     f"{cfg.sweep_duration:g} s on the truth plant, sensor noise on. Mean and worst case over the "
                     f"samples (worst: the largest, the smallest for a reduction). The sweep's own report: "
                     f"sweep/report.html; its cases: sweep/cases.csv.")
@@ -300,10 +301,19 @@ def paper_claims(m: dict, controllers: list[str]) -> list[dict]:
         rows.append({"claim": claim, "disturbance": kind, "plant": PLANT_LABELS.get(plant, plant),
                      "measured": measured, "verdict": verdict})
 
+    config = m.get("config", {})
+    # A settling time in the last two samples of a run is no settling: the tip was outside its band to the end.
+    end = config.get("duration", math.inf) - 2 * config.get("step", 0.0)
+
+    def settled(value):
+        return value if value < end else math.inf
+
     def compare_scalar(claim, a, b, key, unit, scale, plants=PLANTS):
         for kind, loop in loops.items():
             for plant in plants:
                 x, y = loop[a][plant][key], loop[b][plant][key]
+                if key == "settling_time_s":
+                    x, y = settled(x), settled(y)
                 add(claim, kind, plant, f"{NAMES[a]} {x * scale:.4g} {unit} vs {NAMES[b]} {y * scale:.4g} {unit}",
                     _verdict(x, y))
 
@@ -327,7 +337,8 @@ def paper_claims(m: dict, controllers: list[str]) -> list[dict]:
                                ctrl, base, "rms_tip_m", "mm", 1e3)
                 compare_scalar(f"{NAMES[ctrl]} responds faster than {NAMES[base]} (Sec. V; settling time)",
                                ctrl, base, "settling_time_s", "s", 1.0)
-        for ctrl, plant, figs in (("nmpc", "truth", ("Fig. 5", "Fig. 6")), ("nmpc", "truth_perturbed", ("Fig. 5", "Fig. 6")),
+        for ctrl, plant, figs in (("nmpc", "truth", ("Fig. 5", "Fig. 6")),
+                                  ("nmpc", "truth_perturbed", ("Fig. 5", "Fig. 6")),
                                   ("narx", "truth_perturbed", ("Fig. 7", "Fig. 8"))):
             if ctrl in have:
                 compare_modes(f"{figs[0]}: {NAMES[ctrl]}'s modal coefficients smaller than {NAMES[base]}'s in every "

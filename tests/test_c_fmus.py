@@ -138,6 +138,36 @@ def test_c_rom_with_c_pd_matches_the_python_closed_loop(c_fmus, kind):
     assert _relative_error(c.commands, python.commands) < 1e-9
 
 
+def _baseline(name: str):
+    from flexsat.controllers.lqg import LQGController
+    from flexsat.controllers.ppf import PPFController
+
+    return {"lqg_controller": LQGController, "ppf_controller": PPFController}[name]
+
+
+@pytest.mark.parametrize("name", ["lqg_controller", "ppf_controller"])
+def test_c_baselines_match_the_python_controllers_and_are_fixed_step(c_fmus, name):
+    """The C LQG and PPF (docs/baselines.md; their designs made by the Python controllers at build time) with the
+    C ROM: the Python closed loop to round-off, through the bounds (20 N impulse: some commands saturate); another
+    step length is refused."""
+    p = default_params()
+    dist = DisturbanceSet([PAPER_DISTURBANCES["impulse"]])
+    python = simulate(ROMPlant(p, noise=False), _baseline(name)(p), 3.0, 0.01, dist)
+    plant, ctrl = FMUBlock(c_fmus["rom_plant"], {"noise": False}), FMUBlock(c_fmus[name])
+    try:
+        c = simulate(plant, ctrl, 3.0, 0.01, dist)
+        assert read_model_description(str(c_fmus[name])).coSimulation \
+            .canHandleVariableCommunicationStepSize is False
+        with pytest.raises(Exception):
+            ctrl.step(3.0, 0.005, np.zeros(len(ctrl.input_names)))
+    finally:
+        plant.close()
+        ctrl.close()
+    assert np.any(np.abs(python.commands[:, :6]) >= 100.0)     # the bounds acted
+    assert _relative_error(c.outputs, python.outputs) < 1e-9
+    assert _relative_error(c.commands, python.commands) < 1e-9
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_the_pd_law_agrees_in_python_compiled_evaluated_and_in_the_c_fmu(c_fmus, seed):
     """One definition (controllers/pd_law.py), three paths: the Python controller on the compiled generated C, the
@@ -243,6 +273,8 @@ HOST_RUNS = {
     "pd_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.01, "hub.q0": 0.99995, "pzt_kp": 0.2},
     "nmpc_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.001, "hub.q0": 0.9999995, "hub.rate_x": 0.01,
                         "relinearize_tol": 0.5},
+    "lqg_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.001, "hub.q0": 0.9999995, "hub.rate_x": 0.01},
+    "ppf_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.001, "hub.q0": 0.9999995, "hub.rate_x": 0.01},
 }
 
 
@@ -461,7 +493,8 @@ def test_serialized_states_round_trip_and_foreign_or_damaged_ones_are_refused(c_
         ctrl.close()
 
 
-@pytest.mark.parametrize("name", ["rom_plant", "pd_controller", "nmpc_controller"])
+@pytest.mark.parametrize("name", ["rom_plant", "pd_controller", "nmpc_controller", "lqg_controller",
+                                  "ppf_controller"])
 def test_random_call_sequences_under_asan_and_ubsan(c_fmus, tmp_path, name):
     """fuzz.c linked with the FMU's own sources: legal and illegal calls, no crash, no UB, no leak."""
     assert fuzz_under_sanitizers(c_fmus[name], tmp_path, seeds=4) > 20    # the sequences did reach stepping

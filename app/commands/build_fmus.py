@@ -6,11 +6,11 @@ each, validated with fmpy.
 every registered FMU that needs no design step. An FMU whose controller has a design step (narx_controller:
 trained on the ROM of the parameter set, about 30 s) is built when named in --only; its design files go to
 DIR/<name>-design/, seeded by --seed.
---language c: C FMUs of the ROM plant and the PD controller (fmus/c/), with linux64 and win64 binaries and their
-sources; nothing Python at run time; with --only narx_controller also the NARX controller, after its design step
-(as above; the trained network goes into the FMU's resources/narx_model.bin, adaptation off). Without gcc it names
-what to install and exits with status 2; without the mingw cross-compiler it builds linux64 binaries only and
-warns.
+--language c: C FMUs of the ROM plant and the PD, NMPC, LQG and PPF controllers (fmus/c/catalog.py), with
+linux64 and win64 binaries and their sources; nothing Python at run time; with --only narx_controller also the
+NARX controller, after its design step (as above; the trained network goes into the FMU's
+resources/narx_model.bin, adaptation off). Without gcc it names what to install and exits with status 2;
+without the mingw cross-compiler it builds linux64 binaries only and warns.
 --fmi-version 3 (with --language c): FMI 3.0 co-simulation FMUs of the same models (an FMU has one FMI version:
 build the FMI 2 and FMI 3 FMUs into two folders). The Python FMUs are FMI 2.0 only (pythonfmu)."""
 from __future__ import annotations
@@ -32,8 +32,9 @@ def register(p) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder for the .fmu files")
     add_config_argument(p)
     p.add_argument("--language", choices=("python", "c"), default="python",
-                   help="python: pythonfmu FMUs (default); c: C FMUs of rom_plant and pd_controller (and, with "
-                        "--only, narx_controller) that need no Python (linux64 + win64 binaries and sources)")
+                   help="python: pythonfmu FMUs (default); c: C FMUs of rom_plant, pd_controller, nmpc_controller, "
+                        "lqg_controller and ppf_controller (and, with --only, narx_controller) that need no Python "
+                        "(linux64 + win64 binaries and sources)")
     p.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
                    help="FMI version of the C FMUs: 2 (default) or 3 (--language c only; one FMU per version)")
     designed = [n for n in registry.fmu_names(with_design=True) if n not in registry.fmu_names()]

@@ -14,8 +14,10 @@ from flexsat.core import params as parameters
 
 from .. import registry
 from .build import CFMUBuildError, ModelSpec, build_c_fmu
+from .lqg_controller_spec import lqg_controller_spec
 from .nmpc_controller_spec import nmpc_controller_spec
 from .pd_controller_spec import pd_controller_spec
+from .ppf_controller_spec import ppf_controller_spec
 from .rom_plant_spec import rom_plant_spec
 
 
@@ -28,6 +30,8 @@ C_FMUS: dict[str, Callable[..., ModelSpec]] = {
     "rom_plant": rom_plant_spec,
     "pd_controller": pd_controller_spec,
     "nmpc_controller": nmpc_controller_spec,
+    "lqg_controller": lqg_controller_spec,
+    "ppf_controller": ppf_controller_spec,
     "narx_controller": _narx_controller_spec,
 }
 

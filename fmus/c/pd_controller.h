@@ -3,7 +3,7 @@
 #ifndef FLEXSAT_PD_CONTROLLER_H
 #define FLEXSAT_PD_CONTROLLER_H
 
-#include "pd_law.h"
+#include "pd_law_eval.h"
 
 typedef struct {
     double s_prev[NPZT];     /* sensor voltages of the previous sample [V] */
