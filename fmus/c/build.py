@@ -288,8 +288,9 @@ def build_c_fmu(spec: ModelSpec, out_dir: str | Path, toolchains: list[Toolchain
         stage = Path(tmp)
         sources = stage / "sources"
         guid = stage_sources(spec, sources, fmi_version)
-        key = hashlib.sha256(repr((guid, extra_flags, [t.platform for t in toolchains], fmi_version)).encode()
-                             ).hexdigest()[:20]
+        writers = hashlib.sha256(Path(__file__).read_bytes() + Path(fmi3.__file__).read_bytes()).hexdigest()
+        key = hashlib.sha256(repr((guid, extra_flags, [t.platform for t in toolchains], fmi_version, writers)
+                                  ).encode()).hexdigest()[:20]   # writers: the description code is in the key
         cached = cache_dir() / f"{spec.identifier}_{key}.fmu"
         if cache and cached.is_file():
             shutil.copyfile(cached, partial)

@@ -97,7 +97,7 @@ def model_description(spec, token: str, version: str, generated_at: str) -> str:
     variables = SubElement(root, "ModelVariables")
     refs = value_references(spec.variables)
     outputs = []
-    for v in sorted(spec.variables, key=lambda v: refs[v.name]):
+    for v in spec.variables:                   # the FMI 2 description's order
         attrs = {"name": v.name, "valueReference": str(refs[v.name]), "description": v.description, **causality(v)}
         if v.kind == "output":
             outputs.append(refs[v.name])

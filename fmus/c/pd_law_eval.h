@@ -1,9 +1,11 @@
 /* One evaluation of the generated PD law (pd_law.c: CasADi's C of controllers/pd_law.py) with its workspace,
  * for the C FMUs that run it (pd_controller.c; ppf_controller.c for its attitude PD). Included by their model
- * headers, after the FMI 2 headers. */
+ * headers (model_config.h), which a host of the FMI 3 build (tests/chost/fuzz3.c) includes without the FMI 2
+ * headers: it includes those itself, for fmi2CallbackFunctions. */
 #ifndef FLEXSAT_PD_LAW_EVAL_H
 #define FLEXSAT_PD_LAW_EVAL_H
 
+#include "fmi2Functions.h"
 #include "pd_law.h"
 
 typedef struct {
