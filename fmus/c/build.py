@@ -97,6 +97,7 @@ class ModelSpec:
     model_header: str                   # the model's header, included by model_config.h
     resources: dict[str, bytes] = field(default_factory=dict)   # resources/<name>: read at instantiation
     fixed_step: bool = False            # the model takes only steps of its sample time
+    fmu_state: bool = True              # get/set/serialize FMU state (false: refused, FLEXSAT_NO_FMU_STATE)
 
 
 def _c_string(text: str) -> str:
@@ -129,6 +130,8 @@ def config_header(spec: ModelSpec, guid: str) -> str:
     for kind in ("Real", "Integer", "Boolean"):
         lines.append(f"#define N_{kind.upper()} {len(_by_type(spec.variables, kind))}")
     lines += [f"#define {k} {v}" for k, v in spec.defines.items()]
+    if not spec.fmu_state:
+        lines.append("#define FLEXSAT_NO_FMU_STATE 1")
     lines += [f'#include "{spec.model_header}"', "#endif", ""]
     return "\n".join(lines)
 
@@ -177,7 +180,7 @@ def model_description(spec: ModelSpec, guid: str, source_files: list[str]) -> st
         "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
-        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",
+        "canGetAndSetFMUstate": str(spec.fmu_state).lower(), "canSerializeFMUstate": str(spec.fmu_state).lower(),
         "providesDirectionalDerivative": "false"})
     files = SubElement(cs, "SourceFiles")
     for name in source_files:
@@ -259,7 +262,7 @@ def stage_sources(spec: ModelSpec, folder: Path) -> str:
     digest = hashlib.sha256()
     for name in sorted(texts):
         digest.update(name.encode() + b"\0" + texts[name].encode() + b"\0")
-    digest.update(repr(spec.defines).encode())
+    digest.update(repr((spec.defines, spec.fmu_state)).encode())
     guid = "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
     texts["model_config.h"] = config_header(spec, guid)
     folder.mkdir(parents=True, exist_ok=True)
