@@ -1,7 +1,11 @@
 """Results of a run on disk, written as the run goes (docs/cosim.md, "Results").
 
-    DIR/results.csv   header `time,fmu.var,...`, one row per communication point, full float precision;
-                      flushed to disk at least every `flush_interval` seconds of wall time and when the run stops
+    DIR/results.csv   header `time,fmu.var,...`, one row per communication point, each number as Python's
+                      repr() writes it (the shortest text that reads back as the same double); written and
+                      flushed to disk at least every `flush_interval` seconds of wall time and when the run
+                      stops. Rows of floats wait in `data` until then and are formatted in bulk
+                      (cosim/float_text.py: the same text at about a third of the per-row cost); rows with
+                      integer columns are formatted as they come
     DIR/results.mat   MATLAB file (scipy.io.savemat, format 5, uncompressed: zlib saved about 6 % on a noisy
                       run's doubles and cost about 20 us of CPU per row, bench/master_overhead.py), written when the
                       run ends, also when it fails:
@@ -29,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 from scipy.io import savemat
+
+from .float_text import format_rows
 
 INTEGER_TYPES = {"Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"}
 PACKAGES = ("flexsat", "numpy", "scipy", "fmpy", "pythonfmu", "exudyn", "cvxpy", "torch")
@@ -80,6 +86,7 @@ class Recorder:
         self.integer_columns = [k for k, t in enumerate(self.types) if t in INTEGER_TYPES]
         self.exact = np.zeros((n_rows, len(self.integer_columns)), dtype=object)
         self.rows = 0
+        self._written = 0                   # rows already in the CSV (float rows wait for the next flush)
         self.csv_path = self.out_dir / "results.csv"
         self.mat_path = self.out_dir / "results.mat"
         self._file = open(self.csv_path, "w", newline="")
@@ -99,21 +106,34 @@ class Recorder:
         row = self.data[self.rows]
         row[0] = t
         row[1:] = values
+        self.rows += 1
         if self.integer_columns:
             cells = list(map(repr, row.tolist()))
-            self.exact[self.rows] = integers
+            self.exact[self.rows - 1] = integers
             for k, value in zip(self.integer_columns, integers):
                 row[1 + k] = float(value)
                 cells[1 + k] = str(int(value))
-            line = ",".join(cells)
-        else:
-            line = ",".join(map(repr, row.tolist()))
-        self.rows += 1
-        self._file.write(line + "\n")
+            self._file.write(",".join(cells) + "\n")
+            self._written = self.rows
         now = time.monotonic()
         if now - self._last_flush > self.flush_interval:
-            self._file.flush()
+            self._flush()
             self._last_flush = now
+
+    def _flush(self) -> None:
+        """Write the rows not yet in the CSV (float rows are formatted in bulk: cosim/float_text.py) and flush."""
+        if self._written < self.rows:
+            self._file.write(format_rows(self.data[self._written:self.rows]))
+            self._written = self.rows
+        self._file.flush()
+
+    def __del__(self):
+        """Rows not yet written reach the CSV even if `close` is never called (an exception outside the master)."""
+        try:
+            if not self._file.closed:
+                self._flush()
+        except Exception:  # noqa: BLE001 - at interpreter exit anything may be gone
+            pass
 
     @property
     def time(self) -> np.ndarray:
@@ -133,7 +153,7 @@ class Recorder:
     def close(self, status: dict) -> None:
         """Flush and close the CSV, write the .mat with the metadata and `status`; safe to call twice."""
         if not self._file.closed:
-            self._file.flush()
+            self._flush()
             self._file.close()
         self.metadata["status"] = status
         data = self.data[:self.rows]

@@ -1,4 +1,7 @@
 /* Small dense linear algebra for the C NMPC (see dense_linalg.h). */
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("O3")     /* vectorises mat_mul's column updates (the same operations per element, the same result) */
+#endif
 #include <math.h>
 #include <string.h>
 
@@ -94,48 +97,59 @@ static const double PADE13[14] = {64764752532480000.0, 32382376266240000.0, 7771
                                   182.0,               1.0};
 #define THETA13 5.371920351148152
 
-int matrix_exponential(int n, const double *A, double *E, double *work, int *pivots) {
-    const size_t nn = (size_t)n * (size_t)n;
-    double *As = work, *A2 = work + nn, *A4 = work + 2 * nn, *A6 = work + 3 * nn, *U = work + 4 * nn,
-           *V = work + 5 * nn, *T = work + 6 * nn;
+/* Top block rows (n x (n + m), leading dimension n) of X Y for block matrices X = [[X11, X12], [0, 0]] and
+ * Y = [[Y11, Y12], [0, c I]]: [X11 Y11, X11 Y12 + c X12]. */
+static void top_product(int n, int m, const double *X, const double *Y, double c, double *out) {
+    int i;
+    mat_mul(n, n, n + m, X, 0, Y, 0, 1.0, 0.0, out);
+    if (c != 0.0)
+        for (i = 0; i < n * m; i++) out[n * n + i] += c * X[n * n + i];
+}
+
+int zoh_exponential(int n, int m, const double *M, double *E, double *work, int *pivots) {
+    const size_t nt = (size_t)n * (size_t)(n + m);
+    double *As = work, *A2 = work + nt, *A4 = work + 2 * nt, *A6 = work + 3 * nt, *U = work + 4 * nt,
+           *V = work + 5 * nt, *T = work + 6 * nt;
     const double *b = PADE13;
     double norm = 0.0, scale;
     int i, j, s = 0;
     size_t q;
-    for (j = 0; j < n; j++) {
+    for (j = 0; j < n + m; j++) {                    /* the 1-norm of [[M11, M12], [0, 0]] */
         double column = 0.0;
         for (i = 0; i < n; i++) {
-            if (!isfinite(A[i + (size_t)j * n])) return -1;
-            column += fabs(A[i + (size_t)j * n]);
+            if (!isfinite(M[i + (size_t)j * n])) return -1;
+            column += fabs(M[i + (size_t)j * n]);
         }
         if (column > norm) norm = column;
     }
     if (norm > THETA13) s = (int)ceil(log2(norm / THETA13));
     scale = ldexp(1.0, -s);
-    for (q = 0; q < nn; q++) As[q] = A[q] * scale;
-    mat_mul(n, n, n, As, 0, As, 0, 1.0, 0.0, A2);
-    mat_mul(n, n, n, A2, 0, A2, 0, 1.0, 0.0, A4);
-    mat_mul(n, n, n, A4, 0, A2, 0, 1.0, 0.0, A6);
+    for (q = 0; q < nt; q++) As[q] = M[q] * scale;
+    top_product(n, m, As, As, 0.0, A2);              /* every power has zero bottom rows */
+    top_product(n, m, A2, A2, 0.0, A4);
+    top_product(n, m, A4, A2, 0.0, A6);
     /* U = As [A6 (b13 A6 + b11 A4 + b9 A2) + b7 A6 + b5 A4 + b3 A2 + b1 I] */
-    for (q = 0; q < nn; q++) T[q] = b[13] * A6[q] + b[11] * A4[q] + b[9] * A2[q];
-    mat_mul(n, n, n, A6, 0, T, 0, 1.0, 0.0, V);
-    for (q = 0; q < nn; q++) V[q] += b[7] * A6[q] + b[5] * A4[q] + b[3] * A2[q];
+    for (q = 0; q < nt; q++) T[q] = b[13] * A6[q] + b[11] * A4[q] + b[9] * A2[q];
+    top_product(n, m, A6, T, 0.0, V);
+    for (q = 0; q < nt; q++) V[q] += b[7] * A6[q] + b[5] * A4[q] + b[3] * A2[q];
     for (i = 0; i < n; i++) V[i + (size_t)i * n] += b[1];
-    mat_mul(n, n, n, As, 0, V, 0, 1.0, 0.0, U);
-    /* V = A6 (b12 A6 + b10 A4 + b8 A2) + b6 A6 + b4 A4 + b2 A2 + b0 I */
-    for (q = 0; q < nn; q++) T[q] = b[12] * A6[q] + b[10] * A4[q] + b[8] * A2[q];
-    mat_mul(n, n, n, A6, 0, T, 0, 1.0, 0.0, V);
-    for (q = 0; q < nn; q++) V[q] += b[6] * A6[q] + b[4] * A4[q] + b[2] * A2[q];
+    top_product(n, m, As, V, b[1], U);               /* V's bottom right block is b1 I */
+    /* V = A6 (b12 A6 + b10 A4 + b8 A2) + b6 A6 + b4 A4 + b2 A2 + b0 I (bottom right b0 I) */
+    for (q = 0; q < nt; q++) T[q] = b[12] * A6[q] + b[10] * A4[q] + b[8] * A2[q];
+    top_product(n, m, A6, T, 0.0, V);
+    for (q = 0; q < nt; q++) V[q] += b[6] * A6[q] + b[4] * A4[q] + b[2] * A2[q];
     for (i = 0; i < n; i++) V[i + (size_t)i * n] += b[0];
-    /* (V - U) E = V + U */
-    for (q = 0; q < nn; q++) {
+    /* (V - U) E = V + U with bottom rows [0, b0 I] on both sides: E = [[E11, E12], [0, I]],
+     * (V - U)11 [E11, E12] = [(V + U)11, (V + U)12 - (V - U)12] */
+    for (q = 0; q < nt; q++) {
         T[q] = V[q] - U[q];
         E[q] = V[q] + U[q];
     }
-    if (lu_solve(n, T, pivots, n, E)) return -1;
-    for (i = 0; i < s; i++) {
-        mat_mul(n, n, n, E, 0, E, 0, 1.0, 0.0, T);
-        memcpy(E, T, sizeof(double) * nn);
+    for (q = (size_t)n * n; q < nt; q++) E[q] -= T[q];
+    if (lu_solve(n, T, pivots, n + m, E)) return -1;
+    for (i = 0; i < s; i++) {                        /* [[E11, E12], [0, I]]^2 = [[E11^2, E11 E12 + E12], [0, I]] */
+        top_product(n, m, E, E, 1.0, T);
+        memcpy(E, T, sizeof(double) * nt);
     }
     return 0;
 }

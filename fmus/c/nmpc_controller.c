@@ -28,7 +28,8 @@
 #include "utils.h"
 
 #define NB (NU + 1)                          /* [B c] columns */
-#define NAUG_MAX (NZ + (NB > ND ? NB : ND))  /* the ZOH's block matrix */
+#define NIN_MAX (NB > ND ? NB : ND)          /* input columns of a ZOH */
+#define NAUG_MAX (NZ + NIN_MAX)
 #define MAX_ARGS 16
 
 extern const double SAMPLE_TIME, KKT_TOL, INITIAL_VAR, DAQP_PRIMAL_TOL;
@@ -46,11 +47,12 @@ struct ModelWork {
     double *w;
     double x_full[NXR], u0[NU], d0[ND], f_full[NXR];
     double A_nz[NXR * NXR], B_nz[NXR * NU], E_nz[NXR * ND], A_full[NXR * NXR], B_full[NXR * NU];
-    double aug[NAUG_MAX * NAUG_MAX], aug_exp[NAUG_MAX * NAUG_MAX], expm_work[EXPM_WORK(NAUG_MAX)];
-    int expm_pivots[NAUG_MAX];
+    double aug[NZ * NAUG_MAX], aug_exp[NZ * NAUG_MAX], expm_work[ZOH_WORK(NZ, NIN_MAX)];
+    int expm_pivots[NZ];
     /* condensing */
     double powers[(NPRED + 1) * NZ * NZ], columns[NPRED * NZ * NB], sums[NPRED * NZ * NB];
-    double gam[NPRED * NZ * NQP], qg[NPRED * NZ * NQP], qgt[NQP * NZ], block[NQP * NQP];
+    double AdT[NZ * NZ], Pm[NZ * NZ], PA[NZ * NZ], Y[NPRED * NZ * NB], Ysum[NPRED * NZ * NB];
+    double blk[NU * NZ], blk2[NU * NU], v[NZ];
     /* Kalman filter */
     double y_m[NMEAS], innovation[NMEAS], CP[NMEAS * NZ], S[NMEAS * NMEAS], KT[NMEAS * NZ], K[NZ * NMEAS],
            KR[NZ * NMEAS];
@@ -60,18 +62,18 @@ struct ModelWork {
     double held_Ad[NZ * NZ], held_BCd[NZ * NB], G_dist[NZ * ND];
 };
 
-/* Zero-order hold over dt of dz/dt = A z + B u (B n x m): Ad = exp(A dt), Bd = int_0^dt exp(A s) ds B. */
+/* Zero-order hold over dt of dz/dt = A z + B u (B n x m): Ad = exp(A dt), Bd = int_0^dt exp(A s) ds B, the top
+ * block rows of exp([[A, B], [0, 0]] dt) (zoh_exponential: the bottom rows are never formed). */
 static int zero_order_hold(ModelWork *wk, const double *A, const double *B, int m, double dt, double *Ad,
                            double *Bd) {
-    const int n = NZ, na = NZ + m;
-    double norm = 0.0, scale[NAUG_MAX];
+    const int n = NZ;
+    double norm = 0.0, scale[NIN_MAX];
     int i, j;
-    memset(wk->aug, 0, sizeof(double) * (size_t)na * (size_t)na);
     for (j = 0; j < n; j++) {
         double column = 0.0;
         for (i = 0; i < n; i++) {
-            wk->aug[i + j * na] = A[i + j * n] * dt;
-            column += fabs(wk->aug[i + j * na]);
+            wk->aug[i + j * n] = A[i + j * n] * dt;
+            column += fabs(wk->aug[i + j * n]);
         }
         norm = fmax(norm, column);
     }
@@ -81,12 +83,12 @@ static int zero_order_hold(ModelWork *wk, const double *A, const double *B, int 
         double column = 0.0;
         for (i = 0; i < n; i++) column += fabs(B[i + j * n] * dt);
         scale[j] = (column > norm && norm > 0.0) ? norm / column : 1.0;
-        for (i = 0; i < n; i++) wk->aug[i + (n + j) * na] = B[i + j * n] * dt * scale[j];
+        for (i = 0; i < n; i++) wk->aug[i + (n + j) * n] = B[i + j * n] * dt * scale[j];
     }
-    if (matrix_exponential(na, wk->aug, wk->aug_exp, wk->expm_work, wk->expm_pivots)) return -1;
-    for (j = 0; j < n; j++) memcpy(Ad + j * n, wk->aug_exp + j * na, sizeof(double) * n);
+    if (zoh_exponential(n, m, wk->aug, wk->aug_exp, wk->expm_work, wk->expm_pivots)) return -1;
+    memcpy(Ad, wk->aug_exp, sizeof(double) * n * n);
     for (j = 0; j < m; j++)
-        for (i = 0; i < n; i++) Bd[i + j * n] = wk->aug_exp[i + (n + j) * na] / scale[j];
+        for (i = 0; i < n; i++) Bd[i + j * n] = wk->aug_exp[i + (n + j) * n] / scale[j];
     return 0;
 }
 
@@ -246,50 +248,98 @@ static int linearize(Instance *inst, const double *z, const double *h_w) {
     return zero_order_hold(wk, m->Ac, m->BCc, NB, SAMPLE_TIME, m->Ad, m->BCd);
 }
 
-/* The condensed QP (H, F, g0) of the stored ZOH model held over the horizon (NMPCController._lti_prediction,
- * _stacked_cost): Gamma_s's block k is Ad^(s-k) Bd for k < NCTRL - 1, sum_{l <= s-NCTRL+1} Ad^l Bd for the last
- * block; stage weights K_y, P_f (terminal_cost) at the last stage. */
+/* Add the NU x NU block X (leading dimension ld) to H at block (a, b), and its transpose at (b, a) if a != b. */
+static void add_block(double *H, int a, int b, const double *X, int ld) {
+    int i, j;
+    for (j = 0; j < NU; j++)
+        for (i = 0; i < NU; i++) {
+            H[(a * NU + i) + (size_t)(b * NU + j) * NQP] += X[i + j * ld];
+            if (a != b) H[(b * NU + j) + (size_t)(a * NU + i) * NQP] += X[i + j * ld];
+        }
+}
+
+/* The condensed QP (H, F, g0) of the stored ZOH model [Ad | Bd cd] held over the horizon, the cost of
+ * NMPCController.condense (controllers/nmpc.py) computed by a backward recursion instead of the stacked products.
+ * Inputs u_i, i = 0..NPRED-1, with u_i = U_min(i, L) (L = NCTRL - 1) and the affine column cd applied at every
+ * stage; stage weights Q_i on z_(i+1) (K_y, P_f at the last stage when terminal_cost):
+ *     P_i = Q_i + Ad^T P_(i+1) Ad (P_(NPRED-1) = Q_(NPRED-1)),  Y_i = P_i [Bd cd],
+ *     Ysum_i = sum_(j >= i) (Ad^T)^(j-i) Y_j = Y_i + Ad^T Ysum_(i+1),
+ * the Hessian of the free inputs (i <= j) Hfull_ij = (Ad^(j-i) Bd)^T P_j Bd, and from these
+ *     H_ab = Hfull_ab (a <= b < L),  H_aL = sum_(j >= L) Hfull_aj = (Ad^(L-a) Bd)^T Ysum_L Bd-columns,
+ *     H_LL = sum_(i >= L) (R_i + R_i^T - Hfull_ii),  R_i = sum_(j >= i) Hfull_ij = Bd^T Ysum_i Bd-columns,
+ *     F_i = Bd^T P_i Ad^(i+1) (summed over i >= L for block L),
+ *     g0_i = Bd^T Ysum_i cd-column + (P_i Bd)^T sum_(p=1..i) Ad^p cd (summed over i >= L for block L);
+ * the same H, F, g0 as the stacked sums over the stages, in about half the operations. */
 static void condense(Instance *inst) {
     ModelWork *wk = inst->work;
     ModelState *m = &inst->s.m;
-    const size_t nn = (size_t)NZ * NZ, nb = (size_t)NZ * NB, ng = (size_t)NZ * NQP;
-    int s, k, i, j;
+    const size_t nn = (size_t)NZ * NZ, nb = (size_t)NZ * NB;
+    const int L = NCTRL - 1;
+    int s, i, j, a;
+    /* Ad^s (s = 0..NPRED), Ad^s [Bd cd] and their partial sums (s = 0..NPRED-1) */
     memset(wk->powers, 0, sizeof(double) * nn);
     for (i = 0; i < NZ; i++) wk->powers[i + i * NZ] = 1.0;
     for (s = 0; s < NPRED; s++) {
         mat_mul(NZ, NZ, NZ, m->Ad, 0, wk->powers + s * nn, 0, 1.0, 0.0, wk->powers + (s + 1) * nn);
-        mat_mul(NZ, NZ, NB, wk->powers + s * nn, 0, m->BCd, 0, 1.0, 0.0, wk->columns + s * nb);
+        if (s == 0)
+            memcpy(wk->columns, m->BCd, sizeof(double) * nb);
+        else
+            mat_mul(NZ, NZ, NB, m->Ad, 0, wk->columns + (s - 1) * nb, 0, 1.0, 0.0, wk->columns + s * nb);
         for (i = 0; i < (int)nb; i++)
             wk->sums[s * nb + i] = wk->columns[s * nb + i] + (s > 0 ? wk->sums[(s - 1) * nb + i] : 0.0);
     }
-    memset(wk->gam, 0, sizeof wk->gam);
+    for (j = 0; j < NZ; j++)
+        for (i = 0; i < NZ; i++) wk->AdT[i + j * NZ] = m->Ad[j + i * NZ];
+    /* backward: P_s, Y_s, Ysum_s */
+    memcpy(wk->Pm, inst->s.b[BVR_TERMINAL_COST] ? TERMINAL : KY, sizeof(double) * nn);
+    for (s = NPRED - 1; s >= 0; s--) {
+        double *Y = wk->Y + s * nb, *Ysum = wk->Ysum + s * nb;
+        mat_mul(NZ, NZ, NB, wk->Pm, 0, m->BCd, 0, 1.0, 0.0, Y);
+        memcpy(Ysum, Y, sizeof(double) * nb);
+        if (s < NPRED - 1) mat_mul(NZ, NZ, NB, wk->AdT, 0, Ysum + nb, 0, 1.0, 1.0, Ysum);
+        if (s > 0) {
+            mat_mul(NZ, NZ, NZ, wk->Pm, 0, m->Ad, 0, 1.0, 0.0, wk->PA);
+            memcpy(wk->Pm, KY, sizeof(double) * nn);
+            mat_mul(NZ, NZ, NZ, wk->AdT, 0, wk->PA, 0, 1.0, 1.0, wk->Pm);
+        }
+    }
     memset(m->H, 0, sizeof m->H);
     memset(m->F, 0, sizeof m->F);
     memset(m->g0, 0, sizeof m->g0);
-    for (s = 0; s < NPRED; s++) {
-        double *gam = wk->gam + s * ng, *qg = wk->qg + s * ng;
-        const int ncols = (s + 1 < NCTRL ? s + 1 : NCTRL) * NU;    /* the nonzero columns of Gamma_s */
-        const double *weight = (s == NPRED - 1 && inst->s.b[BVR_TERMINAL_COST]) ? TERMINAL : KY;
-        const double *kappa = wk->sums + s * nb + NU * NZ;
-        for (k = 0; k < NCTRL - 1 && k <= s; k++)
-            memcpy(gam + (size_t)k * NU * NZ, wk->columns + (s - k) * nb, sizeof(double) * NU * NZ);
-        if (s >= NCTRL - 1)
-            memcpy(gam + (size_t)(NCTRL - 1) * NU * NZ, wk->sums + (s - NCTRL + 1) * nb, sizeof(double) * NU * NZ);
-        mat_mul(NZ, NZ, ncols, weight, 0, gam, 0, 1.0, 0.0, qg);
-        for (j = 0; j < NZ; j++)                                /* (Q_s Gamma_s)^T, ncols x NZ */
-            for (i = 0; i < ncols; i++) wk->qgt[i + j * ncols] = qg[j + i * NZ];
-        mat_mul(ncols, NZ, ncols, wk->qgt, 0, gam, 0, 1.0, 0.0, wk->block);
-        for (j = 0; j < ncols; j++)
-            for (i = 0; i < ncols; i++) m->H[i + j * NQP] += wk->block[i + j * ncols];
-        mat_mul(ncols, NZ, NZ, wk->qgt, 0, wk->powers + (s + 1) * nn, 0, 1.0, 0.0, wk->block);
-        for (j = 0; j < NZ; j++)
-            for (i = 0; i < ncols; i++) m->F[i + j * NQP] += wk->block[i + j * ncols];
-        mat_mul(ncols, NZ, 1, wk->qgt, 0, kappa, 0, 1.0, 1.0, m->g0);
+    for (a = 0; a < NCTRL; a++) {
+        const int last = a == L;
+        /* Hessian blocks (a, b), b >= a */
+        for (j = a; j < L; j++) {                                   /* b = j < L */
+            mat_mul(NU, NZ, NU, wk->columns + (j - a) * nb, 1, wk->Y + j * nb, 0, 1.0, 0.0, wk->blk);
+            add_block(m->H, a, j, wk->blk, NU);
+        }
+        if (!last) {
+            mat_mul(NU, NZ, NU, wk->columns + (L - a) * nb, 1, wk->Ysum + L * nb, 0, 1.0, 0.0, wk->blk);
+            add_block(m->H, a, L, wk->blk, NU);
+        } else {
+            for (i = L; i < NPRED; i++) {                           /* R_i + R_i^T - Hfull_ii */
+                mat_mul(NU, NZ, NU, m->BCd, 1, wk->Ysum + i * nb, 0, 1.0, 0.0, wk->blk);
+                for (j = 0; j < NU * NU; j++) wk->blk2[j] = wk->blk[(j % NU) * NU + j / NU];
+                mat_mul(NU, NZ, NU, m->BCd, 1, wk->Y + i * nb, 0, -1.0, 1.0, wk->blk);
+                for (j = 0; j < NU * NU; j++) wk->blk[j] += wk->blk2[j];
+                add_block(m->H, L, L, wk->blk, NU);
+            }
+        }
+        /* F and g0 rows of block a: stage a, or stages L..NPRED-1 for the held block */
+        for (i = a; i < (last ? NPRED : a + 1); i++) {
+            const double *Y = wk->Y + i * nb;
+            mat_mul(NU, NZ, NZ, Y, 1, wk->powers + (i + 1) * nn, 0, 1.0, 0.0, wk->blk);
+            for (j = 0; j < NZ; j++)
+                for (s = 0; s < NU; s++) m->F[(a * NU + s) + j * NQP] += wk->blk[s + j * NU];
+            for (j = 0; j < NZ; j++) wk->v[j] = wk->sums[i * nb + NU * NZ + j] - m->BCd[NU * NZ + j];
+            mat_mul(NU, NZ, 1, Y, 1, wk->v, 0, 1.0, 1.0, m->g0 + a * NU);
+            mat_mul(NU, NZ, 1, m->BCd, 1, wk->Ysum + i * nb + NU * NZ, 0, 1.0, 1.0, m->g0 + a * NU);
+        }
     }
     for (j = 0; j < NQP; j++)
         for (i = 0; i < j; i++) {
-            const double a = 0.5 * (m->H[i + j * NQP] + m->H[j + i * NQP]);
-            m->H[i + j * NQP] = m->H[j + i * NQP] = a;
+            const double h = 0.5 * (m->H[i + j * NQP] + m->H[j + i * NQP]);
+            m->H[i + j * NQP] = m->H[j + i * NQP] = h;
         }
     for (i = 0; i < NQP * NQP; i++) m->H[i] += INPUT_WEIGHT[i];
 }
