@@ -1,6 +1,6 @@
 """Sweep throughput with 1 and 2 local Dask workers, and the sweep layer's overhead per case.
 
-    python bench/sweep_scaling.py [--cases 16] [--stop-time 2.0]
+    python bench/sweep_scaling.py [--cases 16] [--stop-time 30.0]
 
 One sweep (ROM + PD of scenarios/pd_rom_impulse.toml with its open-loop twin, `--stop-time` seconds, the beam
 stiffness drawn uniformly in +-20 %) is run three ways, in this order, in the same run:
@@ -15,7 +15,9 @@ Printed: wall time and cases per minute of each (the cluster's start-up, a few s
 counted), the ratio 2 workers / 1 worker (aim >= 1.7 on 2 free cores), and the overhead per case of the sweep
 layer, (1 worker - sequential) / cases: the Dask round trip, the case files, the journal, the worker's process.
 Wall time, because the point is parallelism: on a machine shared with other work the ratio falls short of what
-two free cores give.
+two free cores give. The default case (30 s of simulated time, about 1.5 s of wall time) is long enough that a
+worker's one-off start-up (imports, FMU extraction on its first case) does not dominate; with `--stop-time 2` a
+case lasts about 0.5 s and that start-up alone holds the ratio near 1.65 (docs/sweeps.md, "Speed").
 """
 from __future__ import annotations
 
@@ -79,7 +81,7 @@ def on_cluster(plan, folder: Path, workers: int) -> tuple[float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=16)
-    parser.add_argument("--stop-time", type=float, default=2.0)
+    parser.add_argument("--stop-time", type=float, default=30.0)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
