@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexsat.core.params import SatelliteParams
-from flexsat.plant.rom_core import callable_function
+from flexsat.core.casadi_c import callable_function
 
 from .base import Controller
 from .pd_law import GAIN_NAMES, pd_law

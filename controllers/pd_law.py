@@ -15,7 +15,7 @@ else 0), over the hold interval h [s]:
 
 gains = [pzt_kp, pzt_kd, attitude_kp, attitude_kd, derivative_filter] (GAIN_NAMES, the fields of PDGains) and
 sat clips to [command_min, command_max] elementwise (the n_pzt voltages, then the 3 wheel torques).
-controllers/pd.py evaluates it (compiled from its generated C where gcc exists, plant/rom_core.callable_function,
+controllers/pd.py evaluates it (compiled from its generated C where gcc exists, core/casadi_c.callable_function,
 else on CasADi's evaluator); fmus/c/pd_controller_spec.py puts the same generated C (`c_source`) into the C FMU.
 """
 from __future__ import annotations
@@ -24,7 +24,7 @@ import functools
 
 import casadi as ca
 
-from flexsat.plant.rom_core import c_source
+from flexsat.core.casadi_c import c_source
 
 GAIN_NAMES = ("pzt_kp", "pzt_kd", "attitude_kp", "attitude_kd", "derivative_filter")
 

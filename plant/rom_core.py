@@ -3,38 +3,25 @@
     generate_source(dims) -> str      the C of ROMEquations(dims).functions() (CasADi code generation)
     RomCore(dims, p)                  dynamics / linearize / step / outputs / mass_matrix with the data p bound:
                                       through the compiled C when gcc is available, else CasADi's evaluator
-    c_source(functions), compile_source(source, what), callable_function(f, what)
-                                      the same for any CasADi function (the PD law, controllers/pd_law.py)
 
-The C depends only on the model's dimensions (the data are an input), so it is compiled once per size and kept
-in a cache folder keyed by the SHA-256 of the source: $FLEXSAT_CACHE/rom_core, default ~/.cache/flexsat/rom_core.
-Calls go through ctypes with preallocated buffers (about 1 us of overhead). The same source is what the C FMU
-compiles (fmus/c/), so the Python ROM, the Python FMU and the C FMU run one implementation of the equations.
+The C depends only on the model's dimensions (the data are an input), so it is compiled once per size by
+core/casadi_c.py (cached by the SHA-256 of the source, ~/.cache/flexsat/compiled) and called through ctypes.
+The same source is what the C FMU compiles (fmus/c/), so the Python ROM, the Python FMU and the C FMU run one
+implementation of the equations.
 """
 from __future__ import annotations
 
-import ctypes
 import functools
-import hashlib
-import os
-import re
 import shutil
-import subprocess
-import tempfile
 import warnings
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
+from flexsat.core.casadi_c import (CoreBuildError, EvaluatedFunction, NativeFunction, c_source, compile_source,
+                                load_library)
+
 from .rom_equations import Dimensions, ROMEquations
-
-CASADI_INT = ctypes.c_longlong      # casadi_int in the generated code (CasADi's default: long long int)
-CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
-
-
-class CoreBuildError(RuntimeError):
-    """The generated C did not compile; the message has the compiler's output."""
 
 
 @functools.lru_cache(maxsize=None)
@@ -49,142 +36,9 @@ def generate_source(dims: Dimensions, names: tuple[str, ...] | None = None) -> s
     return c_source([f for f in equations(dims).functions() if names is None or f.name() in names])
 
 
-def c_source(functions: list[ca.Function]) -> str:
-    """CasADi's self-contained C of `functions` (double, casadi_int = long long), warning-free under -Wextra."""
-    gen = ca.CodeGenerator("rom_core.c", {"casadi_real": "double", "casadi_int": "long long int"})
-    for f in functions:
-        gen.add(f)
-    return _mark_parameters_used(gen.dump())
-
-
-_DEFINITION = re.compile(r"^((?:static|CASADI_SYMBOL_EXPORT) [\w ]+?\**(\w+)\(([^)]*)\)) \{$", re.M)
-
-
-def _mark_parameters_used(source: str) -> str:
-    """Add `(void)name;` for every parameter of every generated function: CasADi's fixed calling convention
-    leaves some unused, and the C FMUs compile with -Wall -Wextra -Werror."""
-    def mark(match):
-        params = [p.strip() for p in match.group(3).split(",") if p.strip() and p.strip() != "void"]
-        names = [re.split(r"[\s*]+", p)[-1] for p in params]
-        return match.group(1) + " {" + "".join(f" (void){n};" for n in names)
-    return _DEFINITION.sub(mark, source)
-
-
-def cache_dir() -> Path:
-    root = os.environ.get("FLEXSAT_CACHE")
-    base = Path(root) if root else Path.home() / ".cache" / "flexsat"
-    return base / "rom_core"
-
-
 def compiled_library(dims: Dimensions, name: str) -> Path | None:
     """Path of the compiled function `name` for `dims` (compiled on first use); None without gcc (warns)."""
     return compile_source(generate_source(dims, (name,)), "the ROM")
-
-
-def compile_source(source: str, what: str) -> Path | None:
-    """A shared library of C `source` in cache_dir(), keyed by its SHA-256 (compiled on first use); None without
-    gcc (warns that `what` runs on CasADi's evaluator)."""
-    digest = hashlib.sha256((source + " ".join(CFLAGS)).encode()).hexdigest()[:20]
-    target = cache_dir() / f"rom_core_{digest}.so"
-    if target.is_file():
-        return target
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        warnings.warn(f"gcc not found: {what} runs on CasADi's evaluator (slower); install gcc for the compiled "
-                      "core", RuntimeWarning, stacklevel=3)
-        return None
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-        c_file = Path(tmp) / "rom_core.c"
-        c_file.write_text(source)
-        lib = Path(tmp) / target.name
-        done = subprocess.run([gcc, *CFLAGS, "-o", str(lib), str(c_file), "-lm"], capture_output=True, text=True)
-        if done.returncode != 0:
-            raise CoreBuildError(f"gcc failed on the generated C of {what}:\n{done.stderr[-4000:]}")
-        os.replace(lib, target)          # atomic: concurrent processes see a whole library or none
-    return target
-
-
-class NativeFunction:
-    """One generated CasADi function in a loaded library, called with preallocated numpy buffers.
-
-    `bind(k, array)` fixes input k to an array that stays alive (e.g. the model data); the others are copied in
-    on each call.
-    """
-
-    def __init__(self, lib: ctypes.CDLL, f: ca.Function):
-        self.name = f.name()
-        self._fn = getattr(lib, self.name)
-        self._fn.restype = ctypes.c_int
-        sizes = [CASADI_INT() for _ in range(4)]
-        getattr(lib, self.name + "_work")(*[ctypes.byref(s) for s in sizes])
-        n_arg, n_res, n_iw, n_w = (s.value for s in sizes)
-        if not all(f.sparsity_in(k).is_dense() for k in range(f.n_in())):
-            raise CoreBuildError(f"{self.name}: sparse inputs are not supported")
-        self._inputs = [np.zeros(f.nnz_in(k)) for k in range(f.n_in())]
-        self._raw_out = [np.zeros(f.nnz_out(k)) for k in range(f.n_out())]
-        # Dense outputs: shape (column-major); sparse ones: the flat column-major positions of the nonzeros.
-        self._shapes = [f.size_out(k) for k in range(f.n_out())]
-        self._scatter = [None if f.sparsity_out(k).is_dense() else
-                         np.array(f.sparsity_out(k).find(), dtype=np.int64) for k in range(f.n_out())]
-        self._arg = (ctypes.c_void_p * max(n_arg, 1))()
-        self._res = (ctypes.c_void_p * max(n_res, 1))()
-        self._iw = np.zeros(max(n_iw, 1), dtype=np.int64)
-        self._w = np.zeros(max(n_w, 1))
-        self._iw_p = self._iw.ctypes.data_as(ctypes.c_void_p)
-        self._w_p = self._w.ctypes.data_as(ctypes.c_void_p)
-        self._bound: dict[int, np.ndarray] = {}
-        self._free = list(range(len(self._inputs)))
-        for k, buf in enumerate(self._inputs):
-            self._arg[k] = buf.ctypes.data
-        for k, buf in enumerate(self._raw_out):
-            self._res[k] = buf.ctypes.data
-
-    def bind(self, k: int, array: np.ndarray) -> None:
-        array = np.ascontiguousarray(array, dtype=float).ravel(order="F")
-        if array.size != self._inputs[k].size:
-            raise ValueError(f"{self.name}: input {k} holds {self._inputs[k].size} values, got {array.size}")
-        self._bound[k] = array
-        self._arg[k] = array.ctypes.data
-        self._free = [j for j in range(len(self._inputs)) if j not in self._bound]
-
-    def __call__(self, *args) -> list[np.ndarray]:
-        """Outputs (dense numpy arrays, fresh copies) for the unbound inputs in order (1-D inputs)."""
-        for k, value in zip(self._free, args):
-            self._inputs[k][:] = value
-        if self._fn(self._arg, self._res, self._iw_p, self._w_p, 0) != 0:
-            raise FloatingPointError(f"{self.name} failed in the compiled ROM core")
-        out = []
-        for raw, shape, scatter in zip(self._raw_out, self._shapes, self._scatter):
-            if scatter is None:
-                full = raw.copy()
-            else:
-                full = np.zeros(shape[0] * shape[1])
-                full[scatter] = raw
-            out.append(full.reshape(shape, order="F") if shape[1] > 1 else full)
-        return out
-
-
-class EvaluatedFunction:
-    """The same interface on CasADi's evaluator (no compiler needed)."""
-
-    def __init__(self, f: ca.Function):
-        self._f = f
-        self._bound: dict[int, np.ndarray] = {}
-
-    def bind(self, k: int, array: np.ndarray) -> None:
-        self._bound[k] = np.asarray(array, dtype=float)
-
-    def __call__(self, *args) -> list[np.ndarray]:
-        free = iter(args)
-        full = [self._bound[k] if k in self._bound else next(free) for k in range(self._f.n_in())]
-        res = self._f(*full)
-        res = res if isinstance(res, tuple) else (res,)
-        return [np.asarray(r) for r in res]
-
-
-def _squeeze(a: np.ndarray) -> np.ndarray:
-    return a.ravel() if a.ndim == 2 and a.shape[1] == 1 else a
 
 
 class RomCore:
@@ -237,7 +91,7 @@ class RomCore:
         if path is None:
             self._compiled = False
             return self._function(name, evaluated=True)
-        fn = NativeFunction(_load(str(path)), getattr(equations(self.dims), name.removeprefix("rom_")))
+        fn = NativeFunction(load_library(str(path)), getattr(equations(self.dims), name.removeprefix("rom_")))
         self._bind(name, fn)
         self._fns[name] = fn
         return fn
@@ -275,18 +129,5 @@ class RomCore:
         return _squeeze(self._function("rom_step")(x, u, d)[0])
 
 
-@functools.lru_cache(maxsize=None)
-def _load(path: str) -> ctypes.CDLL:
-    return ctypes.CDLL(path)
-
-
-def callable_function(f: ca.Function, what: str) -> NativeFunction | EvaluatedFunction:
-    """`f` compiled from its generated C (compile_source) and loaded, or on CasADi's evaluator where it cannot be
-    compiled (no gcc, an unwritable cache folder: warns)."""
-    try:
-        path = compile_source(c_source([f]), what)
-    except (OSError, CoreBuildError) as exc:
-        warnings.warn(f"{what} cannot be compiled ({exc}); it runs on CasADi's evaluator", RuntimeWarning,
-                      stacklevel=2)
-        path = None
-    return EvaluatedFunction(f) if path is None else NativeFunction(_load(str(path)), f)
+def _squeeze(a: np.ndarray) -> np.ndarray:
+    return a.ravel() if a.ndim == 2 and a.shape[1] == 1 else a

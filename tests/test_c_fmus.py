@@ -175,7 +175,7 @@ def test_the_pd_law_agrees_in_python_compiled_evaluated_and_in_the_c_fmu(c_fmus,
     saturating) and step sizes: all agree to 1e-12."""
     from flexsat.controllers.pd import PDGains
     from flexsat.controllers.pd_law import GAIN_NAMES, pd_law
-    from flexsat.plant.rom_core import EvaluatedFunction, NativeFunction
+    from flexsat.core.casadi_c import EvaluatedFunction, NativeFunction
 
     rng = np.random.default_rng(seed)
     p = default_params()

@@ -45,7 +45,7 @@ def test_step_without_operators_is_refused():
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
 def test_an_unwritable_cache_keeps_the_rom_on_the_evaluator(monkeypatch, tmp_path):
-    from flexsat.plant import rom_core
+    from flexsat.core import casadi_c
     blocked = tmp_path / "file"
     blocked.write_text("not a folder")
     monkeypatch.setenv("FLEXSAT_CACHE", str(blocked))
@@ -54,4 +54,4 @@ def test_an_unwritable_cache_keeps_the_rom_on_the_evaluator(monkeypatch, tmp_pat
     with pytest.warns(RuntimeWarning, match="evaluator"):
         x = rom.integrate(rom.initial_state(), np.ones(rom.n_u), np.zeros(rom.n_d), 0.05)
     assert np.all(np.isfinite(x)) and not rom.core.compiled
-    assert rom_core.cache_dir().parent == blocked
+    assert casadi_c.cache_dir().parent == blocked

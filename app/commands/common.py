@@ -1,14 +1,41 @@
-"""Helpers shared by the subcommands: loading a parameter set, printing a table, a progress bar."""
+"""Helpers shared by the subcommands: common arguments, loading a parameter set, writing an export, printing a
+table, a progress bar."""
 from __future__ import annotations
 
 import sys
 import time
 
+from flexsat.app import exit_codes
 from flexsat.core import params as parameters
 
 
 def add_config_argument(parser) -> None:
     parser.add_argument("--config", metavar="FILE", help="satellite parameter file (TOML); default: Table I")
+
+
+def add_fmu_cache_argument(parser) -> None:
+    parser.add_argument("--fmu-cache", metavar="DIR", default=None,
+                        help="where our FMUs are built (default: $FLEXSAT_FMU_CACHE or ~/.cache/flexsat/fmus)")
+
+
+def add_cache_arguments(parser) -> None:
+    """--fresh and --fmu-cache, for the commands that cache FMUs and controller designs."""
+    parser.add_argument("--fresh", action="store_true",
+                        help="rebuild the FMUs and the controller designs instead of reusing them from the cache")
+    add_fmu_cache_argument(parser)
+
+
+def write_export(out: str, suffix: str, kind: str, export) -> int:
+    """Check that --out names a `suffix` file (`kind`, e.g. "an FMU"), call export(path), which returns an object
+    with `.path` and `.notes`, print the notes on stderr and where it wrote; exit code 0."""
+    path = exit_codes.output_file(out)
+    if path.suffix != suffix:
+        raise exit_codes.UsageError(f"--out {path}: {kind} is named *{suffix}")
+    result = export(path)
+    for note in result.notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(f"wrote {result.path}")
+    return exit_codes.OK
 
 
 def load_params(path: str | None) -> parameters.SatelliteParams:

@@ -12,8 +12,7 @@ from pathlib import Path
 
 from flexsat.app import exit_codes
 
-from .common import format_table
-from .validate import add_cache_arguments
+from .common import add_cache_arguments, format_table
 
 HELP = "the paper's Section V: every controller on the nominal and perturbed truth, a robustness sweep, the claims"
 

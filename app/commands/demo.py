@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .validate import add_cache_arguments, execute
+from .common import add_cache_arguments
+from .validate import execute
 
 
 HELP = "run the default validation end to end and print the headline table"

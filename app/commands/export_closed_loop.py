@@ -7,9 +7,7 @@ cosim/closed_loop.py).
 """
 from __future__ import annotations
 
-import sys
-
-from flexsat.app import exit_codes
+from .common import add_fmu_cache_argument, write_export
 
 HELP = "write a system file as one closed-loop C FMU (controller, plant, disturbance sources)"
 
@@ -17,19 +15,12 @@ HELP = "write a system file as one closed-loop C FMU (controller, plant, disturb
 def register(p) -> None:
     p.add_argument("system", metavar="SYSTEM.toml", help="system description file")
     p.add_argument("--out", required=True, metavar="LOOP.fmu", help="the FMU to write")
-    p.add_argument("--fmu-cache", metavar="DIR", default=None,
-                   help="where FMUs are built (default: $FLEXSAT_FMU_CACHE or ~/.cache/flexsat/fmus)")
+    add_fmu_cache_argument(p)
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     from flexsat.cosim.closed_loop import export_closed_loop
 
-    out = exit_codes.output_file(args.out)
-    if out.suffix != ".fmu":
-        raise exit_codes.UsageError(f"--out {out}: an FMU is named *.fmu")
-    result = export_closed_loop(args.system, out, fmu_dir=args.fmu_cache)
-    for note in result.notes:
-        print(f"note: {note}", file=sys.stderr)
-    print(f"wrote {result.path}")
-    return exit_codes.OK
+    return write_export(args.out, ".fmu", "an FMU", lambda out: export_closed_loop(args.system, out,
+                                                                                     fmu_dir=args.fmu_cache))

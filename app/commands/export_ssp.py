@@ -6,9 +6,7 @@ parameter set per FMU with parameters and, with --embed-fmus, the FMUs (docs/ssp
 """
 from __future__ import annotations
 
-import sys
-
-from flexsat.app import exit_codes
+from .common import add_fmu_cache_argument, write_export
 
 HELP = "write a system file as an SSP 1.0 archive (SystemStructure.ssd, .ssv parameters, FMUs)"
 
@@ -18,19 +16,12 @@ def register(p) -> None:
     p.add_argument("--out", required=True, metavar="SYSTEM.ssp", help="the archive to write")
     p.add_argument("--embed-fmus", action="store_true",
                    help="put the FMUs into the archive (resources/NAME.fmu); default: file: URIs to them")
-    p.add_argument("--fmu-cache", metavar="DIR", default=None,
-                   help="where our FMUs are built (default: $FLEXSAT_FMU_CACHE or ~/.cache/flexsat/fmus)")
+    add_fmu_cache_argument(p)
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     from flexsat.cosim.ssp.write import export_ssp
 
-    out = exit_codes.output_file(args.out)
-    if out.suffix != ".ssp":
-        raise exit_codes.UsageError(f"--out {out}: an SSP archive is named *.ssp")
-    result = export_ssp(args.system, out, embed_fmus=args.embed_fmus, fmu_dir=args.fmu_cache)
-    for note in result.notes:
-        print(f"note: {note}", file=sys.stderr)
-    print(f"wrote {result.path}")
-    return exit_codes.OK
+    return write_export(args.out, ".ssp", "an SSP archive",
+                        lambda out: export_ssp(args.system, out, embed_fmus=args.embed_fmus, fmu_dir=args.fmu_cache))

@@ -12,7 +12,7 @@ import sys
 
 from flexsat.app import exit_codes
 
-from .common import ProgressBar, format_table
+from .common import ProgressBar, add_fmu_cache_argument, format_table
 
 HELP = "co-simulate a system description file (FMUs, connections, scenario)"
 
@@ -20,8 +20,7 @@ HELP = "co-simulate a system description file (FMUs, connections, scenario)"
 def register(p) -> None:
     p.add_argument("system", metavar="SYSTEM.toml", help="system description file, or an SSP 1.0 archive (.ssp)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder for results and summary.json")
-    p.add_argument("--fmu-cache", metavar="DIR", default=None,
-                   help="where our FMUs are built (default: $FLEXSAT_FMU_CACHE or ~/.cache/flexsat/fmus)")
+    add_fmu_cache_argument(p)
     p.add_argument("--reference", metavar="DIR", default=None,
                    help="an earlier open-loop run folder to compute the reductions against (instead of the "
                         "system's metrics.open_loop twin)")

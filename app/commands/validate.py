@@ -7,7 +7,7 @@ from pathlib import Path
 
 from flexsat.app import exit_codes
 
-from .common import format_table
+from .common import add_cache_arguments, format_table
 
 HELP = "hold the ROM-based design against the FE truth: report.html, metrics.json"
 
@@ -18,13 +18,6 @@ def register(p) -> None:
     p.add_argument("--reduced", action="store_true", help="shorter runs of the same checks")
     add_cache_arguments(p)
     p.set_defaults(run=run)
-
-
-def add_cache_arguments(parser) -> None:
-    parser.add_argument("--fresh", action="store_true",
-                        help="rebuild the FMUs and the controller designs instead of reusing them from the cache")
-    parser.add_argument("--fmu-cache", metavar="DIR", default=None,
-                        help="FMU cache folder (default: $FLEXSAT_FMU_CACHE or ~/.cache/flexsat/fmus)")
 
 
 def execute(config, out: Path, args) -> int:

@@ -47,6 +47,26 @@ void fmu_log(const Instance *inst, fmi2Status status, const char *format, ...) {
                     escaped);
 }
 
+int fmu_fixed_step(const Instance *inst, double t, double h, double sample_time, const char *model) {
+    if (fabs(h - sample_time) <= 1e-9 * sample_time) return 1;
+    fmu_log(inst, fmi2Error, "doStep(%g, %g): %s runs only at its sample time %g s (a fixed-step FMU)", t, h, model,
+            sample_time);
+    return 0;
+}
+
+void fmu_reset_model(Instance *inst, int first_output, int n_outputs) {
+    int k;
+    memset(&inst->s.m, 0, sizeof inst->s.m);
+    for (k = 0; k < n_outputs; k++) inst->s.r[first_output + k] = 0.0;
+}
+
+ModelWork *fmu_alloc_work(Instance *inst, size_t size) { return (ModelWork *)inst->cb.allocateMemory(1, size); }
+
+void fmu_free_work(Instance *inst) {
+    if (inst->work) inst->cb.freeMemory(inst->work);
+    inst->work = NULL;
+}
+
 /* Returns nonzero if the instance is in one of the phases of `mask` (bit k = phase k); else logs. */
 static int allowed(Instance *inst, const char *call, unsigned mask) {
     if (!inst) return 0;

@@ -74,6 +74,21 @@ typedef struct {
 /* Logging through the environment's callback: errors and warnings always, the rest with debug logging on. */
 void fmu_log(const Instance *inst, fmi2Status status, const char *format, ...);
 
+/* x limited to [lo, hi]. */
+static inline double fmu_clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+
+/* For a model discretised at its sample time [s] (a fixed-step FMU): 1 when doStep's h equals it to 1e-9
+ * relative; otherwise 0 after logging "doStep(t, h): <model> runs only at its sample time ...". */
+int fmu_fixed_step(const Instance *inst, double t, double h, double sample_time, const char *model);
+
+/* Zero the model's own state and outputs r[first_output .. first_output + n_outputs - 1], the start of a run
+ * for a model whose outputs are zero until its first step. */
+void fmu_reset_model(Instance *inst, int first_output, int n_outputs);
+
+/* A ModelWork allocated in one block through the environment's allocator, and its release (inst->work = NULL). */
+ModelWork *fmu_alloc_work(Instance *inst, size_t size);
+void fmu_free_work(Instance *inst);
+
 /* Model hooks. Each returns fmi2OK or logs the reason and returns fmi2Error. model_alloc_work runs in
  * fmi2Instantiate (inst->resources is set) and returns NULL after logging why (out of memory, a missing or
  * malformed resource file). */

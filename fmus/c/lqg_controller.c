@@ -18,24 +18,14 @@ struct ModelWork {
     double y_m[NMEAS], innovation[NMEAS], zeta[NZ + NU], wanted[NU], u[NU];
 };
 
-ModelWork *model_alloc_work(Instance *inst) {
-    return (ModelWork *)inst->cb.allocateMemory(1, sizeof(ModelWork));
-}
+ModelWork *model_alloc_work(Instance *inst) { return fmu_alloc_work(inst, sizeof(ModelWork)); }
 
-void model_free_work(Instance *inst) {
-    if (!inst->work) return;
-    inst->cb.freeMemory(inst->work);
-    inst->work = NULL;
-}
+void model_free_work(Instance *inst) { fmu_free_work(inst); }
 
 fmi2Status model_exit_initialization(Instance *inst) {
-    int k;
-    memset(&inst->s.m, 0, sizeof inst->s.m);
-    for (k = 0; k < NU; k++) inst->s.r[VR_OUTPUT0 + k] = 0.0;
+    fmu_reset_model(inst, VR_OUTPUT0, NU);
     return fmi2OK;
 }
-
-static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
 fmi2Status model_do_step(Instance *inst, double t, double h) {
     ModelWork *wk = inst->work;
@@ -44,11 +34,7 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
     double *command = &inst->s.r[VR_OUTPUT0];
     const double sign = y[NPZT] < 0.0 ? -1.0 : 1.0;
     int i;
-    if (fabs(h - SAMPLE_TIME) > 1e-9 * SAMPLE_TIME) {
-        fmu_log(inst, fmi2Error, "doStep(%g, %g): the LQG is discretised at its sample time %g s (a fixed-step "
-                "FMU)", t, h, SAMPLE_TIME);
-        return fmi2Error;
-    }
+    if (!fmu_fixed_step(inst, t, h, SAMPLE_TIME, "the LQG (a discrete design)")) return fmi2Error;
     memcpy(wk->y_m, y, sizeof(double) * NPZT);
     for (i = 0; i < 3; i++) {
         wk->y_m[NPZT + i] = 2.0 * sign * y[NPZT + 1 + i];
@@ -62,7 +48,7 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
     mat_mul(NZ, NMEAS, 1, KALMAN, 0, wk->innovation, 0, 1.0, 1.0, wk->zeta);
     mat_mul(NU, NZ + NU, 1, LQR_GAIN, 0, wk->zeta, 0, -1.0, 0.0, wk->wanted);
     for (i = 0; i < NU; i++) {
-        const double c = clip(wk->wanted[i] * INPUT_SCALE[i], COMMAND_MIN[i], COMMAND_MAX[i]);
+        const double c = fmu_clip(wk->wanted[i] * INPUT_SCALE[i], COMMAND_MIN[i], COMMAND_MAX[i]);
         if (!isfinite(c)) {
             fmu_log(inst, fmi2Error, "doStep(%g, %g): command %s is not finite", t, h,
                     REAL_VARIABLES[VR_OUTPUT0 + i].name);

@@ -46,7 +46,6 @@ struct ModelWork {
     double *pd_w;
 };
 
-static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
 static void join_path(const Instance *inst, const char *file, char *path, size_t size) {
     const size_t n = strlen(inst->resources);
@@ -429,7 +428,7 @@ static int inverse(ModelWork *w, const ModelState *m, int H, const double *lo, c
         const double s_max = fmax(fabs(lo[i]), fabs(hi[i]));
         w->reg[i] = sqrt(effort_weight) / s_max;
         w->move[i] = sqrt(move_weight) / s_max;
-        w->S[i] = clip(prev[i], lo[i], hi[i]);
+        w->S[i] = fmu_clip(prev[i], lo[i], hi[i]);
     }
     response(w, w->S, H, w->y0, w->G);
     cost = objective(w, w->S, w->y0, rows, prev);
@@ -498,10 +497,8 @@ static int settings_ok(Instance *inst, double *lo, double *hi) {
 
 fmi2Status model_exit_initialization(Instance *inst) {
     double lo[NPZT], hi[NPZT];
-    int k;
     if (!settings_ok(inst, lo, hi)) return fmi2Error;
-    memset(&inst->s.m, 0, sizeof inst->s.m);
-    for (k = 0; k < NPZT + 3; k++) inst->s.r[VR_OUTPUT0 + k] = 0.0;
+    fmu_reset_model(inst, VR_OUTPUT0, NPZT + 3);
     inst->s.r[VR_NND_PROBABILITY] = 0.0;
     return fmi2OK;
 }
@@ -549,11 +546,7 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
     const double *s = &r[VR_INPUT0];
     double lo[NPZT], hi[NPZT], command[NPZT + 3];
     int k;
-    if (fabs(h - NARX_SAMPLE_TIME) > 1e-9 * NARX_SAMPLE_TIME) {
-        fmu_log(inst, fmi2Error, "doStep(%g, %g): the NARX model runs only at its sample time %g s (a fixed-step "
-                "FMU)", t, h, NARX_SAMPLE_TIME);
-        return fmi2Error;
-    }
+    if (!fmu_fixed_step(inst, t, h, NARX_SAMPLE_TIME, "the NARX model")) return fmi2Error;
     if (!settings_ok(inst, lo, hi)) return fmi2Error;
     if (!m->started) {
         for (k = 0; k < w->dy; k++) memcpy(&m->y_lags[k * NPZT], s, sizeof(double) * NPZT);
@@ -569,8 +562,8 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
         return fmi2Error;
     }
     if (!attitude(inst, lo, hi)) return fmi2Error;
-    for (k = 0; k < NPZT; k++) command[k] = clip(w->S[k], lo[k], hi[k]);
-    for (k = NPZT; k < NPZT + 3; k++) command[k] = clip(w->pd_command[k], -r[VR_TORQUE_MAX], r[VR_TORQUE_MAX]);
+    for (k = 0; k < NPZT; k++) command[k] = fmu_clip(w->S[k], lo[k], hi[k]);
+    for (k = NPZT; k < NPZT + 3; k++) command[k] = fmu_clip(w->pd_command[k], -r[VR_TORQUE_MAX], r[VR_TORQUE_MAX]);
     for (k = 0; k < NPZT + 3; k++)
         if (!isfinite(command[k])) {
             fmu_log(inst, fmi2Error, "doStep(%g, %g): command %s is not finite", t, h,

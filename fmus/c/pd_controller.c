@@ -19,18 +19,11 @@ struct ModelWork {
 };
 
 ModelWork *model_alloc_work(Instance *inst) {
-    ModelWork *work = (ModelWork *)inst->cb.allocateMemory(1, sizeof(ModelWork));
-    if (work && pd_workspace_alloc(&inst->cb, &work->law)) {
-        inst->cb.freeMemory(work);
-        return NULL;
-    }
-    return work;
+    return (ModelWork *)pd_model_work_alloc(&inst->cb, sizeof(ModelWork), offsetof(ModelWork, law));
 }
 
 void model_free_work(Instance *inst) {
-    if (!inst->work) return;
-    pd_workspace_free(&inst->cb, &inst->work->law);
-    inst->cb.freeMemory(inst->work);
+    pd_model_work_free(&inst->cb, inst->work, offsetof(ModelWork, law));
     inst->work = NULL;
 }
 
@@ -42,8 +35,7 @@ fmi2Status model_exit_initialization(Instance *inst) {
                     REAL_VARIABLES[VR_VOLTAGE_MAX[k]].name);
             return fmi2Error;
         }
-    memset(&inst->s.m, 0, sizeof inst->s.m);
-    for (k = 0; k < NCMD; k++) inst->s.r[VR_OUTPUT0 + k] = 0.0;
+    fmu_reset_model(inst, VR_OUTPUT0, NCMD);
     return fmi2OK;
 }
 

@@ -41,3 +41,18 @@ void pd_workspace_eval(PdLawWork *work, const double *y, const double *s_prev, c
     work->res[2] = s_rate_next;
     pd_law(work->arg, work->res, work->iw, work->w, 0);
 }
+
+void *pd_model_work_alloc(const fmi2CallbackFunctions *cb, size_t size, size_t law_offset) {
+    char *work = (char *)cb->allocateMemory(1, size);
+    if (work && pd_workspace_alloc(cb, (PdLawWork *)(work + law_offset))) {
+        cb->freeMemory(work);
+        return NULL;
+    }
+    return work;
+}
+
+void pd_model_work_free(const fmi2CallbackFunctions *cb, void *work, size_t law_offset) {
+    if (!work) return;
+    pd_workspace_free(cb, (PdLawWork *)((char *)work + law_offset));
+    cb->freeMemory(work);
+}

@@ -17,29 +17,18 @@ struct ModelWork {
 };
 
 ModelWork *model_alloc_work(Instance *inst) {
-    ModelWork *work = (ModelWork *)inst->cb.allocateMemory(1, sizeof(ModelWork));
-    if (work && pd_workspace_alloc(&inst->cb, &work->law)) {
-        inst->cb.freeMemory(work);
-        return NULL;
-    }
-    return work;
+    return (ModelWork *)pd_model_work_alloc(&inst->cb, sizeof(ModelWork), offsetof(ModelWork, law));
 }
 
 void model_free_work(Instance *inst) {
-    if (!inst->work) return;
-    pd_workspace_free(&inst->cb, &inst->work->law);
-    inst->cb.freeMemory(inst->work);
+    pd_model_work_free(&inst->cb, inst->work, offsetof(ModelWork, law));
     inst->work = NULL;
 }
 
 fmi2Status model_exit_initialization(Instance *inst) {
-    int k;
-    memset(&inst->s.m, 0, sizeof inst->s.m);
-    for (k = 0; k < NCMD; k++) inst->s.r[VR_OUTPUT0 + k] = 0.0;
+    fmu_reset_model(inst, VR_OUTPUT0, NCMD);
     return fmi2OK;
 }
-
-static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
 fmi2Status model_do_step(Instance *inst, double t, double h) {
     ModelWork *wk = inst->work;
@@ -47,11 +36,7 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
     const double *y = &inst->s.r[VR_INPUT0];
     double *command = &inst->s.r[VR_OUTPUT0];
     int i, j;
-    if (fabs(h - SAMPLE_TIME) > 1e-9 * SAMPLE_TIME) {
-        fmu_log(inst, fmi2Error, "doStep(%g, %g): the PPF filters are discretised at the sample time %g s (a "
-                "fixed-step FMU)", t, h, SAMPLE_TIME);
-        return fmi2Error;
-    }
+    if (!fmu_fixed_step(inst, t, h, SAMPLE_TIME, "the PPF (its filters are discretised at it)")) return fmi2Error;
     for (j = 0; j < NPZT; j++) {
         double v = 0.0;
         for (i = 0; i < NTARGET; i++) {
@@ -61,7 +46,7 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
             m->w2[k] = PPF_B[3 * i + 2] * y[j] - PPF_A[2 * i + 1] * xi;
             v += PPF_GAIN[k] * xi;
         }
-        command[j] = clip(v, COMMAND_MIN[j], COMMAND_MAX[j]);
+        command[j] = fmu_clip(v, COMMAND_MIN[j], COMMAND_MAX[j]);
     }
     pd_workspace_eval(&wk->law, y, m->s_prev, m->s_rate, m->has_prev, ATTITUDE_GAINS, COMMAND_MIN, COMMAND_MAX, h,
                 wk->pd_command, wk->s_prev_next, wk->s_rate_next);
