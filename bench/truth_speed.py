@@ -93,7 +93,7 @@ def main(argv=None) -> int:
             worst = max(worst, plant / raw)
             print(f"{configuration:>13} {n:>8} {coords:>6} {raw:>10.4f} {plant:>11.4f} {plant / raw:>9.3f} "
                   f"{plant / rom:>7.1f}")
-    print(f"worst plant / raw: {worst:.3f} (target <= 1.2).)
+    print(f"worst plant / raw: {worst:.3f} (target <= 1.2)")
     return 0
 
 

@@ -128,7 +128,7 @@ class TruthPlant(Block):
         inputs, outputs = ports.plant_input_ports(params), ports.plant_output_ports(params)
         self.input_names, self.input_units = ports.names(inputs), [p.unit for p in inputs]
         self.output_names, self.output_units = ports.names(outputs), [p.unit for p in outputs]
-        self._index_inputs()
+        self._map_inputs()
         self._sensor_gains = [np.array([truth_pzt.sensor_gain(b.params, p) for p in b.params.patches])
                               for b in self.model.beams]
         self._patch_nodes = [(np.searchsorted(b.stations, [p.start - 1e-9 for p in b.params.patches]),
@@ -140,18 +140,30 @@ class TruthPlant(Block):
             self.model.mbs.systemData.SetODE2Coordinates_t(self.model.initial_velocities(initial_rate),
                                                           configuration=exu.ConfigurationType.Initial)
         self.solver.InitializeSolver(self.model.mbs, self.settings)
-        self._last_loads: dict[int, tuple] = {}
+        self._last_loads: np.ndarray | None = None   # the load vectors last written (rows of self._loads)
         self._initial = self._solver_state()
         self.reset(seed)
 
     # --- inputs ----------------------------------------------------------------------------------------------
-    def _index_inputs(self) -> None:
+    def _map_inputs(self) -> None:
         idx = {n: k for k, n in enumerate(self.input_names)}
-        self._voltage_index, self._force_index, self._load_index = [], [], []
-        for i, b in enumerate(self.params.beams):
-            self._voltage_index.append([idx[ports.voltage(i + 1, j + 1)] for j in range(len(b.patches))])
-            self._force_index.append([idx[f"beam{i + 1}.force{k + 1}"] for k in range(len(b.force_stations))])
-            self._load_index.append(idx[f"beam{i + 1}.distributed_load"])
+        m, n_u = self.model, len(self.input_names)
+        # Nodal moments T = torque_matrix u [N m] and transverse forces F = force_matrix u [N] of all beams (the
+        # beams' torque_map and force_map on their inputs), for the loads torque loads + force loads + hub torque
+        torque_rows, force_rows, self._force_beam = [], [], []
+        for i, (b, beam) in enumerate(zip(self.params.beams, m.beams)):
+            load = idx[f"beam{i + 1}.distributed_load"]
+            for rows, columns, local in (
+                    (torque_rows, [idx[ports.voltage(i + 1, j + 1)] for j in range(len(b.patches))], beam.torque_map),
+                    (force_rows, [idx[f"beam{i + 1}.force{k + 1}"] for k in range(len(b.force_stations))],
+                     beam.force_map)):
+                block = np.zeros((local.shape[0], n_u))
+                block[:, columns + [load]] = local
+                rows.append(block)
+            self._force_beam += [i] * beam.force_map.shape[0]
+        self._torque_matrix, self._force_matrix = np.vstack(torque_rows), np.vstack(force_rows)
+        self._loads = ([k for beam in m.beams for k in beam.torque_loads]
+                       + [k for beam in m.beams for k in beam.force_loads] + [m.hub_torque_load])
         self._wheel_index = [idx[f"hub.wheel_torque_{a}"] for a in ports.AXES]
         self._disturbance_torque_index = [idx[f"hub.disturbance_torque_{a}"] for a in ports.AXES]
 
@@ -163,20 +175,20 @@ class TruthPlant(Block):
     def _set_loads(self, u: np.ndarray, R: np.ndarray, v: np.ndarray) -> None:
         """Nodal loads for inputs u, force directions from the hub rotation R, gyroscopic wheel term from v."""
         m = self.model
-        for beam, vi, fi, li in zip(m.beams, self._voltage_index, self._force_index, self._load_index):
-            torques = beam.torque_map @ np.append(u[vi], u[li])
-            forces = beam.force_map @ np.append(u[fi], u[li])
-            for load, T in zip(beam.torque_loads, torques):
-                self._write_load(load, m.beam_torque(beam, float(T)))
-            for load, F in zip(beam.force_loads, forces):
-                self._write_load(load, tuple(float(c) for c in m.beam_force(beam, float(F), R)))
+        directions = np.array([m.force_direction(beam, R) for beam in m.beams])[self._force_beam]
         tau = u[self._wheel_index] + u[self._disturbance_torque_index]
-        self._write_load(m.hub_torque_load, m.hub_torque(tau, v, self.wheel_momentum))
+        self._write_loads(np.vstack(((self._torque_matrix @ u)[:, None] * m.torque_axis,
+                                     (self._force_matrix @ u)[:, None] * directions,
+                                     m.hub_torque(tau, v, self.wheel_momentum))))
 
-    def _write_load(self, load: int, vector: tuple) -> None:
-        if self._last_loads.get(load) != vector:
-            self.model.mbs.SetLoadParameter(load, "loadVector", list(vector))
-            self._last_loads[load] = vector
+    def _write_loads(self, vectors: np.ndarray) -> None:
+        """Set the vectors (rows, [N] or [N m]) of Exudyn's loads self._loads, only those that changed since the
+        last call."""
+        last = self._last_loads
+        changed = range(len(self._loads)) if last is None else np.flatnonzero(np.any(vectors != last, axis=1))
+        for k in changed:
+            self.model.mbs.SetLoadParameter(self._loads[k], "loadVector", vectors[k].tolist())
+        self._last_loads = vectors
 
     # --- Block -----------------------------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
@@ -225,12 +237,13 @@ class TruthPlant(Block):
         m = self.model
         q = m.mbs.systemData.GetODE2Coordinates()
         v = m.mbs.systemData.GetODE2Coordinates_t()
+        pose = m.hub_pose(q)
         sensors, tips, modal = [], [], []
         for beam, gains, (k1, k2) in zip(m.beams, self._sensor_gains, self._patch_nodes):
-            phi = m.slope_angles(beam, q)
+            phi, tip, W = m.beam_signals(beam, q, pose)
             sensors.append(gains * (phi[k2] - phi[k1]))
-            tips.append(m.tip_deflection(beam, q))
-            modal.append(m.modal_coordinates(beam, q))
+            tips.append(tip)
+            modal.append(W)
         quaternion, rate = m.attitude(q, v)
         return {"sensor": np.concatenate(sensors), "quaternion": quaternion, "rate": rate,
                 "tip": np.array(tips), "modal": np.concatenate(modal)}

@@ -93,7 +93,7 @@ class PlanarModel(HubFrameReadout):
     """The Exudyn multibody system of the planar configuration, plus the readout of its coordinates.
 
     Shares with plant.truth_build3d.SpatialModel the interface plant/truth.py drives: rigid_modes, hub_pose,
-    attitude, initial_velocities, beam_torque, beam_force, hub_torque, total_angular_momentum.
+    attitude, initial_velocities, torque_axis, force_direction, hub_torque, total_angular_momentum.
 
     Args:
         params: the satellite; elements_per_beam: target element count (truth_mesh.node_stations);
@@ -158,15 +158,13 @@ class PlanarModel(HubFrameReadout):
         return beam
 
     # --- loads (plane components) -----------------------------------------------------------------------------
-    @staticmethod
-    def beam_torque(beam: TruthBeam, T: float) -> tuple:
-        """Torque about the plane normal; T already carries the sign s (load_maps)."""
-        return (0.0, 0.0, T)
+    torque_axis = np.array((0.0, 0.0, 1.0))   # nodal PZT moments act about the plane normal (sign s in load_maps)
 
     @staticmethod
-    def beam_force(beam: TruthBeam, F: float, R: np.ndarray) -> tuple:
+    def force_direction(beam: TruthBeam, R: np.ndarray) -> np.ndarray:
+        """Inertial direction (3,) of the beam's transverse nodal forces: its deflection axis turned by R."""
         d = R @ beam.normal
-        return (F * d[0], F * d[1], 0.0)
+        return np.array((d[0], d[1], 0.0))
 
     def hub_torque(self, tau_body: np.ndarray, v: np.ndarray, wheel_momentum: np.ndarray) -> tuple:
         """(tau_w + tau_d).a; components off a act on nothing (the hub is held in the plane)."""

@@ -186,15 +186,12 @@ class SpatialModel(HubFrameReadout):
         return beam
 
     # --- loads (body-fixed PZT torques, hub-frame forces, body hub torque) ------------------------------------
-    @staticmethod
-    def beam_torque(beam: TruthBeam, T: float) -> tuple:
-        """Section components of the moment T about e x n (= -y of the section frame)."""
-        return (0.0, -T, 0.0)
+    torque_axis = np.array((0.0, -1.0, 0.0))   # nodal PZT moments about e x n (= -y of the section frame)
 
     @staticmethod
-    def beam_force(beam: TruthBeam, F: float, R: np.ndarray) -> tuple:
-        d = R @ beam.normal
-        return (F * d[0], F * d[1], F * d[2])
+    def force_direction(beam: TruthBeam, R: np.ndarray) -> np.ndarray:
+        """Inertial direction (3,) of the beam's transverse nodal forces: its deflection axis turned by R."""
+        return R @ beam.normal
 
     def hub_torque(self, tau_body: np.ndarray, v: np.ndarray, wheel_momentum: np.ndarray) -> tuple:
         omega = self.body_rate(self.mbs.systemData.GetODE2Coordinates(), v)

@@ -98,6 +98,13 @@ class TruthBeam:
         """(n_modes, n_points): W_s = sum_g rhoA(y_g) w_g psi_s(y_g) w(y_g) [kg^0.5 m per m]."""
         return (self.point_masses[:, None] * self.modes.psi(self.interpolation.y)).T
 
+    @cached_property
+    def modal_readout(self) -> tuple[np.ndarray, np.ndarray]:
+        """(G_w, G_s), each (n_modes, n_nodes): W = G_w w + G_s w' from the nodal deflections w and slopes w'
+        (modal_projection @ interpolation.matrix, whose columns alternate w_0, w'_0, w_1, ...)."""
+        G = self.modal_projection @ self.interpolation.matrix
+        return G[:, 0::2], G[:, 1::2]
+
 
 def make_beam(b: BeamParams, stations: np.ndarray, root, axis, normal, sign: float, nodes: list[int]) -> TruthBeam:
     """A TruthBeam with the ROM's modes (for the modal projection), the Hermite interpolation and the load maps."""
@@ -119,26 +126,21 @@ class HubFrameReadout:
     def node_tangents(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
-    @staticmethod
-    def hermite_rows(positions: np.ndarray, tangents: np.ndarray) -> np.ndarray:
-        """Nodal data as rows r_0, t_0, r_1, t_1, ... for BeamInterpolation.matrix."""
-        return np.stack([positions, tangents], axis=1).reshape(-1, positions.shape[1])
+    def beam_signals(self, beam: TruthBeam, q: np.ndarray, pose: tuple[np.ndarray, np.ndarray]):
+        """(phi, w_tip, W) of a beam at coordinates q, in the hub frame of pose = hub_pose(q) = (c, R), from the
+        nodal positions r and tangents t (inertial):
 
-    def hub_frame_deflection(self, beam: TruthBeam, points: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """w = (R^T (r - c) - root).n [m] of inertial points r (N, dim): deflection in the hub frame."""
-        centre, R = self.hub_pose(q)
-        return ((points - centre) @ R - beam.root) @ beam.normal
-
-    def slope_angles(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
-        """phi_k = atan2(t_h.n, t_h.e) [rad] of the node tangents in the hub frame."""
-        _, R = self.hub_pose(q)
-        tangent = self.node_tangents(beam, q) @ R
-        return np.arctan2(tangent @ beam.normal, tangent @ beam.axis)
-
-    def tip_deflection(self, beam: TruthBeam, q: np.ndarray) -> float:
-        return float(self.hub_frame_deflection(beam, self.node_positions(beam, q)[-1:], q)[0])
-
-    def modal_coordinates(self, beam: TruthBeam, q: np.ndarray) -> np.ndarray:
-        """W_s = int rhoA psi_s(y) w(y) dy [kg^0.5 m]: projection of the hub-frame deflection on the ROM's modes."""
-        rows = self.hermite_rows(self.node_positions(beam, q), self.node_tangents(beam, q))
-        return beam.modal_projection @ self.hub_frame_deflection(beam, beam.interpolation.matrix @ rows, q)
+            w_k = (R^T (r_k - c) - root).n = (r_k - c).(R n) - root.n    nodal deflections [m]
+            w'_k = (R^T t_k).n = t_k.(R n)                               nodal slopes (tangent components)
+            phi_k = atan2(t_k.(R n), t_k.(R e)) [rad]                    slope angles
+            w_tip = w at the last node [m]
+            W_s = int rhoA psi_s(y) w(y) dy [kg^0.5 m]                   projection on the ROM's modes of the
+                                                                         Hermite interpolation w(y) of (w_k, w'_k)
+        """
+        centre, R = pose
+        normal, axis = R @ beam.normal, R @ beam.axis
+        tangents = self.node_tangents(beam, q)
+        w = (self.node_positions(beam, q) - centre) @ normal - beam.root @ beam.normal
+        slope = tangents @ normal
+        G_w, G_s = beam.modal_readout
+        return np.arctan2(slope, tangents @ axis), float(w[-1]), G_w @ w + G_s @ slope
