@@ -242,6 +242,13 @@ class TruthPlant(Block):
             v, q, w = self._noise.measure(v, q, w)
         return np.concatenate([v, q, w, s["tip"], s["modal"]])
 
+    def energy(self) -> float:
+        """Kinetic + strain energy [J] of the planar model at the current state (PlanarModel.energy)."""
+        if self.configuration != "planar":
+            raise NotImplementedError("TruthPlant.energy: the planar configuration only")
+        sd = self.model.mbs.systemData
+        return self.model.energy(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t())
+
     def angular_momentum(self):
         """Total angular momentum about the inertial origin, wheels included [N m s]: planar, the component
         along the plane normal (float); 3D, inertial components (3,)."""

@@ -216,6 +216,26 @@ class PlanarModel(HubFrameReadout):
         """ANCF slope vectors r' (the cable's own Hermite data, stretch included)."""
         return self.nodal(beam, q)[:, 2:]
 
+    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Kinetic + strain energy of hub and beams [J] (wheel spin energy not modelled), from the nodal data:
+
+            T = m_h |dc/dt|^2 / 2 + J_a (dtheta/dt)^2 / 2 + int rhoA |dr/dt|^2 / 2 dy,
+            U = int (EA eps^2 + EI kappa^2) / 2 dy,  eps = |r'| - 1,  kappa = (r' x r'') / |r'|^3,
+
+        each beam integral a Gauss sum over the cubic Hermite interpolation with each element's section
+        (exact for T; U to the element's order, kappa being the curvature of the interpolated centre line)."""
+        vh = v[self.hub_ode2]
+        E = 0.5 * (self.hub_mass * vh[:2] @ vh[:2] + self.hub_inertia * vh[2] ** 2)
+        for beam in self.beams:
+            it, rows = beam.interpolation, self.nodal(beam, q).reshape(-1, 2)
+            rdot = it.matrix @ v[beam.ode2].reshape(-1, 2)
+            r1, r2 = it.slope_matrix @ rows, it.curvature_matrix @ rows
+            stretch = np.linalg.norm(r1, axis=1)
+            EA, EI = beam.stiffness_weights
+            E += 0.5 * float(beam.point_masses @ np.sum(rdot**2, axis=1))
+            E += 0.5 * float(EA @ (stretch - 1.0) ** 2 + EI @ (cross_2d(r1, r2) / stretch**3) ** 2)
+        return E
+
     def angular_momentum(self, q: np.ndarray, v: np.ndarray) -> float:
         """Angular momentum of hub and beams about the inertial origin, along a [N m s] (wheels excluded)."""
         centre, _ = self.hub(q)

@@ -9,17 +9,26 @@ node; inside the element (xi = x / h in [0, 1]) the centre line is the cubic Her
 the same interpolation Exudyn's ObjectANCFCable2D uses, so positions and velocities at Gauss points follow
 exactly from the nodal coordinates (no Python call per point). Gauss-Legendre points, `points_per_element`
 per element, integrate the mass-weighted products of these cubics exactly (degree 6 needs 4 points).
+The derivatives r' = dr/dy and r'' (for the strain energy) use dS/dy = (dS/dxi) / h, d2S/dy2 = (d2S/dxi2) / h^2.
 """
 from __future__ import annotations
 
 import numpy as np
 
 
-def hermite_shapes(xi: np.ndarray, h: float) -> np.ndarray:
-    """(len(xi), 4) values of S1..S4 at xi for an element of length h [m]."""
+def hermite_shapes(xi: np.ndarray, h: float, derivative: int = 0) -> np.ndarray:
+    """(len(xi), 4) values of S1..S4 at xi for an element of length h [m], or of their first or second
+    derivative with respect to y = h xi (`derivative` 1: [1/m] on S1, S3, [-] on S2, S4; 2: one more 1/m)."""
     xi = np.asarray(xi, dtype=float)
-    return np.stack([1 - 3 * xi**2 + 2 * xi**3, h * (xi - 2 * xi**2 + xi**3),
-                     3 * xi**2 - 2 * xi**3, h * (xi**3 - xi**2)], axis=1)
+    if derivative == 0:
+        return np.stack([1 - 3 * xi**2 + 2 * xi**3, h * (xi - 2 * xi**2 + xi**3),
+                         3 * xi**2 - 2 * xi**3, h * (xi**3 - xi**2)], axis=1)
+    if derivative == 1:
+        return np.stack([(6 * xi**2 - 6 * xi) / h, 1 - 4 * xi + 3 * xi**2,
+                         (6 * xi - 6 * xi**2) / h, 3 * xi**2 - 2 * xi], axis=1)
+    if derivative == 2:
+        return np.stack([(12 * xi - 6) / h**2, (6 * xi - 4) / h, (6 - 12 * xi) / h**2, (6 * xi - 2) / h], axis=1)
+    raise ValueError(f"hermite_shapes: derivative {derivative!r} not available (0, 1 or 2)")
 
 
 class BeamInterpolation:
@@ -27,7 +36,8 @@ class BeamInterpolation:
 
     Attributes:
         stations: node stations y_k [m]; y: quadrature stations [m]; weights: quadrature weights [m];
-        matrix: (n_points, 2 n_nodes) with rows such that r(y_g) = matrix[g] @ nodal (nodal stacked by rows).
+        matrix: (n_points, 2 n_nodes) with rows such that r(y_g) = matrix[g] @ nodal (nodal stacked by rows);
+        slope_matrix, curvature_matrix: the same for r'(y_g) [-] and r''(y_g) [1/m].
     """
 
     def __init__(self, stations: np.ndarray, points_per_element: int = 4):
@@ -35,15 +45,16 @@ class BeamInterpolation:
         xi, wi = np.polynomial.legendre.leggauss(points_per_element)
         xi, wi = 0.5 * (xi + 1.0), 0.5 * wi
         n_nodes = len(self.stations)
-        rows, ys, ws = [], [], []
+        rows, ys, ws = ([], [], []), [], []
         for k, (a, b) in enumerate(zip(self.stations[:-1], self.stations[1:])):
             h = b - a
-            block = np.zeros((len(xi), 2 * n_nodes))
-            block[:, 2 * k: 2 * k + 4] = hermite_shapes(xi, h)
-            rows.append(block)
+            for derivative, out in enumerate(rows):
+                block = np.zeros((len(xi), 2 * n_nodes))
+                block[:, 2 * k: 2 * k + 4] = hermite_shapes(xi, h, derivative)
+                out.append(block)
             ys.append(a + h * xi)
             ws.append(h * wi)
-        self.matrix = np.vstack(rows)
+        self.matrix, self.slope_matrix, self.curvature_matrix = (np.vstack(r) for r in rows)
         self.y = np.concatenate(ys)
         self.weights = np.concatenate(ws)
 

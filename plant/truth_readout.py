@@ -94,6 +94,15 @@ class TruthBeam:
         return np.array([s.mass_per_length for s in section_at(self.params, it.y)]) * it.weights
 
     @cached_property
+    def stiffness_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """(EA(y_g) w_g [N m], EI(y_g) w_g [N m^3]) at the interpolation's Gauss points (the section of each
+        element): the quadrature of the strain energy int (EA eps^2 + EI kappa^2) / 2 dy."""
+        it = self.interpolation
+        sections = section_at(self.params, it.y)
+        return (np.array([s.axial_stiffness for s in sections]) * it.weights,
+                np.array([s.bending_stiffness for s in sections]) * it.weights)
+
+    @cached_property
     def modal_projection(self) -> np.ndarray:
         """(n_modes, n_points): W_s = sum_g rhoA(y_g) w_g psi_s(y_g) w(y_g) [kg^0.5 m per m]."""
         return (self.point_masses[:, None] * self.modes.psi(self.interpolation.y)).T

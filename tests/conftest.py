@@ -9,13 +9,14 @@ REDUCED = os.environ.get("FLEXSAT_REDUCED") == "1"
 
 
 def beam_rotary_inertia(beam) -> float:
-    """int rhoA(y) (r + y)^2 dy [kg m^2] of a radial beam whose root sits at r = |root| from the hub centre, over
-    its spans of constant section (plant/section.py): sum rhoA_s ((r + b)^3 - (r + a)^3) / 3."""
+    """int rhoA(y) (r + y)^2 dy [kg m^2] of a radial beam whose root sits at r = |root| from the hub centre, from
+    the raw parameters and independent of plant/section.py: the strip rho b t over the whole beam plus
+    rho_p b_p t_p over each structural patch, sum rhoA ((r + b)^3 - (r + a)^3) / 3."""
     import numpy as np
-    from flexsat.plant.section import segments
-    radius = float(np.linalg.norm(beam.root))
-    return sum(s.section.mass_per_length * ((radius + s.end) ** 3 - (radius + s.start) ** 3) / 3
-               for s in segments(beam))
+    r = float(np.linalg.norm(beam.root))
+    J = beam.density * beam.width * beam.thickness * ((r + beam.length) ** 3 - r**3) / 3
+    return J + sum(p.density * p.width * p.thickness * ((r + p.end) ** 3 - (r + p.start) ** 3) / 3
+                   for p in beam.patches if p.structural)
 
 
 @pytest.fixture

@@ -77,6 +77,9 @@ def test_frequencies_converge_from_above_with_mode_count():
 
 
 def test_energy_and_angular_momentum_conserved_without_damping_or_inputs():
+    """The default set has the patches in the structure (stepped-beam modes, plant/modes.py): E, H and P of a
+    general state held to 1e-6 over 10 s. The patched ROM against the truth, with closed forms and what breaks
+    them: tests/test_truth.py::test_energy_and_angular_momentum_held_with_the_patches_in_truth_and_rom."""
     p = undamped(default_params())
     rom = CoupledROM(p)
     x = rom.initial_state(modal=[0.01, 0.002, 0.0005, -0.008, 0.001, 0.0], rate=[0.05, -0.02, 0.03])

@@ -127,6 +127,18 @@ def test_out_of_plane_beam_is_rejected(params):
         TruthPlant(params)
 
 
+def test_hermite_interpolation_reproduces_a_cubic_and_its_derivatives():
+    """The cubic Hermite interpolation of nodal (r, r') (plant/truth_kinematics.py, the ANCF cable's) is exact for
+    a cubic centre line, with its slope and curvature matrices (the strain energy's r', r'')."""
+    from flexsat.plant.truth_kinematics import BeamInterpolation
+    it = BeamInterpolation(np.array([0.0, 0.1, 0.35, 0.6, 1.0]))
+    f = [lambda y: 0.3 * y**3 - 0.2 * y**2 + y, lambda y: 0.9 * y**2 - 0.4 * y + 1.0, lambda y: 1.8 * y - 0.4]
+    w = [lambda y: 2 * y - y**3, lambda y: 2 - 3 * y**2, lambda y: -6 * y]
+    nodal = np.column_stack([np.ravel(np.column_stack([g[0](it.stations), g[1](it.stations)])) for g in (f, w)])
+    for M, k in ((it.matrix, 0), (it.slope_matrix, 1), (it.curvature_matrix, 2)):
+        np.testing.assert_allclose(M @ nodal, np.column_stack([f[k](it.y), w[k](it.y)]), atol=1e-12)
+
+
 # --- conservation --------------------------------------------------------------------------------------------
 def test_angular_momentum_held_without_external_torque(params):
     """Spinning hub, PZT voltages and wheel torque (internal exchanges): H incl. wheels held.
@@ -145,6 +157,84 @@ def test_angular_momentum_held_without_external_torque(params):
     assert H0 == pytest.approx(0.05 * (plant.model.hub_inertia + J_beams), rel=1e-9)
     band = 2e-5 * abs(H0) + 0.5 * 0.05 * plant.time_step
     assert np.max(np.abs(np.array(H) - H0)) < band, np.max(np.abs(np.array(H) - H0))
+
+
+def free_spin_and_pulse(energy, momentum, advance, force=2.0, spin=0.05):
+    """E [J] and H [N m s] of a satellite spinning at `spin` [rad/s] about the plane normal, at t = 0 and every
+    0.1 s after a `force` [N] x 10 ms pulse at beam 1's tip at t = 0.1 s, up to 1 s; advance(duration, force)."""
+    E, H = [energy()], [momentum()]
+    advance(0.1, 0.0)
+    advance(0.01, force)
+    advance(0.09, 0.0)
+    for _ in range(8):
+        E.append(energy())
+        H.append(momentum())
+        advance(0.1, 0.0)
+    E.append(energy())
+    H.append(momentum())
+    return np.array(E), np.array(H)
+
+
+def test_energy_and_angular_momentum_held_with_the_patches_in_truth_and_rom():
+    """Patches in the structure, damping off, no input: the satellite spins at 0.05 rad/s about the plane normal,
+    a 2 N x 10 ms pulse hits beam 1's tip at t = 0.1 s, then it is free to 1 s. Truth (planar, 10 elements) and
+    ROM (12 modes per beam, so that the pulse's energy is carried: 3 modes hold 5 % less):
+    - at t = 0 E = J w^2 / 2 and H = J w with J from the raw parameters, patches' mass in (to 1e-12; without it J
+      is 5.0 % smaller);
+    - after the pulse E and H are held (max - min over 0.2..1 s, every 0.1 s, over the mean): measured truth
+      8.6e-7 / 8.8e-8 (generalized-alpha at spectral radius 1; at the default 0.9 the upper modes lose 0.2 % of E
+      in 0.9 s), ROM 1.2e-7 / 7.8e-8 (ETDRK4): bounds 1e-5 / 1e-6 (truth), 2e-6 / 2e-6 (ROM);
+    - the pulse's angular impulse F tau (r + L) = 0.025 N m s reaches both (measured 1.2e-7, bound 1e-5);
+    - what would break it: the truth's energy read with the bare sections on the same states (the patches' mass
+      and stiffness dropped from the elements and not from the readout, or the reverse) spreads by 4.2 %
+      (measured; must exceed 1e-3); the energy the pulse brings in agrees between ROM and truth to 0.54 % (bound
+      1.5 %), while a ROM without the patches' mass and stiffness is 9.3 % off (must exceed 5 %)."""
+    params = diagonal_inertia(undamped(default_params(n_modes=12)))
+    spin, force, tau = 0.05, 2.0, 0.01
+    J = params.hub.inertia[0][0] + sum(beam_rotary_inertia(b) for b in params.beams)   # raw parameters
+    truth = TruthPlant(params, noise=False, spectral_radius=1.0, initial_rate=spin)
+    sd, k_force = truth.model.mbs.systemData, truth.input_names.index("beam1.force1")
+    bare_model = TruthPlant(params.bare(), noise=False).model          # same mesh, bare sections
+    bare_energy = []
+
+    def truth_energy():
+        bare_energy.append(bare_model.energy(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()))
+        return truth.energy()
+
+    def truth_advance(duration, f):
+        u = np.zeros(len(truth.input_names))
+        u[k_force] = f
+        truth.step(truth.t, duration, u)
+
+    Et, Ht = free_spin_and_pulse(truth_energy, truth.angular_momentum, truth_advance, force, spin)
+
+    def rom_run(p):
+        rom = CoupledROM(p)
+        state = {"x": rom.initial_state(rate=[spin, 0.0, 0.0])}
+        d = np.zeros(rom.n_d)
+
+        def advance(duration, f):
+            d[0] = f                                          # beam1.force1 (core/ports.py order)
+            state["x"] = rom.integrate(state["x"], np.zeros(rom.n_u), d, duration)
+        return free_spin_and_pulse(lambda: rom.energy(state["x"]), lambda: rom.angular_momentum(state["x"])[0],
+                                   advance, force, spin)
+
+    Er, Hr = rom_run(params)
+    Eb, _ = rom_run(params.bare())
+    for E, H in ((Et, Ht), (Er, Hr)):
+        assert E[0] == pytest.approx(0.5 * J * spin**2, rel=1e-12) and H[0] == pytest.approx(J * spin, rel=1e-12)
+        assert H[1:].mean() - H[0] == pytest.approx(force * tau * (0.25 + 1.0), rel=1e-5)
+    spread = lambda x: np.ptp(x[1:]) / np.mean(x[1:])  # noqa: E731
+    print("spreads E, H: truth", spread(Et), spread(Ht), "ROM", spread(Er), spread(Hr),
+          "bare sections", spread(np.array(bare_energy)))
+    assert spread(Et) < 1e-5 and spread(Ht) < 1e-6
+    assert spread(Er) < 2e-6 and spread(Hr) < 2e-6
+    assert spread(np.array(bare_energy)) > 1e-3                        # a dropped patch mass would be seen
+    delivered = lambda E: E[1:].mean() - E[0]                          # noqa: E731
+    print("energy delivered, ROM / truth - 1:", delivered(Er) / delivered(Et) - 1,
+          "bare ROM:", delivered(Eb) / delivered(Et) - 1)
+    assert abs(delivered(Er) / delivered(Et) - 1) < 0.015
+    assert abs(delivered(Eb) / delivered(Et) - 1) > 0.05
 
 
 def test_pzt_pairs_exert_no_net_torque(params):
