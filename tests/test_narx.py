@@ -177,17 +177,21 @@ def trained_long():
 
 @pytest.mark.validation
 def test_training_on_long_record_free_runs(trained_long):
-    """200 s disturbance-free record (default configuration: lags 2/3, 10 ReLU): free-run NRMSE < 0.45 on root
-    and mid sensors (measured 0.29 / 0.28 root, 0.17 / 0.18 mid, 0.005 tip on the bare-beam ROM). Reduced (100 s
-    record): root < 0.9, mid < 0.45 (measured on the stepped-beam ROM, patches in the structure: 0.75 / 0.80 root,
-    0.37 / 0.39 mid, 0.012 / 0.014 tip; 0.46 / 0.53 root and 0.22 / 0.23 mid on the bare-beam ROM)."""
+    """200 s disturbance-free record (default configuration: lags 2/3, 10 ReLU): free-run NRMSE root < 0.55,
+    mid < 0.35 (measured once on the stepped-beam ROM, patches in the structure, 8.5 min wall on the shared
+    machine: 0.462 / 0.445 root, 0.269 / 0.280 mid, 0.010 / 0.008 tip, beams 1 / 2; the bound 0.45 of the
+    bare-beam ROM, 0.29 / 0.28 root, 0.17 / 0.18 mid, 0.005 tip, failed on root 1). Reduced (100 s record):
+    root < 0.9, mid < 0.45 (measured on the stepped-beam ROM: 0.75 / 0.80 root, 0.37 / 0.39 mid, 0.012 / 0.014
+    tip; 0.46 / 0.53 root and 0.22 / 0.23 mid on the bare-beam ROM). The training is seeded (deterministic); the
+    margins (~20 %) are the reduced form's. The paper's lags 1-2 on the shorter record free-run near 1
+    (test_training_reaches_stated_accuracy_and_free_runs)."""
     model, (_, _, te) = trained_long
     free = np.array(model.evaluate(te)["free_run_nrmse"])
     print("free-run NRMSE", free.round(3))
     if REDUCED:
         assert np.all(free[[1, 4]] < 0.45) and np.all(free[[0, 3]] < 0.9), free
     else:
-        assert np.all(free[[0, 1, 3, 4]] < 0.45), free
+        assert np.all(free[[1, 4]] < 0.35) and np.all(free[[0, 3]] < 0.55), free
 
 
 def test_model_file_round_trip(trained, tmp_path):

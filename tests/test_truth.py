@@ -100,6 +100,23 @@ def test_free_and_clamped_frequencies_with_patches_agree_with_rom_and_drop_as_me
     np.testing.assert_allclose(shift, [-0.0074, -0.0142, -0.0210], atol=1e-4)
 
 
+
+def test_stepped_beam_frequencies_converge_with_the_element_count():
+    """Clamped, patches in: the truth's first five modes of beam 1 converge as O(h^4) (cubic Hermite) to the
+    stepped beam's frequencies of an independent discretisation (the ROM's finite elements at 400 elements,
+    plant/modes.py): measured errors at 10 / 20 / 40 elements 2.4e-4 / 1.5e-5 / 9.6e-7 on f3, 2.4e-3 / 1.6e-4 /
+    1.0e-5 on f5, from above, ratio 15-16 per halving (bound 12-20); the default mesh within 0.03 % on f1..f3."""
+    from flexsat.plant.modes import SteppedBeamModes, beam_modes
+    params = default_params()
+    b = params.beams[0]
+    reference = SteppedBeamModes(5, beam_modes(b, 1).spans, 400).omega / (2 * np.pi)
+    errors = np.array([truth_frequencies(params, clamped=True, elements_per_beam=n, count=10)[::2] / reference - 1
+                       for n in (10, 20, 40)])
+    assert np.all(errors[:, 1:] > 0), errors
+    ratios = errors[:-1, 1:] / errors[1:, 1:]
+    assert np.all((12 < ratios) & (ratios < 20)), ratios
+    assert np.max(errors[0, :3]) < 3e-4, errors[0]
+
 # --- ports and state -----------------------------------------------------------------------------------------
 def test_ports_match_rom_plant(params):
     truth, rom = TruthPlant(params), ROMPlant(params)
@@ -284,6 +301,22 @@ def test_static_pzt_deflection_matches_closed_form_and_rom(params, j, bare):
     x = rom.initial_state(modal=W)
     assert rom.tip_deflections(x, V)[0] * law_ratio == pytest.approx(y["beam1.tip_deflection"], rel=1e-4)
 
+
+
+@pytest.mark.parametrize("bare", [False, True])
+def test_static_tip_under_external_loads_matches_the_stepped_cantilever(params, bare):
+    """Clamped, 0.1 N at the tip and 0.1 N/m along beam 1: the truth's static tip against the unit-load closed form
+    of the stepped cantilever, int M(y) m(y) / EI(y) dy with the composite EI over each patch
+    (tests/test_rom.py's stepped_tip_force and stepped_uniform_load; the bare strip's P L^3 / 3 EI, q L^4 / 8 EI
+    with `bare`). Measured 4.4e-6 / 5.7e-7 (the geometric nonlinearity of a 2 mm tip); bound 3e-5. The patches'
+    stiffness lowers these tips by 7.5 % and 7.6 %."""
+    from tests.test_rom import stepped_tip_force, stepped_uniform_load
+    params = params.bare() if bare else params
+    plant = TruthPlant(params, noise=False, clamped=True)
+    for port, closed_form in (("beam1.force1", stepped_tip_force), ("beam1.distributed_load", stepped_uniform_load)):
+        y = plant.output_dict(plant.static_outputs(plant.input_vector({port: 0.1})))
+        assert y["beam1.tip_deflection"] == pytest.approx(0.1 * closed_form(params.beams[0]), rel=3e-5), port
+        assert abs(y["beam2.tip_deflection"]) < 1e-12
 
 # --- dynamics against the ROM --------------------------------------------------------------------------------
 IMPULSE_OUTPUTS = ["beam1.tip_deflection", "beam2.tip_deflection", "beam1.mode1", "beam2.mode1", "hub.rate_x"]
