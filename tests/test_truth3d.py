@@ -152,7 +152,9 @@ def test_rom_validity_limit_sweep_3d():
     mesh, undamped, diagonal hub), tip NRMSE of the ROM against it over 1 s (reduced) or 2 s. Up to 50 N it stays
     at the floor of the 3D element's own error on modes 4+ (measured 2.9 / 2.4 % at 1 / 50 N, 1 s); from there it
     grows with the amplitude, past 10 % at 150 N (14.3 %, tip 0.32 m), where the geometric nonlinearity (large
-    rotations of the sections, axial shortening) shows (docs/truth.md).
+    rotations of the sections, axial shortening) shows (docs/truth.md). Full form (2 s, six amplitudes), measured
+    once: 2.8 / 2.6 / 2.1 / 7.0 / 15.1 / 21.4 % at 1 / 20 / 50 / 100 / 150 / 200 N, 11.5 min wall on the shared
+    machine.
     Time step 0.5 ms: at the default 1 ms the 3D truth's Newton iteration fails from 100 N on (measured)."""
     params = diagonal_inertia(undamped(default_params()))
     amplitudes = [1.0, 50.0, 150.0] if REDUCED else [1.0, 20.0, 50.0, 100.0, 150.0, 200.0]
