@@ -13,7 +13,7 @@ from flexsat.plant.rom import CoupledROM
 from flexsat.plant.rom_plant import ROMPlant
 from flexsat.plant.truth import TruthPlant, truth_frequencies
 from flexsat.plant.truth_build3d import strip_section_constants
-from tests.conftest import REDUCED
+from tests.conftest import REDUCED, beam_rotary_inertia
 from tests.test_truth import diagonal_inertia, run, undamped
 
 COARSE = 10     # elements per beam for the dynamic tests (f3 +2.7 %, modes 1-2 within 0.6 %): fast
@@ -67,7 +67,10 @@ def test_ports_and_rollback():
 
 def test_angular_momentum_held_with_gyroscopic_coupling():
     """Body rate about a non-principal axis, PZT voltages and wheel torques about x and z: the 3-axis H
-    (wheels included) is held to 1e-6 |H0| plus max|tau_w| h / 2 (a held torque enters half a step late)."""
+    (wheels included) is held to 1e-6 |H0| plus max|tau_w| h / 2 (a held torque enters half a step late).
+    Patches in: H0 about x (across the beams, perpendicular to their axes) is (J w)_x + w_x sum int rhoA (r + y)^2 dy
+    from the raw parameters to 4.1e-7 (the sections' rotary inertia about their width, bound 2e-6); without the
+    patches' mass it would be 5.1 % off."""
     params = default_params()
     plant = TruthPlant(params, configuration="3d", noise=False, elements_per_beam=COARSE,
                        initial_rate=[0.05, 0.03, 0.02])
@@ -81,6 +84,8 @@ def test_angular_momentum_held_with_gyroscopic_coupling():
     rate = plant.output_dict(plant.outputs())
     J = np.asarray(params.hub.inertia)
     assert np.linalg.norm(J @ [0.05, 0.03, 0.02]) < np.linalg.norm(H0)     # beams add to the hub's momentum
+    J_beams = sum(beam_rotary_inertia(b) for b in params.beams)              # raw parameters, patches' mass in
+    assert H0[0] == pytest.approx((J @ [0.05, 0.03, 0.02])[0] + 0.05 * J_beams, rel=2e-6)
     # the rate about the non-principal axis changes (gyroscopic coupling of the products of inertia)
     assert abs(rate["hub.rate_y"] - 0.03) > 1e-4
     band = 1e-6 * np.linalg.norm(H0) + 0.5 * np.hypot(0.05, 0.03) * plant.time_step
