@@ -140,7 +140,8 @@ class RandomVibration(Disturbance):
     def __post_init__(self):
         super().__post_init__()
         self._taps = _lowpass(self.bandwidth, self.sample_time, self.MAX_TAPS)
-        self._gain = self.std / math.sqrt(float(self._taps @ self._taps))
+        self.taps_norm = math.sqrt(float(self._taps @ self._taps))    # sqrt(sum h^2)
+        self._gain = self.std / self.taps_norm
         self.block_size = max(self.MIN_BLOCK, 4 * len(self._taps))
         self._blocks: dict[int, np.ndarray] = {}
 
@@ -156,14 +157,25 @@ class RandomVibration(Disturbance):
         blocks = -(-count // self.block_size)
         return np.concatenate([self._block(b) for b in range(blocks)])[:count] if count > 0 else np.zeros(0)
 
+    def unit_samples(self, count: int) -> np.ndarray:
+        """The first `count` samples of the filtered noise before its gain, u[n] = (h * w)[n] [-]: the samples are
+        x[n] = (std / taps_norm) u[n], one rounded division and one rounded product, so that a C evaluation that
+        tabulates u and takes `std` as a parameter gives x[n] bit for bit (fmus/c/disturbance_source.c)."""
+        blocks = -(-count // self.block_size)
+        return np.concatenate([self._filtered(b) for b in range(blocks)])[:count] if count > 0 else np.zeros(0)
+
     def _block(self, b: int) -> np.ndarray:
         if b not in self._blocks:
-            from scipy.signal import oaconvolve
-            w = np.concatenate([self._white(b - 1)[-(len(self._taps) - 1):] if len(self._taps) > 1 else [],
-                                self._white(b)])
             self._blocks = {k: v for k, v in self._blocks.items() if k == b - 1}   # keep the block before
-            self._blocks[b] = self._gain * oaconvolve(w, self._taps, mode="valid")
+            self._blocks[b] = self._gain * self._filtered(b)
         return self._blocks[b]
+
+    def _filtered(self, b: int) -> np.ndarray:
+        """Block b of (h * w), from the white noise of blocks b - 1 and b."""
+        from scipy.signal import oaconvolve
+        w = np.concatenate([self._white(b - 1)[-(len(self._taps) - 1):] if len(self._taps) > 1 else [],
+                            self._white(b)])
+        return oaconvolve(w, self._taps, mode="valid")
 
     def _white(self, b: int) -> np.ndarray:
         if b < 0:                                     # before the first sample: the same white noise process

@@ -26,15 +26,8 @@ from flexsat.fmus.c.catalog import build_c, c_fmu_names
 from flexsat.plant.disturbances import DisturbanceSet, Impulse, RandomVibration, Sinusoid
 from flexsat.plant.rom_plant import ROMPlant
 
+from tests.c_hosts import CHOST, MINGW, NO_MINGW, NO_WINE, WINE, compile_host, fuzz_under_sanitizers, host_rows
 from tests.fmu_block import FMUBlock
-
-HOST = Path(__file__).parent / "chost" / "host.c"
-MINGW = shutil.which("x86_64-w64-mingw32-gcc")
-WINE = shutil.which("wine64") or shutil.which("wine") or next(
-    (p for p in ("/usr/lib/wine/wine64",) if os.access(p, os.X_OK)), None)
-NO_MINGW = ("x86_64-w64-mingw32-gcc is not installed (.ci/run installs gcc-mingw-w64-x86-64 with apt-get; "
-            "that install failed here)")
-NO_WINE = "wine64 is not installed (.ci/run installs wine64 with apt-get; that install failed here)"
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None,
                                 reason="gcc is not installed: the C FMUs cannot be built (apt-get install gcc)")
@@ -254,20 +247,6 @@ def test_c_rom_noise_has_the_python_plants_statistics(c_fmus):
 
 
 # --- portability -------------------------------------------------------------------------------------
-def _host_arguments(md, starts: dict) -> list[str]:
-    outputs = [v for v in md.modelVariables if v.causality == "output"]
-    refs = [v.valueReference for v in outputs]
-    assert refs == list(range(refs[0], refs[0] + len(refs)))
-    letters = {"Real": "r", "Integer": "i", "Boolean": "b"}
-    by_name = {v.name: v for v in md.modelVariables}
-    args = [str(refs[0]), str(len(refs))]
-    for name, value in starts.items():
-        v = by_name[name]
-        prefix = "u" if v.causality == "input" else letters[v.type]
-        args.append(f"{prefix}{v.valueReference}={int(value) if v.type != 'Real' else repr(float(value))}")
-    return args
-
-
 HOST_RUNS = {
     "rom_plant": {"initial.beam1.mode1": 0.02, "seed": 3, "beam1.pzt1.voltage": 20.0},
     "pd_controller": {"beam1.pzt1.sensor": 0.3, "hub.q1": 0.01, "hub.q0": 0.99995, "pzt_kp": 0.2},
@@ -291,34 +270,19 @@ def _fmpy_run(path: Path, starts: dict, steps: int) -> np.ndarray:
 
 
 @pytest.fixture(scope="session")
-def host(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("host") / "host"
-    subprocess.run(["gcc", "-std=c99", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", "-o", str(exe), str(HOST), "-ldl"],
-                   check=True)
-    return exe
+def host() -> Path:
+    """The plain C host (tests/chost/host.c), FMI 2, for linux64."""
+    return compile_host()
 
 
 HOST_STEPS = 50
 
 
-def _unpack_for_host(path: Path, folder: Path, name: str) -> list[str]:
-    """Unzip the FMU into `folder`; the host's arguments after the library: GUID, steps, step size, variables."""
-    md = read_model_description(str(path))
-    with zipfile.ZipFile(path) as z:
-        z.extractall(folder)
-    return [md.guid, str(HOST_STEPS), "0.01", *_host_arguments(md, HOST_RUNS[name])]
-
-
 @pytest.mark.parametrize("name", list(HOST_RUNS))
 def test_a_plain_c_host_runs_each_c_fmu(c_fmus, host, tmp_path, name):
     """dlopen in a C program (no Python in that process) gives fmpy's outputs."""
-    path = c_fmus[name]
-    args = _unpack_for_host(path, tmp_path, name)
-    done = subprocess.run([str(host), str(tmp_path / "binaries" / "linux64" / f"{name}.so"), *args],
-                          capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})
-    assert done.returncode == 0, done.stderr
-    from_host = np.loadtxt(done.stdout.splitlines())
-    from_fmpy = _fmpy_run(path, HOST_RUNS[name], HOST_STEPS)
+    from_host = host_rows(c_fmus[name], tmp_path, HOST_RUNS[name], HOST_STEPS, host=host)
+    from_fmpy = _fmpy_run(c_fmus[name], HOST_RUNS[name], HOST_STEPS)
     assert from_host.shape == from_fmpy.shape
     assert np.abs(from_host - from_fmpy).max() <= 1e-12 * np.abs(from_fmpy).max()
     assert np.abs(from_fmpy[-1]).max() > 0.0
@@ -351,18 +315,8 @@ def test_the_win64_dlls_import_only_kernel32_and_msvcrt(c_fmus, tmp_path):
 @pytest.mark.skipif(WINE is None, reason=NO_WINE)
 @pytest.mark.parametrize("name", list(HOST_RUNS))
 def test_the_win64_build_under_wine_gives_the_linux64_outputs(c_fmus, host, tmp_path, name):
-    args = _unpack_for_host(c_fmus[name], tmp_path, name)
-    exe = tmp_path / "host.exe"
-    subprocess.run([MINGW, "-std=c99", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", "-o", str(exe), str(HOST)], check=True)
-    linux = subprocess.run([str(host), str(tmp_path / "binaries" / "linux64" / f"{name}.so"), *args],
-                           capture_output=True, text=True, check=True).stdout
-    env = dict(os.environ, WINEDEBUG="-all", WINEPREFIX=str(Path.home() / ".cache" / "flexsat" / "wine"))
-    win = subprocess.run([WINE, str(exe), str(tmp_path / "binaries" / "win64" / f"{name}.dll"), *args],
-                         capture_output=True, text=True, env=env, timeout=600)
-    assert win.returncode == 0, win.stderr[-2000:]
-    a, b = np.loadtxt(linux.splitlines()), np.loadtxt(win.stdout.splitlines())
-    assert a.shape == b.shape
-    assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
+    linux, win = host_rows(c_fmus[name], tmp_path, HOST_RUNS[name], HOST_STEPS, host=host, wine=True)
+    assert np.abs(linux - win).max() <= 1e-12 * np.abs(linux).max()
 
 
 # --- build-fmus --language c ------------------------------------------------------------------------------
@@ -497,27 +451,7 @@ def test_serialized_states_round_trip_and_foreign_or_damaged_ones_are_refused(c_
                                   "ppf_controller"])
 def test_random_call_sequences_under_asan_and_ubsan(c_fmus, tmp_path, name):
     """fuzz.c linked with the FMU's own sources: legal and illegal calls, no crash, no UB, no leak."""
-    assert fuzz_under_sanitizers(c_fmus[name], tmp_path, seeds=4) > 20    # the sequences did reach stepping
-
-
-def fuzz_under_sanitizers(fmu: Path, folder: Path, seeds: int, calls: int = 4000, resources: bool = False) -> int:
-    """Unzip `fmu` into `folder`, build tests/chost/fuzz.c with its sources under AddressSanitizer (leaks too) and
-    UBSan, run `seeds` sequences of `calls` calls (with the resources/ URI if `resources`); the successful doSteps."""
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(folder)
-    exe = folder / "fuzz"
-    sources = sorted(str(p) for p in (folder / "sources").glob("*.c"))
-    subprocess.run(["gcc", "-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-                    "-fno-omit-frame-pointer", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", f"-I{folder / 'sources'}",
-                    "-o", str(exe), str(HOST.parent / "fuzz.c"), *sources, "-lm"], check=True)
-    steps = 0
-    for seed in range(seeds):
-        uri = [f"file://{folder / 'resources'}"] if resources else []
-        done = subprocess.run([str(exe), str(seed), str(calls), *uri], capture_output=True, text=True, timeout=600,
-                              env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"))
-        assert done.returncode == 0, done.stderr[-3000:]
-        steps += int(done.stdout.split()[1])
-    return steps
+    assert fuzz_under_sanitizers(c_fmus[name], tmp_path, seeds=4)[0] > 20    # the sequences did reach stepping
 
 
 @pytest.mark.parametrize("name", ["rom_plant", "pd_controller", "nmpc_controller"])
@@ -530,7 +464,7 @@ def test_no_heap_allocation_while_stepping(c_fmus, tmp_path, name):
     sources = sorted(str(p) for p in (tmp_path / "sources").glob("*.c"))
     subprocess.run(["gcc", "-std=c99", "-O0", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", f"-I{tmp_path / 'sources'}",
                     "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc", "-o", str(exe),
-                    str(HOST.parent / "alloc_probe.c"), *sources, "-lm"], check=True)
+                    str(CHOST / "alloc_probe.c"), *sources, "-lm"], check=True)
     done = subprocess.run([str(exe), "200"], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     words = done.stdout.split()

@@ -1,12 +1,11 @@
 """FMI 3.0 builds of the C FMUs (fmus/c/build.py fmi_version=3, fmus/c/fmi3.py, fmus/c/flexsat_fmi3.c): valid,
 described like the FMI 2 builds, and giving the FMI 2 builds' results exactly, through fmpy and through
-`flexsat run`; bad input refused by name; random call sequences clean under ASan + UBSan."""
+`flexsat run`; bad input refused by name; random call sequences clean under ASan + UBSan; a plain C FMI 3 host
+runs the linux binaries and, under Wine, the win64 DLLs."""
 from __future__ import annotations
 
-import os
 import re
 import shutil
-import subprocess
 import warnings
 import zipfile
 from pathlib import Path
@@ -17,13 +16,12 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from flexsat.fmus.c import build as cbuild
-from flexsat.fmus.c.build import FMI_HEADERS
 from flexsat.fmus.c.catalog import build_c, c_fmu_names
 
+from tests.c_hosts import MINGW, NO_MINGW, NO_WINE, WINE, fuzz_under_sanitizers, host_rows
+from tests.test_c_fmus import HOST_RUNS, HOST_STEPS
+
 ROOT = Path(__file__).resolve().parent.parent
-MINGW = shutil.which("x86_64-w64-mingw32-gcc")
-FUZZ3 = Path(__file__).parent / "chost" / "fuzz3.c"
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None,
                                 reason="gcc is not installed: the C FMUs cannot be built (apt-get install gcc)")
@@ -171,18 +169,22 @@ def test_fmi3_bad_input_and_unsupported_calls_are_refused_by_name(builds):
 
 @pytest.mark.parametrize("name", ["rom_plant", "pd_controller"])
 def test_random_fmi3_call_sequences_under_asan_and_ubsan(builds, tmp_path, name):
-    with zipfile.ZipFile(builds[3][name]) as z:
-        z.extractall(tmp_path)
-    exe = tmp_path / "fuzz3"
-    sources = sorted(str(p) for p in (tmp_path / "sources").glob("*.c"))
-    subprocess.run(["gcc", "-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-                    "-fno-omit-frame-pointer", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", f"-I{tmp_path / 'sources'}",
-                    "-o", str(exe), str(FUZZ3), *sources, "-lm"], check=True)
-    steps = restores = 0
-    for seed in range(4):
-        done = subprocess.run([str(exe), str(seed), "4000"], capture_output=True, text=True, timeout=600,
-                              env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"))
-        assert done.returncode == 0, done.stderr[-3000:]
-        counts = done.stdout.split()
-        steps, restores = steps + int(counts[1]), restores + int(counts[3])
+    steps, restores = fuzz_under_sanitizers(builds[3][name], tmp_path, seeds=4, program="fuzz3.c")
     assert steps > 20 and restores > 0                 # the sequences did reach stepping and rollback
+
+
+@pytest.mark.parametrize("name", list(HOST_RUNS))
+def test_a_plain_c_fmi3_host_runs_each_fmi3_build_and_the_win64_dll_under_wine(builds, tmp_path, name):
+    """tests/chost/host.c compiled as an FMI 3 host (-DHOST_FMI3: fmi3InstantiateCoSimulation with the resource
+    folder's path, Float64 / Int32 / Boolean start values) runs the x86_64-linux binary: the rows of the FMI 2 build
+    in the FMI 2 host, to the last digit; its x86_64-windows DLL under Wine (the win64 FMI 3 host) gives the linux
+    outputs to 1e-12 of their range."""
+    fmi2 = host_rows(builds[2][name], tmp_path / "fmi2", HOST_RUNS[name], HOST_STEPS)
+    if MINGW is None or WINE is None:
+        fmi3 = host_rows(builds[3][name], tmp_path / "fmi3", HOST_RUNS[name], HOST_STEPS, fmi_version=3)
+        assert np.array_equal(fmi3, fmi2)
+        pytest.skip(NO_MINGW if MINGW is None else NO_WINE)
+    fmi3, win = host_rows(builds[3][name], tmp_path / "fmi3", HOST_RUNS[name], HOST_STEPS, fmi_version=3, wine=True)
+    assert np.array_equal(fmi3, fmi2)
+    assert np.abs(fmi2[-1]).max() > 0.0
+    assert np.abs(win - fmi3).max() <= 1e-12 * np.abs(fmi3).max()

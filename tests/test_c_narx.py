@@ -5,7 +5,6 @@ The trained network comes from the design cache that `flexsat demo` and the othe
 (cosim/resolve.cached_fmu: the narx_controller design, keyed by the sources, the parameters and the seed)."""
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
@@ -24,16 +23,15 @@ from flexsat.controllers.narx.model import NARXModel
 from flexsat.controllers.narx.plain_format import read_arrays, write_discriminator, write_model
 from flexsat.core.params import default_params
 from flexsat.cosim.resolve import cached_fmu
-from flexsat.fmus.c import build as cbuild
-from flexsat.fmus.c.build import FMI_HEADERS, CFMUBuildError
+from flexsat.fmus.c.build import CFMUBuildError
 from flexsat.fmus.c.catalog import build_c
 from flexsat.plant.disturbances import DisturbanceSet, Impulse, RandomVibration
 from flexsat.plant.rom_plant import ROMPlant
 
 from tests.conftest import REDUCED
 from tests.fmu_block import FMUBlock
-from tests.test_c_fmus import (HOST, MINGW, NO_MINGW, NO_WINE, WINE, _fmpy_run, _host_arguments,  # noqa: F401
-                               fmpy_only_python, fmpy_only_rows, fuzz_under_sanitizers,
+from tests.c_hosts import MINGW, NO_MINGW, NO_WINE, WINE, fuzz_under_sanitizers, host_rows
+from tests.test_c_fmus import (_fmpy_run, fmpy_only_python, fmpy_only_rows,  # noqa: F401
                                host)        # fixtures: the plain C host, a venv without flexsat
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None,
@@ -380,21 +378,9 @@ HOST_START = {"beam1.pzt1.sensor": 0.3, "beam2.pzt2.sensor": -0.2, "hub.q1": 0.0
 HOST_STEPS = 30
 
 
-def _host_run(host_exe: Path, fmu_path: Path, folder: Path, platform: str = "linux64", runner: tuple = ()):
-    md = read_model_description(str(fmu_path))
-    with zipfile.ZipFile(fmu_path) as z:
-        z.extractall(folder)
-    suffix = ".so" if platform == "linux64" else ".dll"
-    args = [md.guid, str(HOST_STEPS), "0.01", *_host_arguments(md, HOST_START)]
-    return subprocess.run([*runner, str(host_exe), str(folder / "binaries" / platform / f"narx_controller{suffix}"),
-                           *args], capture_output=True, text=True, timeout=600)
-
-
 def test_a_plain_c_host_runs_the_c_narx(c_narx, host, tmp_path):  # noqa: F811
     """dlopen in a C program (no Python in that process, resources from the unzipped FMU) gives fmpy's outputs."""
-    done = _host_run(host, c_narx, tmp_path)
-    assert done.returncode == 0, done.stderr
-    from_host = np.loadtxt(done.stdout.splitlines())
+    from_host = host_rows(c_narx, tmp_path, HOST_START, HOST_STEPS, host=host)
     from_fmpy = _fmpy_run(c_narx, HOST_START, HOST_STEPS)
     assert from_host.shape == from_fmpy.shape
     assert np.abs(from_host - from_fmpy).max() <= 1e-12 * np.abs(from_fmpy).max()
@@ -425,20 +411,8 @@ def test_the_c_narx_win64_dll_imports_only_kernel32_and_msvcrt(c_narx, tmp_path)
 def test_the_c_narx_win64_build_under_wine_gives_the_linux64_outputs(c_narx, host, tmp_path):  # noqa: F811
     """The DLL reads resources/narx_model.bin through a file:///Z:/... URI under Wine and computes what the .so
     computes (gcc and mingw may contract differently: within 1e-9 of the range, measured bit-identical)."""
-    exe = tmp_path / "host.exe"
-    subprocess.run([MINGW, "-std=c99", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", "-o", str(exe), str(HOST)], check=True)
-    linux = _host_run(host, c_narx, tmp_path / "a")
-    assert linux.returncode == 0, linux.stderr
-    env = dict(os.environ, WINEDEBUG="-all", WINEPREFIX=str(Path.home() / ".cache" / "flexsat" / "wine"))
-    md = read_model_description(str(c_narx))
-    with zipfile.ZipFile(c_narx) as z:
-        z.extractall(tmp_path / "b")
-    args = [md.guid, str(HOST_STEPS), "0.01", *_host_arguments(md, HOST_START)]
-    win = subprocess.run([WINE, str(exe), str(tmp_path / "b" / "binaries" / "win64" / "narx_controller.dll"), *args],
-                         capture_output=True, text=True, env=env, timeout=600)
-    assert win.returncode == 0, win.stderr[-2000:]
-    a, b = np.loadtxt(linux.stdout.splitlines()), np.loadtxt(win.stdout.splitlines())
-    assert a.shape == b.shape and np.abs(a[-1, :6]).max() > 1.0
+    a, b = host_rows(c_narx, tmp_path, HOST_START, HOST_STEPS, host=host, wine=True)
+    assert np.abs(a[-1, :6]).max() > 1.0
     assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max()
 
 
@@ -450,7 +424,7 @@ def test_fmpy_without_flexsat_runs_the_c_narx(c_narx, fmpy_only_python, tmp_path
 
 def test_random_call_sequences_on_the_c_narx_under_asan_and_ubsan(c_narx, tmp_path):
     """fuzz.c linked with the FMU's own sources, instantiated with its resources: no crash, no UB, no leak."""
-    assert fuzz_under_sanitizers(c_narx, tmp_path, seeds=6, resources=True) > 20   # the sequences reached stepping
+    assert fuzz_under_sanitizers(c_narx, tmp_path, seeds=6, resources=True)[0] > 20   # they reached stepping
 
 
 def test_build_fmus_language_c_only_narx_controller_runs_the_design_step(monkeypatch, tmp_path, narx_design, capsys):

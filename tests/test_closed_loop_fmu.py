@@ -6,11 +6,9 @@ master's communication times (t += h); through `fmpy.simulate_fmu` (which forms 
 signal's range; and it runs in a Python without flexsat."""
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import warnings
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -23,10 +21,9 @@ from fmpy.validation import validate_fmu
 
 from flexsat.app.cli import main
 from flexsat.cosim.runner import load_results, run_system
-from flexsat.fmus.c import build as cbuild
-from flexsat.fmus.c.build import FMI_HEADERS
 from flexsat.fmus.c.catalog import build_c
 
+from tests.c_hosts import MINGW, NO_MINGW, NO_WINE, WINE, fuzz_under_sanitizers, host_rows
 from tests.test_c_fmus import fmpy_only_python  # noqa: F401 - the session fixture
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None,
@@ -123,24 +120,39 @@ def test_what_cannot_be_one_c_fmu_is_refused_by_name(tmp_path, capsys):
     assert not (tmp_path / "x.fmu").exists()
 
 
-def test_random_call_sequences_under_asan_and_ubsan(tmp_path):
+@pytest.fixture(scope="module")
+def impulse_loop(tmp_path_factory) -> tuple[Path, Path]:
+    """scenarios/pd_rom_impulse.toml with its C FMUs, 1 s, and its closed-loop FMU: (system file, FMU)."""
+    folder = tmp_path_factory.mktemp("impulse_loop")
+    system = c_system(folder, "pd_rom_impulse.toml")
+    loop = folder / "loop.fmu"
+    assert main(["export-closed-loop", str(system), "--out", str(loop), "--fmu-cache", str(folder / "cache")]) == 0
+    return system, loop
+
+
+def test_random_call_sequences_under_asan_and_ubsan(impulse_loop, tmp_path):
     """tests/chost/fuzz.c linked with the closed loop's own sources, its nested FMUs loaded from resources/:
     legal and illegal calls (the FMU-state calls refused), no crash, no UB, no leak."""
-    system = c_system(tmp_path, "pd_rom_impulse.toml")
-    loop = tmp_path / "loop.fmu"
-    assert main(["export-closed-loop", str(system), "--out", str(loop), "--fmu-cache", str(tmp_path / "cache")]) == 0
-    folder = tmp_path / "loop"
-    with zipfile.ZipFile(loop) as z:
-        z.extractall(folder)
-    exe = tmp_path / "fuzz"
-    sources = sorted(str(p) for p in (folder / "sources").glob("*.c"))
-    subprocess.run(["gcc", "-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-                    "-fno-omit-frame-pointer", *cbuild.WARNINGS, f"-I{FMI_HEADERS}", f"-I{folder / 'sources'}",
-                    "-o", str(exe), str(Path(__file__).parent / "chost" / "fuzz.c"), *sources, "-lm"], check=True)
-    steps = 0
-    for seed in range(2):
-        done = subprocess.run([str(exe), str(seed), "3000", (folder / "resources").as_uri()], capture_output=True,
-                              text=True, timeout=600, env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"))
-        assert done.returncode == 0, done.stderr[-3000:]
-        steps += int(done.stdout.split()[1])
-    assert steps > 20
+    assert fuzz_under_sanitizers(impulse_loop[1], tmp_path, seeds=2, calls=3000, resources=True)[0] > 20
+
+
+@pytest.mark.skipif(MINGW is None, reason=NO_MINGW)
+@pytest.mark.skipif(WINE is None, reason=NO_WINE)
+def test_the_win64_closed_loop_under_wine_gives_the_linux64_outputs(impulse_loop, tmp_path):
+    """The plain C host (tests/chost/host.c) loads the closed loop's library, which loads the nested FMUs' libraries
+    from resources/ (dlopen; under Wine LoadLibrary of the win64 DLLs through a file:///Z:/... URI) and runs the
+    scenario inside it for 1 s: on Linux every output as `flexsat run` steps it (bit for bit: `drive` is tested
+    against the master above), under Wine every Real variable within 1e-12 of that variable's range."""
+    loop = impulse_loop[1]
+    reals = [v for v in read_model_description(str(loop)).modelVariables if v.type == "Real"]
+    assert [v.valueReference for v in reals] == list(range(len(reals)))
+    linux, win = host_rows(loop, tmp_path, {}, 100, printed=(0, len(reals)), wine=True)
+    expected = drive(loop, 1.0, 0.01)
+    outputs = [k for k, v in enumerate(reals) if v.causality == "output"]
+    assert len(outputs) >= 30
+    for k in outputs:
+        assert np.array_equal(linux[:, k], expected[reals[k].name]), reals[k].name
+    tip = linux[:, next(k for k, v in enumerate(reals) if v.name == "plant.beam1.tip_deflection")]
+    assert np.abs(tip).max() > 1e-4                                      # the impulse inside acted
+    scale = np.abs(linux).max(axis=0)
+    assert np.all(np.abs(win - linux) <= 1e-12 * scale), np.abs(win - linux).max(axis=0)

@@ -3,11 +3,8 @@ the Python definition at every communication point (the waveform has one definit
 bad values refused by name, random call sequences clean under ASan and UBSan."""
 from __future__ import annotations
 
-import os
 import shutil
-import subprocess
 import warnings
-import zipfile
 
 import numpy as np
 import pytest
@@ -15,10 +12,10 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from flexsat.fmus.c import build as cbuild
-from flexsat.fmus.c.build import FMI_HEADERS
 from flexsat.fmus.c.disturbance_source_spec import KIND_CODES, build_disturbance_source, sample_count
 from flexsat.plant.disturbances import KINDS, DisturbanceSet, Impulse, RandomVibration, Sinusoid
+
+from tests.c_hosts import fuzz_under_sanitizers
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None,
                                 reason="gcc is not installed: the C FMUs cannot be built (apt-get install gcc)")
@@ -110,9 +107,31 @@ def test_settable_fields_change_the_waveform_like_the_python_source(tmp_path):
     assert values == [Sinusoid(PORT, amplitude=2.0, frequency=3.0, start=0.05).value(t) for t in times]
     md = read_model_description(str(build(tmp_path / "r", CASES["random"])))
     fixed = {v.name: v.variability for v in md.modelVariables if v.name.startswith("source1.")}
-    assert fixed["source1.start"] == "fixed" and fixed["source1.std"] == fixed["source1.seed"] == "constant"
+    assert fixed["source1.start"] == fixed["source1.std"] == "fixed"
+    assert fixed["source1.seed"] == fixed["source1.bandwidth"] == fixed["source1.sample_time"] == "constant"
     assert int(next(v.start for v in md.modelVariables if v.name == "source1.samples")) == \
         sample_count(CASES["random"][0], STOP) == 151
+
+
+@pytest.mark.parametrize("std", [0.25, 0.0, 1e-3 / 3])
+def test_a_random_sources_std_is_a_parameter_scaled_in_c_like_the_python_source(tmp_path, std, capfd):
+    """The samples are linear in std (x[n] = (std / taps_norm) u[n], plant/disturbances.py): the FMU built for
+    the bounded random case (std 0.3 N), its std set without a rebuild, gives the Python source of that std bit
+    for bit, on the 5 ms grid and after its duration; and it scales: twice the std, twice the samples. A
+    negative std is refused by name."""
+    built = CASES["random_bounded"][0]
+    path = build(tmp_path, [built])
+    times, values = run(path, [0.005] * 200, {"source1.std": std})
+    other = RandomVibration(PORT, std=std, bandwidth=built.bandwidth, sample_time=built.sample_time,
+                            seed=built.seed, start=built.start, duration=built.duration)
+    assert values == [other.value(t) for t in times]
+    doubled = RandomVibration(PORT, std=2 * std, bandwidth=built.bandwidth, sample_time=built.sample_time,
+                              seed=built.seed, start=built.start, duration=built.duration)
+    assert np.array_equal(doubled.samples(150), 2 * other.samples(150))          # linear, and 2x is exact
+    assert (std == 0.0) == all(v == 0.0 for v in values)
+    with pytest.raises(Exception, match="fmi2SetReal"):
+        Source(path, {"source1.std": -0.1})
+    assert "source1.std = -0.1 is out of its range" in capfd.readouterr().out
 
 
 def test_beyond_its_samples_a_random_source_fails_the_step_by_name(tmp_path, capfd):
@@ -139,18 +158,5 @@ def test_a_non_positive_impulse_duration_is_refused_by_name(tmp_path, capfd):
 
 def test_random_call_sequences_under_asan_and_ubsan(tmp_path):
     path = build(tmp_path, CASES["sum"])
-    with zipfile.ZipFile(path) as z:
-        z.extractall(tmp_path / "fmu")
-    exe = tmp_path / "fuzz"
-    sources = sorted(str(p) for p in (tmp_path / "fmu" / "sources").glob("*.c"))
-    subprocess.run(["gcc", "-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-                    "-fno-omit-frame-pointer", *cbuild.WARNINGS, f"-I{FMI_HEADERS}",
-                    f"-I{tmp_path / 'fmu' / 'sources'}", "-o", str(exe),
-                    str(os.path.join(os.path.dirname(__file__), "chost", "fuzz.c")), *sources, "-lm"], check=True)
-    steps = 0
-    for seed in range(2):
-        done = subprocess.run([str(exe), str(seed), "4000"], capture_output=True, text=True, timeout=600,
-                              env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"))
-        assert done.returncode == 0, done.stderr[-3000:]
-        steps += int(done.stdout.split()[1])
+    steps = fuzz_under_sanitizers(path, tmp_path / "fmu", seeds=2)[0]
     assert steps > 20

@@ -10,10 +10,11 @@ typedef struct {
     int kind;                 /* SourceKind */
     unsigned vr[3];           /* Real value references of its settable fields, by kind:
                                  impulse: amplitude, start, duration; sine: amplitude, frequency, start;
-                                 random: start */
+                                 random: std, start */
     int bounded;              /* random: the source has a duration (else it lasts for ever) */
     double sample_time;       /* random: hold time of a sample [s] */
     double duration;          /* random: [s] (if bounded) */
+    double taps_norm;         /* random: sqrt(sum h^2) of its FIR low-pass; x[n] = (std / taps_norm) u[n] */
     unsigned long first;      /* random: index of its first sample in TABLE */
     unsigned long count;      /* random: number of its samples in TABLE */
 } SourceSpec;
@@ -23,6 +24,6 @@ typedef struct {
 } ModelState;
 
 extern const SourceSpec SOURCES[N_SOURCES];
-extern const double TABLE[N_TABLE];
+extern const double TABLE[N_TABLE];      /* the random sources' unit samples u[n] */
 
 #endif
