@@ -10,7 +10,8 @@ mended by fixed byte replacements (no per-number Python code) in three classes o
 
     |x| in [1e-5, 1e-4)   orjson 0.0000123      repr 1.23e-05   (orjson writes these positionally)
     |x| in [1e-9, 1e-5)   orjson 1.5e-7         repr 1.5e-07    (repr pads the exponent to two digits)
-    |x| >= 1e16           orjson 1e16           repr 1e+16      (repr signs positive exponents)
+    |x| >= 1e16           orjson 1e16           repr 1e+16      (repr signs positive exponents; orjson from
+                                                                   3.9 on does too)
 
 NaN and +-Inf (orjson writes null) are formatted by repr() itself. Everything else (0, [1e-4, 1e16), below 1e-9)
 is written alike by both. At first use the bulk path is checked against repr() on numbers at every class
@@ -51,7 +52,8 @@ def _special_tokens(values: np.ndarray) -> list[bytes]:
     finite = np.isfinite(values)
     huge = finite & (size >= _HUGE)                       # 1e16 -> 1e+16
     if huge.any():
-        tokens[huge] = _objects(_dumps(values[huge])[1:-1].replace(b"e", b"e+").split(b","))
+        text = _dumps(values[huge])[1:-1].replace(b"e+", b"e")   # orjson >= 3.9 signs the exponent, 3.8 not
+        tokens[huge] = _objects(text.replace(b"e", b"e+").split(b","))
     positional = finite & (size >= _TINY) & (size < _SMALL)   # [1e-5, 1e-4): 0.0000ddd -> d.dde-05
     if positional.any():
         text = _dumps(values[positional])[1:-1]           # 0.0000123,-0.00004,...
