@@ -377,6 +377,58 @@ def test_output_layer_rls_recovers_the_output_layer_that_generated_the_data(trai
     assert torch.equal(work.net.hidden.weight, model.net.hidden.weight)
 
 
+def test_pair_window_and_every_adapter_state_round_trips(trained, discriminator):
+    """window.PairWindow: after sample t the newest row holds y(t) with S unknown (0) and the row before it
+    (y(t-1), S(t-1)); `complete` gives the rows with known S. Each adapter (windowed LM, model family, output-layer
+    RLS) keeps its pairs in one PairWindow and restores it with its state: after set_state the same pairs give the
+    same window, counters and adapted weights (to round-off) as the run that was not interrupted."""
+    from flexsat.controllers.narx.window import PairWindow
+
+    w = PairWindow(4, 2, 1)
+    for k in range(1, 4):
+        w.push(np.array([k, -k]), np.array([10.0 * (k - 1)]))
+    assert w.count == 3 and not w.full
+    np.testing.assert_array_equal(w.y[-3:], [[1, -1], [2, -2], [3, -3]])
+    np.testing.assert_array_equal(w.s[-3:, 0], [10.0, 20.0, 0.0])
+    yc, sc = w.complete()
+    np.testing.assert_array_equal(yc, [[1, -1], [2, -2]])
+    np.testing.assert_array_equal(sc[:, 0], [10.0, 20.0])
+    with pytest.raises(ValueError, match="pair window state"):
+        PairWindow(5, 2, 1).set_state(w.get_state())
+
+    model, (_, _, te) = trained
+    disc, mean, std, _ = discriminator
+    theta = FlatParameters(model.net).get()
+    family = ModelFamily(0.98 * theta, theta, 1.02 * theta)
+
+    def adapters():
+        yield "nnd", lambda m: OnlineAdapter(m, disc, mean, std, NNDSettings(window=120, update_interval=20,
+                                                                                   threshold=0.0))
+        yield "family", lambda m: FamilyAdapter(m, family, settings=FamilySettings(window=120, min_samples=60,
+                                                                                   update_interval=20, gated=False))
+        yield "rls", lambda m: OutputLayerRLS(m, settings=OutputRLSSettings(gated=False))
+
+    pairs = [(te.outputs[k], te.inputs[k - 1] if k else np.zeros(model.n_s)) for k in range(260)]
+    for name, make in adapters():
+        a, b = make(copy_model(model)), make(copy_model(model))
+        assert isinstance(a.window, PairWindow), name
+        for y, s in pairs[:150]:
+            a.observe_pair(y, s)
+        state = a.get_state()
+        b.set_state(state)
+        for y, s in pairs[150:]:
+            a.observe_pair(y, s)
+            b.observe_pair(y, s)
+        assert a.updates == b.updates, (name, a.updates, b.updates)
+        assert (a.mu != a.settings.mu and a.mu == b.mu) if name == "nnd" else a.updates >= 1, name   # it updated
+        assert a.window.count == b.window.count == 260, name
+        np.testing.assert_array_equal(a.window.y, b.window.y)
+        np.testing.assert_array_equal(a.window.s, b.window.s)
+        # equal to round-off: a restored copy of an array may take other SIMD paths in BLAS (measured 4e-16)
+        assert torch.allclose(FlatParameters(a.model.net).get(), FlatParameters(b.model.net).get(), rtol=0,
+                              atol=1e-12), name
+
+
 # --- closed loop ---------------------------------------------------------------------------------------------
 def closed_loop_tips(plant_params, controller, duration):
     """Tip deflections (samples x beams) [m] of a closed loop on the ROM under 10 N and -15 N tip impulses (at

@@ -49,7 +49,8 @@ import torch
 from .data import Dataset
 from .lm import FlatParameters, LMSettings, train_lm
 from .model import DTYPE, NARXModel
-from .nnd import disagreement, shift_in_pair
+from .nnd import disagreement
+from .window import PairWindow
 
 
 @dataclass
@@ -116,8 +117,7 @@ class FamilyAdapter:
     """alpha estimated online and theta(alpha) written into the controller's model (mutated in place); the
     controller's `adapter` interface (observe_pair, probe, reset, get_state, set_state, updates, model)."""
 
-    _state_attributes = ("_y", "_s", "_count", "_since_update", "alpha", "evidence", "probability", "updates",
-                         "moves")
+    _state_attributes = ("alpha", "evidence", "probability", "updates", "moves")
 
     def __init__(self, model: NARXModel, family: ModelFamily, discriminator=None, feature_mean=None,
                  feature_std=None, settings: FamilySettings | None = None):
@@ -131,14 +131,11 @@ class FamilyAdapter:
         if self._flat.get().shape != family.theta_0.shape:
             raise ValueError("family adaptation: the family's weights do not fit the model's network")
         self._rollout = model.rollout(self.settings.horizon)
+        self.window = PairWindow(self.settings.window, model.n_y, model.n_s)
         self.reset()
 
     def reset(self) -> None:
-        w = self.settings.window
-        self._y = np.zeros((w, self.model.n_y))
-        self._s = np.zeros((w, self.model.n_s))
-        self._count = 0
-        self._since_update = 0
+        self.window.reset()
         self.alpha = 0.0
         self.evidence = 1.0               # J(alpha) / J(alpha*) at the last update
         self.moves = 0                    # updates that moved alpha
@@ -150,10 +147,14 @@ class FamilyAdapter:
         return np.zeros(self.model.n_s)
 
     def get_state(self) -> dict:
-        return copy.deepcopy({k: getattr(self, k) for k in self._state_attributes})
+        state = copy.deepcopy({k: getattr(self, k) for k in self._state_attributes})
+        state["window"] = self.window.get_state()
+        return state
 
     def set_state(self, state: dict) -> None:
-        for k, v in copy.deepcopy(state).items():
+        state = copy.deepcopy(state)
+        self.window.set_state(state.pop("window"))
+        for k, v in state.items():
             setattr(self, k, v)
         self._flat.set(self.family.theta(self.alpha))
 
@@ -166,17 +167,14 @@ class FamilyAdapter:
 
     def observe_pair(self, y: np.ndarray, s_previous: np.ndarray) -> bool:
         """Record y(t) and S(t-1) (the input that acted over [t-1, t)); True if alpha moved."""
-        st = self.settings
-        self._y, self._s = shift_in_pair(self._y, self._s, y, s_previous)
-        self._count += 1
-        self._since_update += 1
-        if self._count < st.min_samples or self._since_update < st.update_interval:
+        st, w = self.settings, self.window
+        w.push(y, s_previous)
+        if w.count < st.min_samples or w.since_update < st.update_interval:
             return False
-        self._since_update = 0
+        w.since_update = 0
         if st.gated:
             n = self.model.config.max_lag + st.check_horizon
-            self.probability = disagreement(self.model, self.disc, self.f_mean, self.f_std, self._y[-n:],
-                                            self._s[-n:])
+            self.probability = disagreement(self.model, self.disc, self.f_mean, self.f_std, *w.recent(n))
             if self.probability <= st.threshold:
                 return False
         return self.update()
@@ -198,8 +196,7 @@ class FamilyAdapter:
         """Evaluate J over the window and move alpha if the evidence exceeds the margin (module docstring;
         rows up to the newest complete pair)."""
         st = self.settings
-        rows = slice(st.window - min(self._count, st.window), st.window - 1)   # the newest row's S is not known yet
-        y, s = self._y[rows], self._s[rows]
+        y, s = self.window.complete()
         window = Dataset(np.arange(len(y)) * 1.0, s, y, y, np.zeros((len(y), 0)), [], [])
         segments = self.model.segment_pairs(window, st.horizon, st.stride)
         alphas = np.linspace(-1.0, 1.0, st.grid)

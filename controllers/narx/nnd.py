@@ -40,6 +40,7 @@ import torch
 from .data import Dataset
 from .lm import FlatParameters, LMSettings, train_lm
 from .model import DTYPE, NARXModel
+from .window import PairWindow
 
 
 @dataclass
@@ -70,16 +71,6 @@ def residual_features(model: NARXModel, y: np.ndarray, s: np.ndarray) -> np.ndar
     zr = (y[m:] - free) / model.norm.y_std
     zy = model.norm.y(y[m:])
     return np.concatenate([np.log10(np.mean(zr**2, axis=0) + 1e-12), np.log10(np.mean(zy**2, axis=0) + 1e-12)])
-
-
-def shift_in_pair(y_rows: np.ndarray, s_rows: np.ndarray, y: np.ndarray, s_previous: np.ndarray):
-    """A window of pairs (y(k), S(k)), rows chronological, after the sample t: S(t-1) (the input that acted over
-    [t-1, t)) completes the newest row, then the rows shift by one and the new row holds y(t) with its S still
-    unknown (zero, never used). Returns the new (y_rows, s_rows)."""
-    s_rows[-1] = s_previous
-    y_rows, s_rows = np.roll(y_rows, -1, axis=0), np.roll(s_rows, -1, axis=0)
-    y_rows[-1], s_rows[-1] = y, 0.0
-    return y_rows, s_rows
 
 
 def disagreement(model: NARXModel, discriminator, feature_mean, feature_std, y: np.ndarray, s: np.ndarray) -> float:
@@ -166,8 +157,7 @@ def load_discriminator(path):
 class OnlineAdapter:
     """Sliding window, discriminator and the LM updates of one NARX model (mutated in place)."""
 
-    _state_attributes = ("_y", "_s", "_count", "_since_update", "mu", "probability", "updates", "weights",
-                         "_rng", "_dither")
+    _state_attributes = ("mu", "probability", "updates", "weights", "_rng", "_dither")
 
     def __init__(self, model: NARXModel, discriminator: Discriminator, feature_mean, feature_std,
                  settings: NNDSettings | None = None):
@@ -177,14 +167,11 @@ class OnlineAdapter:
         self.settings.validate()
         self._rollout = model.rollout(self.settings.update_horizon)
         self._anchor = FlatParameters(model.net).get().clone()
+        self.window = PairWindow(self.settings.window, model.n_y, model.n_s)
         self.reset()
 
     def reset(self) -> None:
-        w = self.settings.window
-        self._y = np.zeros((w, self.model.n_y))
-        self._s = np.zeros((w, self.model.n_s))
-        self._count = 0
-        self._since_update = 0
+        self.window.reset()
         self.mu = self.settings.mu
         self.probability = 0.0
         self.updates = 0
@@ -197,7 +184,7 @@ class OnlineAdapter:
         st = self.settings
         if st.dither <= 0 or self.probability <= st.threshold:
             return np.zeros(self.model.n_s)
-        if self._count % st.dither_hold == 0:
+        if self.window.count % st.dither_hold == 0:
             self._dither = self._rng.uniform(-st.dither, st.dither, self.model.n_s)
         return self._dither
 
@@ -206,41 +193,37 @@ class OnlineAdapter:
         return {k: v.detach().clone() for k, v in self.model.net.state_dict().items()}
 
     def get_state(self) -> dict:
-        return copy.deepcopy({k: getattr(self, k) for k in self._state_attributes})
+        state = copy.deepcopy({k: getattr(self, k) for k in self._state_attributes})
+        state["window"] = self.window.get_state()
+        return state
 
     def set_state(self, state: dict) -> None:
         state = copy.deepcopy(state)
         self.model.net.load_state_dict(state.pop("weights"))
+        self.window.set_state(state.pop("window"))
         for k, v in state.items():
             setattr(self, k, v)
-
-    def _recent(self, n: int):
-        """The last n samples of the window, chronological."""
-        return self._y[-n:], self._s[-n:]
 
     def observe_pair(self, y: np.ndarray, s_previous: np.ndarray) -> bool:
         """Record y(t) and S(t-1), the input that acted over [t-1, t); True if the weights were updated.
 
         Window row k holds (y(k), S(k)); the newest row's S is still unknown (zero) and never used.
         """
-        st = self.settings
-        self._y, self._s = shift_in_pair(self._y, self._s, y, s_previous)
-        self._count += 1
-        self._since_update += 1
+        st, w = self.settings, self.window
+        w.push(y, s_previous)
         m = self.model.config.max_lag
-        if self._count < m + st.check_horizon or self._count % st.check_interval:
+        if w.count < m + st.check_horizon or w.count % st.check_interval:
             return False
-        yr, sr = self._recent(m + st.check_horizon)
-        self.probability = disagreement(self.model, self.disc, self.f_mean, self.f_std, yr, sr)
-        if (self.probability <= st.threshold or self._since_update < st.update_interval
-                or self._count < st.window):
+        self.probability = disagreement(self.model, self.disc, self.f_mean, self.f_std, *w.recent(m + st.check_horizon))
+        if self.probability <= st.threshold or w.since_update < st.update_interval or not w.full:
             return False
         return self.update()
 
     def update(self) -> bool:
         """One LM epoch on the window (multi-step loss + ridge to theta_0, damping mu / p); True if kept."""
         st = self.settings
-        window = Dataset(np.arange(st.window) * 1.0, self._s, self._y, self._y, np.zeros((st.window, 0)), [], [])
+        w = self.window
+        window = Dataset(np.arange(w.rows) * 1.0, w.s, w.y, w.y, np.zeros((w.rows, 0)), [], [])
         x, t = self.model.segment_pairs(window, st.update_horizon, st.update_stride)
         n_fit = max(1, int(0.75 * len(x)))
         held_x, held_t = x[n_fit:], t[n_fit:]
@@ -251,7 +234,7 @@ class OnlineAdapter:
         hist = train_lm(self._rollout, x[:n_fit], t[:n_fit], settings=LMSettings(mu=self.mu / p, epochs=1),
                         jacobian=self._rollout.value_and_jacobian, anchor=self._anchor, ridge=st.ridge)
         self.mu = min(max(hist.final_mu * p, 1e-8), 1e6)
-        self._since_update = 0
+        w.since_update = 0
         with torch.no_grad():
             held_after = float(((self._rollout(held_x) - held_t) ** 2).mean())
         accepted = hist.stop_reason != "mu_max" and held_after < held_before

@@ -25,8 +25,9 @@ import numpy as np
 import torch
 
 from .model import NARXModel
-from .nnd import disagreement, shift_in_pair
+from .nnd import disagreement
 from .rls import RecursiveLeastSquares
+from .window import PairWindow
 
 
 @dataclass
@@ -49,7 +50,7 @@ class OutputLayerRLS:
     """The adapter of one NARX model's output layer (mutated in place); the controller's `adapter` interface
     (observe_pair, probe, reset, get_state, set_state, updates, model)."""
 
-    _state_attributes = ("_y", "_s", "_count", "probability", "updates")
+    _state_attributes = ("probability", "updates")
 
     def __init__(self, model: NARXModel, discriminator=None, feature_mean=None, feature_std=None,
                  settings: OutputRLSSettings | None = None):
@@ -60,6 +61,8 @@ class OutputLayerRLS:
         if self.settings.gated and discriminator is None:
             raise ValueError("output-layer RLS: a gated adapter needs the discriminator")
         self._theta0 = self._theta()
+        m = model.config.max_lag
+        self.window = PairWindow(m + self.settings.check_horizon + 1, model.n_y, model.n_s)
         self.reset()
 
     def _theta(self) -> np.ndarray:
@@ -73,11 +76,8 @@ class OutputLayerRLS:
             out.bias.copy_(torch.as_tensor(theta[-1]))
 
     def reset(self) -> None:
-        st, m = self.settings, self.model.config.max_lag
-        rows = m + st.check_horizon + 1
-        self._y = np.zeros((rows, self.model.n_y))
-        self._s = np.zeros((rows, self.model.n_s))
-        self._count = 0
+        st = self.settings
+        self.window.reset()
         self.probability = 0.0
         self.updates = 0
         self.rls = RecursiveLeastSquares(self._theta0, st.delta, st.forgetting, st.max_trace)
@@ -89,11 +89,13 @@ class OutputLayerRLS:
     def get_state(self) -> dict:
         state = copy.deepcopy({k: getattr(self, k) for k in self._state_attributes})
         state["rls"] = self.rls.get_state()
+        state["window"] = self.window.get_state()
         return state
 
     def set_state(self, state: dict) -> None:
         state = copy.deepcopy(state)
         self.rls.set_state(state.pop("rls"))
+        self.window.set_state(state.pop("window"))
         for k, v in state.items():
             setattr(self, k, v)
         self._write(self.rls.theta)
@@ -107,19 +109,17 @@ class OutputLayerRLS:
 
     def observe_pair(self, y: np.ndarray, s_previous: np.ndarray) -> bool:
         """Record y(t) and S(t-1) (the input that acted over [t-1, t)); True if the output layer was updated."""
-        st, c, norm = self.settings, self.model.config, self.model.norm
-        self._y, self._s = shift_in_pair(self._y, self._s, y, s_previous)
-        self._count += 1
+        st, c, norm, w = self.settings, self.model.config, self.model.norm, self.window
+        w.push(y, s_previous)
         m = c.max_lag
-        if self._count <= m:
+        if w.count <= m:
             return False
-        if st.gated and self._count >= m + st.check_horizon and self._count % st.check_interval == 0:
-            n = m + st.check_horizon
+        if st.gated and w.count >= m + st.check_horizon and w.count % st.check_interval == 0:
             self.probability = disagreement(self.model, self.disc, self.f_mean, self.f_std,
-                                            self._y[-n:], self._s[-n:])
+                                            *w.recent(m + st.check_horizon))
         if st.gated and self.probability <= st.threshold:
             return False
-        zy, zs = norm.y(self._y), norm.s(self._s)
+        zy, zs = norm.y(w.y), norm.s(w.s)
         phi = np.concatenate([zy[-2 - j] for j in range(c.output_lags)] + [zs[-2 - j] for j in range(c.input_lags)])
         self.rls.update(self.features(phi), zy[-1])
         self._write(self.rls.theta)
