@@ -28,8 +28,11 @@ WN = 314.15926535897932           # the C amplifier's natural frequency [rad/s] 
 
 
 @pytest.fixture(scope="module")
-def fmu_cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("fmu_cache")
+def fmu_cache():
+    """The shared FMU cache (cosim/resolve.py, keyed by the sources, the parameters and the seed), as the scenario
+    tests use it: a private one rebuilt every FMU, and trained the NARX design again, in every run."""
+    from flexsat.cosim.resolve import cache_dir
+    return cache_dir()
 
 
 def shortened(scenario: Path, folder: Path, stop_time: float) -> Path:
