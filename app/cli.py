@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from flexsat.core.blas import pin_blas_threads
@@ -74,5 +75,22 @@ def main(argv: list[str] | None = None) -> int:
         return exit_codes.INCOMPLETE
 
 
+
+def console() -> None:
+    """The `flexsat` command (and `python -m flexsat`): main() as a process, exit status its return value.
+
+    A process that has instantiated a pythonfmu FMU (its native library embeds this interpreter) can abort in
+    pythonfmu 0.7.0's exit-time destructor with "corrupted double-linked list" after its work is done and its
+    results are written (docs/fmus.md, "Python FMUs"), which turned a completed run into a failed exit status.
+    Such a process therefore leaves with os._exit after flushing its output, skipping the interpreter's
+    finalisation; every file the commands write is closed by then."""
+    code = main()
+    if "pythonfmu" in sys.modules:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

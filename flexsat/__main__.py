@@ -1,4 +1,4 @@
 """`python -m flexsat` is the `flexsat` command."""
-from flexsat.app.cli import main
+from flexsat.app.cli import console
 
-raise SystemExit(main())
+console()
