@@ -25,6 +25,16 @@ def params():
     return default_params()
 
 
+@pytest.fixture(scope="session")
+def shared_fmu_cache():
+    """The FMU cache a user's runs use (cosim/resolve.py: $FLEXSAT_FMU_CACHE or ~/.cache/flexsat/fmus, keyed by
+    the sources, the parameters and the seed, written atomically): the tests that build every shipped
+    scenario's FMUs share it, so that each FMU is built, and the NARX design trained, once per machine and not
+    once per test module."""
+    from flexsat.cosim.resolve import cache_dir
+    return cache_dir()
+
+
 @pytest.fixture
 def c_fmu(tmp_path):
     """Factory building the C test FMU (tests/cfmu/, not made by pythonfmu) into tmp_path:

@@ -135,8 +135,8 @@ def _load(kind: str, path: Path):
 
 
 @pytest.fixture(scope="module")
-def fmu_cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("fuzz_fmus")
+def fmu_cache(shared_fmu_cache):
+    return shared_fmu_cache
 
 
 @pytest.fixture(scope="module")

@@ -28,9 +28,10 @@ def fmus(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def fmu_cache(tmp_path_factory):
-    """Our FMUs (rom_plant, pd_controller) are built once into this cache for the whole module."""
-    return tmp_path_factory.mktemp("fmu_cache")
+def fmu_cache(shared_fmu_cache):
+    """Our FMUs, from the shared cache (conftest.py): test_example_scenarios_pass_the_checks builds every shipped
+    scenario's FMUs, the NARX design included."""
+    return shared_fmu_cache
 
 
 def write(tmp_path, text, name="system.toml"):

@@ -28,11 +28,8 @@ WN = 314.15926535897932           # the C amplifier's natural frequency [rad/s] 
 
 
 @pytest.fixture(scope="module")
-def fmu_cache():
-    """The shared FMU cache (cosim/resolve.py, keyed by the sources, the parameters and the seed), as the scenario
-    tests use it: a private one rebuilt every FMU, and trained the NARX design again, in every run."""
-    from flexsat.cosim.resolve import cache_dir
-    return cache_dir()
+def fmu_cache(shared_fmu_cache):
+    return shared_fmu_cache
 
 
 def shortened(scenario: Path, folder: Path, stop_time: float) -> Path:
