@@ -26,11 +26,11 @@ def params():
 
 
 @pytest.fixture(scope="session")
-def shared_fmu_cache():
+def fmu_cache():
     """The FMU cache a user's runs use (cosim/resolve.py: $FLEXSAT_FMU_CACHE or ~/.cache/flexsat/fmus, keyed by
     the sources, the parameters and the seed, written atomically): the tests that build every shipped
     scenario's FMUs share it, so that each FMU is built, and the NARX design trained, once per machine and not
-    once per test module."""
+    once per test module (a module that needs a cache of its own defines its own fmu_cache)."""
     from flexsat.cosim.resolve import cache_dir
     return cache_dir()
 

@@ -135,11 +135,6 @@ def _load(kind: str, path: Path):
 
 
 @pytest.fixture(scope="module")
-def fmu_cache(shared_fmu_cache):
-    return shared_fmu_cache
-
-
-@pytest.fixture(scope="module")
 def checked_base(fmu_cache):
     """The shipped system files pass the checks (and our FMUs are built once, for the mutations)."""
     for f in SYSTEM_FILES:

@@ -27,13 +27,6 @@ def fmus(tmp_path_factory):
     return build_test_fmus(tmp_path_factory.mktemp("master_fmus"))
 
 
-@pytest.fixture(scope="module")
-def fmu_cache(shared_fmu_cache):
-    """Our FMUs, from the shared cache (conftest.py): test_example_scenarios_pass_the_checks builds every shipped
-    scenario's FMUs, the NARX design included."""
-    return shared_fmu_cache
-
-
 def write(tmp_path, text, name="system.toml"):
     tmp_path.mkdir(parents=True, exist_ok=True)
     path = tmp_path / name

@@ -27,11 +27,6 @@ SOURCE = "disturbance_plant_beam1_force1"    # the impulse's source component (c
 WN = 314.15926535897932           # the C amplifier's natural frequency [rad/s] (tests/cfmu/modelDescription.xml)
 
 
-@pytest.fixture(scope="module")
-def fmu_cache(shared_fmu_cache):
-    return shared_fmu_cache
-
-
 def shortened(scenario: Path, folder: Path, stop_time: float) -> Path:
     """A copy of `scenario` in `folder` stopping at `stop_time` [s] (its open-loop twin left out)."""
     data = tomllib.loads(scenario.read_text())
