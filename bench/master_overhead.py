@@ -4,9 +4,11 @@
 
 For each system, the time per communication step of
     master    cosim.master.Master (Gauss-Seidel, connections, sources, NaN/Inf checks) with the recorder writing
-              results.csv as it goes and results.mat at the end (every port recorded, as by default)
+              results.csv as it goes and results.mat at the end (every port recorded, as by default); the C
+              systems run on the compiled stepping loop (cosim/stepping.py), the pythonfmu one on the Python loop
     no files  the same master with a recorder that keeps the rows in memory only (what the run costs without
               its result files)
+    py loop   no files, with the Python stepping loop (Master(compiled=False))
     bare      a hand-written loop: fmpy setReal / doStep / getReal on the same FMUs, same exchanges, no checks,
               no recording (the baseline, measured in the same run)
 is measured as the difference between a long and a short run divided by the difference in steps (start-up and
@@ -32,8 +34,10 @@ sys.path.insert(0, str(ROOT))           # tests.cfmu (the C test FMU)
 from fmpy import extract
 from fmpy.fmi2 import FMU2Slave
 
+from flexsat.core.blas import pin_blas_threads
 from flexsat.cosim.master import Master
 from flexsat.cosim.recorder import Recorder
+from flexsat.cosim.stepping import CompiledLoop
 from flexsat.cosim.system import check_system, parse_system
 from flexsat.fmus.c.catalog import build_c
 from tests.cfmu.build import build_c_fmu
@@ -88,15 +92,21 @@ class MemoryRecorder(Recorder):
         row[1:] = values
         self.rows += 1
 
+    def write_block(self, times, values) -> None:
+        block = self.data[self.rows:self.rows + len(times)]
+        block[:, 0] = times
+        block[:, 1:] = values
+        self.rows += len(times)
+
     def close(self, status: dict) -> None:
         self._file.close()
 
 
-def master_time(text: str, folder: Path, cache: Path, recorder=Recorder) -> float:
+def master_time(text: str, folder: Path, cache: Path, recorder=Recorder, compiled=None) -> float:
     desc = parse_system(text, folder / "system.toml")
     checked = check_system(desc, cache)
     rec = recorder.for_ports(folder / "out", checked.record, desc.n_steps + 1, {})
-    master = Master(checked, rec)
+    master = Master(checked, rec, compiled=compiled)
     t0 = time.process_time()
     result = master.run()
     rec.close(result.to_dict())
@@ -107,6 +117,38 @@ def master_time(text: str, folder: Path, cache: Path, recorder=Recorder) -> floa
 
 def memory_master_time(text: str, folder: Path, cache: Path) -> float:
     return master_time(text, folder, cache, MemoryRecorder)
+
+
+def python_loop_time(text: str, folder: Path, cache: Path) -> float:
+    """No files, on the Python stepping loop."""
+    return master_time(text, folder, cache, MemoryRecorder, compiled=False)
+
+
+def c_loop_split(text: str, folder: Path, cache: Path) -> tuple[float, float]:
+    """(CPU time of a no-files run, the part of it spent inside the compiled loop's C: the FMU calls, the
+    exchanges, the row copies); the rest is the master's Python (sources, chunk bookkeeping)."""
+    spent = [0.0]
+    run = CompiledLoop.run
+
+    def timed(self, h, m):
+        t0 = time.process_time()
+        out = run(self, h, m)
+        spent[0] += time.process_time() - t0
+        return out
+
+    CompiledLoop.run = timed
+    try:
+        total = master_time(text, folder, cache, MemoryRecorder)
+    finally:
+        CompiledLoop.run = run
+    return total, spent[0]
+
+
+def split_per_step(template: str, short: int, long: int, step: float, folder: Path, cache: Path, **fmt):
+    """c_loop_split per step, from the difference of a long and a short run (each the best of 3 by total)."""
+    best = [min(c_loop_split(template.format(stop=n * step, **fmt), folder, cache) for _ in range(3))
+            for n in (short, long)]
+    return tuple((b - a) / (long - short) for a, b in zip(*best))
 
 
 def bare_time(text: str, folder: Path, cache: Path) -> float:
@@ -159,6 +201,7 @@ def per_step(measure, template: str, short: int, long: int, step: float, folder:
 
 
 def main() -> int:
+    pin_blas_threads()          # as the flexsat command does: OpenBLAS's idle threads spin in this process
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer steps (a smoke run)")
     args = parser.parse_args()
@@ -171,13 +214,15 @@ def main() -> int:
                   {"plant": "rom_plant", "ctrl": "pd_controller"}),
                  ("c-rom+c-pd", ROM_PD, int(1000 * scale), int(6000 * scale), 0.01, c_pair),
                  ("c+c", C_C, int(1000 * scale), int(6000 * scale), 0.001, {"fmu": c_fmu})]
-        print(f"{'system':11s} {'master [us/step]':>17s} {'no files [us/step]':>19s} {'bare fmpy [us/step]':>20s} "
-              f"{'master/bare':>12s} {'no files/bare':>14s}")
+        print(f"{'system':11s} {'master [us/step]':>17s} {'no files [us/step]':>19s} {'py loop [us/step]':>18s} "
+              f"{'bare fmpy [us/step]':>20s} {'master/bare':>12s} {'no files/bare':>14s}")
         for name, template, short, long, step, fmt in cases:
             m = per_step(master_time, template, short, long, step, folder, cache, **fmt)
             q = per_step(memory_master_time, template, short, long, step, folder, cache, **fmt)
+            p = per_step(python_loop_time, template, short, long, step, folder, cache, **fmt)
             b = per_step(bare_time, template, short, long, step, folder, cache, **fmt)
-            print(f"{name:11s} {m * 1e6:17.1f} {q * 1e6:19.1f} {b * 1e6:20.1f} {m / b:12.2f} {q / b:14.2f}")
+            print(f"{name:11s} {m * 1e6:17.1f} {q * 1e6:19.1f} {p * 1e6:18.1f} {b * 1e6:20.1f} {m / b:12.2f} "
+                  f"{q / b:14.2f}")
     return 0
 
 

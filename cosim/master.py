@@ -29,6 +29,10 @@ stops the run at initialisation naming the FMU and the call; outputs an FMU cann
 
 Signals live in two lanes (cosim/slave.py): float64 arrays for Real/Float32/Boolean ports, object arrays of
 Python ints for integer ports (Int64 and UInt64 exactly); a connection joins ports of one lane.
+
+Where every FMU is a native FMI 2.0 FMU exchanging Real ports only and rollback is off, the steps run in chunks
+through the compiled loop of cosim/stepping.py (the same calls, checks, rows and failures; the progress callback
+once per chunk); elsewhere, or with `compiled=False`, in the Python loop below.
 """
 from __future__ import annotations
 
@@ -43,6 +47,7 @@ from flexsat.plant.disturbances import DisturbanceSet
 
 from .recorder import Recorder
 from .slave import ERROR, InputOutOfRange, Lane, Slave, StepDiscarded, type_category
+from .stepping import CHUNK, STOP_GET, STOP_NOT_FINITE, STOP_SET, STOP_STEP, CompiledLoop
 from .system import CheckedSystem
 
 
@@ -153,11 +158,16 @@ class Master:
     Args:
         system: from `cosim.system.check_system`.
         recorder: where rows go (`Recorder`), its columns `system.record` in order.
-        progress: optional callable progress(k, n) after each communication step.
+        progress: optional callable progress(k, n) after each communication step (after each chunk of steps
+            on the compiled loop, with k its last step).
+        compiled: False for the Python loop always; None (default) for the compiled loop where it applies
+            (cosim/stepping.py).
     """
 
-    def __init__(self, system: CheckedSystem, recorder: Recorder, progress=None):
+    def __init__(self, system: CheckedSystem, recorder: Recorder, progress=None, compiled: bool | None = None):
         self.system = system
+        self.compiled = compiled
+        self.loop: CompiledLoop | None = None
         self.desc = system.description
         self.recorder = recorder
         self.progress = progress
@@ -254,26 +264,32 @@ class Master:
         t0 = wallclock.perf_counter()
         t, k, status, failure, ended_by = d.start_time, 0, "completed", None, None
         self._rejections = 0
+        self._stopped: tuple[int, float] | None = None      # (step, time) where a chunk of the compiled loop stopped
         try:
             self._initialize()
             self._record(t)
             step = self._step_gauss_seidel if d.order == "gauss-seidel" else self._step_jacobi
             rollback = d.rollback.enabled
-            for k in range(1, n + 1):
+            self.loop = CompiledLoop.for_master(self) if self.compiled is not False else None
+            while k < n:
                 try:
-                    t = self._advance(step, t, d.step, 0) if rollback else self._attempt(step, t, d.step)
+                    if self.loop is not None:
+                        t, k = self._chunk(t, k, n)
+                    else:
+                        k += 1
+                        t = self._advance(step, t, d.step, 0) if rollback else self._attempt(step, t, d.step)
+                        self._record(t)
                 except _Terminated as end:
+                    k, t = self._stopped or (k, t)
                     if end.completed:
                         self._record(end.time)
                     ended_by = EndedBy(end.fmu, float(self.recorder.time[-1]), end.reached, end.reason)
                     k = k if end.completed and math.isclose(end.time, t + d.step) else k - 1
                     break
-                self._record(t)
                 if self.progress is not None:
                     self.progress(k, n)
-            else:
-                k = n
         except _Rejected as exc:
+            k = self._stopped[0] if self._stopped else k
             status = "failed"
             failure = StepFailure(k, self._failed_at, exc.fmu, exc.variable, exc.reason)
         except KeyboardInterrupt:
@@ -440,20 +456,79 @@ class Master:
             if result.terminate and not result.completed:
                 raise _Terminated(t, False, name, result.reached, result.reason)
             slave.get_outputs(self.out, self.out_int)
-        except StepDiscarded as exc:
-            raise _Rejected(name, None, f"discarded the step from t = {t:.6g} s by {h:.4g} s ({exc})") from exc
-        except FMICallException as exc:
-            raise _Failed(name, None, str(exc)) from exc
-        except InputOutOfRange as exc:
-            raise _Failed(name, exc.variable, str(exc)) from exc
+        except (StepDiscarded, FMICallException, InputOutOfRange) as exc:
+            raise _fmu_error(name, exc, t, h) from exc
         real = self.out[self._real_out[name]]
         # One reduction finds any NaN/Inf (a sum of finite values is finite unless it overflows: then look closer).
         if not math.isfinite(np.add.reduce(real)) and not np.isfinite(real).all():
-            j = int(np.argmin(np.isfinite(real)))
-            full = self.out_names[self._real_out[name].start + j]
-            raise _Rejected(name, full.split(".", 1)[1], f"output is {real[j]!r} at t = {t + h:.6g} s")
+            self._not_finite(name, t, h)
         if result.terminate and self._ending is None:
             self._ending = (name, result)
+
+    def _not_finite(self, name: str, t: float, h: float) -> None:
+        """Raise the rejection naming the first non-finite Real output of `name` after the step from t."""
+        real = self.out[self._real_out[name]]
+        j = int(np.argmin(np.isfinite(real)))
+        full = self.out_names[self._real_out[name].start + j]
+        raise _Rejected(name, full.split(".", 1)[1], f"output is {float(real[j])!r} at t = {t + h:.6g} s")
+
+    # --- the compiled loop (cosim/stepping.py) ------------------------------------------------------------------
+    def _chunk(self, t: float, k: int, n: int) -> tuple[float, int]:
+        """Steps k + 1 .. up to k + CHUNK (not beyond n) on the compiled loop: sources evaluated at the chunk's
+        communication points, the rows recorded; returns the last (t, k). Where the loop stopped, records the
+        steps before and raises what _step_one raises (`_chunk_stop`)."""
+        loop, h = self.loop, self.desc.step
+        m = min(CHUNK, n - k)
+        times = loop.times
+        times[0] = t
+        for j in range(m):                          # t_{k+1} = t_k + h, the master's own sum
+            t = t + h
+            times[j + 1] = t
+        if loop.n_sources:
+            starts = times[:m].tolist()
+            if self._direct_sources is not None:              # one column per source, as _apply_sources
+                for i, src in enumerate(self._direct_sources):
+                    loop.sources[:m, i] = [src.value(tj) for tj in starts]
+            else:
+                for j, tj in enumerate(starts):
+                    loop.sources[j] = self._disturbances.vector(tj, self._source_names)
+        done, stop = loop.run(h, m)
+        if done:
+            self.recorder.write_block(times[1:done + 1], loop.rows[:done])
+        if done < m:
+            self._failed_at = float(times[done])
+            self._stopped = (k + done + 1, self._failed_at)
+            self._chunk_stop(stop, self._failed_at, h)
+        return float(times[m]), k + m
+
+    def _chunk_stop(self, stop, t: float, h: float) -> None:
+        """Raise, for the FMU and call where the compiled loop stopped, what _step_one raises."""
+        name = self.sequence[stop.unit]
+        slave = self.slaves[name]
+        if stop.phase == STOP_NOT_FINITE:
+            self._not_finite(name, t, h)
+        try:
+            if stop.phase == STOP_SET:
+                slave.check_set_status(stop.status)
+            elif stop.phase == STOP_STEP:
+                result = slave.fmi2_step_result(stop.status)
+                if result.terminate and not result.completed:
+                    raise _Terminated(t, False, name, result.reached, result.reason)
+            elif stop.phase == STOP_GET:
+                slave.check_get_status(stop.status)
+        except (StepDiscarded, FMICallException) as exc:
+            raise _fmu_error(name, exc, t, h) from exc
+        raise _Failed(name, None, f"the compiled stepping loop stopped in call {stop.phase} with status "
+                                  f"{stop.status}")
+
+
+def _fmu_error(name: str, exc: Exception, t: float, h: float) -> _Rejected:
+    """The master's exception for an FMU call that raised `exc` in the step from t by h."""
+    if isinstance(exc, StepDiscarded):
+        return _Rejected(name, None, f"discarded the step from t = {t:.6g} s by {h:.4g} s ({exc})")
+    if isinstance(exc, InputOutOfRange):
+        return _Failed(name, exc.variable, str(exc))
+    return _Failed(name, None, str(exc))
 
 
 def _start(variable) -> float:

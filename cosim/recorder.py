@@ -1,11 +1,11 @@
 """Results of a run on disk, written as the run goes (docs/cosim.md, "Results").
 
-    DIR/results.csv   header `time,fmu.var,...`, one row per communication point, each number as Python's
-                      repr() writes it (the shortest text that reads back as the same double); written and
-                      flushed to disk at least every `flush_interval` seconds of wall time and when the run
-                      stops. Rows of floats wait in `data` until then and are formatted in bulk
-                      (cosim/float_text.py: the same text at about a third of the per-row cost); rows with
-                      integer columns are formatted as they come
+    DIR/results.csv   header `time,fmu.var,...`, one row per communication point, each number the shortest
+                      decimal that reads back as the same double (repr()'s digits; for some magnitudes another
+                      layout: 1.5e-7 for 1.5e-07, cosim/float_text.py); written and flushed to disk at least
+                      every `flush_interval` seconds of wall time and when the run stops. Rows of floats wait in
+                      `data` until then and are formatted in bulk (cosim/float_text.py: about a quarter of the
+                      per-row cost of repr()); rows with integer columns are formatted as they come (repr())
     DIR/results.mat   MATLAB file (scipy.io.savemat, format 5, uncompressed: zlib saved about 6 % on a noisy
                       run's doubles and cost about 20 us of CPU per row, bench/master_overhead.py), written when the
                       run ends, also when it fails:
@@ -73,6 +73,8 @@ class Recorder:
         types: the signals' FMI types (default all Real); integer types are recorded exactly.
     """
 
+    PIECE = 1024        # rows formatted at once: about 1 MB of text for 54 columns, buffers that stay in cache
+
     def __init__(self, out_dir, names: list[str], units: list[str], n_rows: int, metadata: dict,
                  flush_interval: float = 0.5, types: list[str] | None = None):
         self.out_dir = Path(out_dir)
@@ -120,11 +122,26 @@ class Recorder:
             self._flush()
             self._last_flush = now
 
+    def write_block(self, times: np.ndarray, values: np.ndarray) -> None:
+        """Rows of floats at once (the compiled loop's chunks, cosim/stepping.py): `times` (m,) and `values`
+        (m, columns); only for recorders without integer columns."""
+        if self.integer_columns:
+            raise ValueError("write_block: this recorder has integer columns; write them row by row")
+        m = len(times)
+        block = self.data[self.rows:self.rows + m]
+        block[:, 0] = times
+        block[:, 1:] = values
+        self.rows += m
+        now = time.monotonic()
+        if now - self._last_flush > self.flush_interval:
+            self._flush()
+            self._last_flush = now
+
     def _flush(self) -> None:
         """Write the rows not yet in the CSV (float rows are formatted in bulk: cosim/float_text.py) and flush."""
-        if self._written < self.rows:
-            self._file.write(format_rows(self.data[self._written:self.rows]))
-            self._written = self.rows
+        for start in range(self._written, self.rows, self.PIECE):
+            self._file.write(format_rows(self.data[start:min(start + self.PIECE, self.rows)]))
+        self._written = self.rows
         self._file.flush()
 
     def __del__(self):

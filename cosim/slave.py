@@ -197,13 +197,23 @@ class Slave:
         return [(t, [v.valueReference for v, _ in items], np.array([k for _, k in items], dtype=int),
                  [v for v, _ in items]) for t, items in grouped.items()]
 
+    def check_set_status(self, status: int) -> None:
+        """Raise FMICallException for a status of the float set call worse than warning."""
+        if status > WARNING:
+            raise FMICallException("fmi3SetFloat64" if self.fmi3 else "fmi2SetReal", status)
+
+    def check_get_status(self, status: int) -> None:
+        """Raise FMICallException for a status of the float get call worse than warning."""
+        if status > WARNING:
+            raise FMICallException("fmi3GetFloat64" if self.fmi3 else "fmi2GetReal", status)
+
     def set_inputs(self, float_array: np.ndarray, int_array: np.ndarray | None = None) -> None:
         """Push this FMU's slices of the master's input arrays into the FMU."""
         if self._n_in:
             status = self._c_set(self.fmu.component, self._in_vr, self._n_in, self._in_ptr, self._n_in) \
                 if self.fmi3 else self._c_set(self.fmu.component, self._in_vr, self._n_in, self._in_ptr)
             if status > WARNING:
-                raise FMICallException("fmi3SetFloat64" if self.fmi3 else "fmi2SetReal", status)
+                self.check_set_status(status)
         for type_name, vrs, index, _ in self._other_in:
             values = float_array[index].tolist()
             values = [bool(v) for v in values] if type_name == "Boolean" else values
@@ -222,7 +232,7 @@ class Slave:
             status = self._c_get(self.fmu.component, self._out_vr, self._n_out, self._out_ptr, self._n_out) \
                 if self.fmi3 else self._c_get(self.fmu.component, self._out_vr, self._n_out, self._out_ptr)
             if status > WARNING:
-                raise FMICallException("fmi3GetFloat64" if self.fmi3 else "fmi2GetReal", status)
+                self.check_get_status(status)
         for type_name, vrs, index, _ in self._other_out:
             float_array[index] = getattr(self.fmu, _typed_call(self.fmi3, type_name, "get"))(vrs)
         for type_name, vrs, index, _ in self._int_out:
@@ -249,7 +259,10 @@ class Slave:
                 completed = abs(reached - (t + h)) <= 1e-9 * max(abs(t + h), h)
                 return StepResult(True, completed, reached, "fmi3DoStep returned terminateSimulation = true")
             return _OK
-        status = self._c_step(self.fmu.component, t, h, 1)
+        return self.fmi2_step_result(self._c_step(self.fmu.component, t, h, 1))
+
+    def fmi2_step_result(self, status: int) -> StepResult:
+        """What an fmi2DoStep status means (do_step; also for the compiled loop's, cosim/stepping.py)."""
         if status == DISCARD:
             if self._signals_termination and self._fmi2_terminated():
                 return StepResult(True, False, self._fmi2_last_successful_time(),

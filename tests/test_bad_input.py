@@ -166,9 +166,9 @@ def test_exit_codes_failed_run_and_help(tmp_path, fmus, capsys):
     assert epilog in " ".join(narx._subparsers._group_actions[0].choices["train"].format_help().split())
 
 
-def test_sigint_during_a_run_stops_between_steps_and_keeps_the_rows(tmp_path, fmus):
-    system = write(tmp_path, lag_system(fmus, stop=2000.0))
-    out = tmp_path / "out"
+def interrupt_run(system, out):
+    """`flexsat run system --out out` in a subprocess, SIGINT once results.csv has 50 rows: asserts the exit
+    code and message; returns (the CSV rows, summary.json)."""
     code = "import sys; from flexsat.app.cli import main; sys.exit(main(sys.argv[1:]))"
     proc = subprocess.Popen([sys.executable, "-c", code, "run", str(system), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -181,10 +181,25 @@ def test_sigint_during_a_run_stops_between_steps_and_keeps_the_rows(tmp_path, fm
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == exit_codes.INTERRUPTED, stderr
     assert "interrupted at t = " in stderr and "Traceback" not in stderr
-    rows = (out / "results.csv").read_text().splitlines()[1:]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["result"]["status"] == "interrupted"
+    return (out / "results.csv").read_text().splitlines()[1:], summary
+
+
+def test_sigint_during_a_run_stops_between_steps_and_keeps_the_rows(tmp_path, fmus):
+    system = write(tmp_path, lag_system(fmus, stop=2000.0))
+    rows, summary = interrupt_run(system, tmp_path / "out")
     assert len(rows) == summary["result"]["steps"] + 1 > 50
+    assert float(rows[-1].split(",")[0]) == pytest.approx(summary["result"]["time"])
+
+
+def test_sigint_on_the_compiled_loop_stops_after_a_chunk_and_keeps_the_rows(tmp_path, c_fmu):
+    """The C amplifier alone runs on the compiled stepping loop (cosim/stepping.py): a SIGINT stops the run at
+    the end of a chunk, every row so far on disk."""
+    system = write(tmp_path, f'[system]\nstep = 0.001\nstop_time = 2000.0\n[fmus.amp]\nfmu = "{c_fmu()}"\n'
+                             '[[scenario.sources]]\nkind = "sine"\nto = "amp.u"\namplitude = 1.0\n')
+    rows, summary = interrupt_run(system, tmp_path / "out")
+    assert len(rows) == summary["result"]["steps"] + 1 > 50 and summary["result"]["steps"] % 256 == 0
     assert float(rows[-1].split(",")[0]) == pytest.approx(summary["result"]["time"])
 
 

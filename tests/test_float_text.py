@@ -1,4 +1,5 @@
-"""The bulk CSV formatter (cosim/float_text.py) writes every number exactly as repr() does."""
+"""The bulk CSV formatter (cosim/float_text.py) writes every number as the shortest decimal that reads back as
+the same double (repr()'s digits), on random bit patterns of every exponent."""
 import numpy as np
 import pytest
 
@@ -17,13 +18,31 @@ def _blocks():
 
 
 @pytest.mark.skipif(float_text.orjson is None, reason="orjson is not installed: the bulk path is not used")
-def test_the_bulk_path_is_used_and_equals_repr_on_random_bit_patterns_and_class_edges():
+def test_the_bulk_path_is_used_and_reads_back_bit_for_bit_with_reprs_digits():
     assert float_text._check_bulk()
     for block in _blocks():
-        assert float_text.format_rows_bulk(block) == float_text.format_rows_repr(block)
+        text = float_text.format_rows_bulk(block)
+        assert float_text.reads_back(text, block)
+        assert text.count("\n") == block.shape[0] and text.endswith("\n")
+        assert float_text.reads_back(float_text.format_rows_repr(block), block)
 
 
-def test_the_csv_is_the_repr_of_each_number_and_on_disk_at_each_flush(tmp_path, monkeypatch):
+def test_reads_back_rejects_a_changed_bit_or_longer_digits():
+    block = np.array([[0.1, 1.5e-7, -2.0]])
+    assert float_text.reads_back("0.1,1.5e-7,-2.0\n", block)
+    assert not float_text.reads_back("0.1,1.5e-7,-2.0000000000000004\n", block)       # another double
+    assert not float_text.reads_back("0.10000000000000000555,1.5e-7,-2.0\n", block)     # same double, more digits
+    assert not float_text.reads_back("0.1,1.5e-7\n", block)
+
+
+def test_without_orjson_every_row_is_formatted_by_repr(monkeypatch):
+    block = next(_blocks())[:5, :4]
+    monkeypatch.setattr(float_text, "orjson", None)
+    monkeypatch.setattr(float_text, "_BULK", None)
+    assert float_text.format_rows(block) == float_text.format_rows_repr(block)
+
+
+def test_the_csv_reads_back_each_number_and_is_on_disk_at_each_flush(tmp_path, monkeypatch):
     block = next(_blocks())[:20, :5]
     rec = Recorder(tmp_path, [f"a.x{k}" for k in range(4)], [""] * 4, 40, {}, flush_interval=3600.0)
     for row in block[:10]:
@@ -32,10 +51,11 @@ def test_the_csv_is_the_repr_of_each_number_and_on_disk_at_each_flush(tmp_path, 
     rec.flush_interval = 0.0
     for row in block[10:]:
         rec.write(row[0], row[1:])
-    expected = "time,a.x0,a.x1,a.x2,a.x3\n" + "".join(",".join(map(repr, r)) + "\n" for r in block.tolist())
-    assert (tmp_path / "results.csv").read_text() == expected                         # before close
+    text = (tmp_path / "results.csv").read_text()                                  # before close
+    assert text.startswith("time,a.x0,a.x1,a.x2,a.x3\n")
+    assert float_text.reads_back(text.split("\n", 1)[1], block)
     rec.close({"status": "completed"})
-    assert (tmp_path / "results.csv").read_text() == expected
+    assert (tmp_path / "results.csv").read_text() == text
 
 
 def test_rows_reach_the_csv_when_close_is_never_called(tmp_path):
@@ -43,4 +63,4 @@ def test_rows_reach_the_csv_when_close_is_never_called(tmp_path):
     rec.write(0.0, np.array([1e-5]))
     rec.write(0.1, np.array([np.nan]))
     del rec
-    assert (tmp_path / "results.csv").read_text() == "time,a.x\n0.0,1e-05\n0.1,nan\n"
+    assert (tmp_path / "results.csv").read_text() == "time,a.x\n0.0,0.00001\n0.1,nan\n"

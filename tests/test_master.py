@@ -2,8 +2,10 @@
 failure handling, awkward FMUs, the ROM + PD FMUs against the in-process closed loop, `flexsat run` end to end."""
 import json
 import math
+import os
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,14 +36,20 @@ def write(tmp_path, text, name="system.toml"):
     return path
 
 
-def run_text(tmp_path, text, fmu_dir=None):
-    """Parse, check and run a system given as TOML text; returns (result, recorder)."""
+def run_master(tmp_path, text, fmu_dir=None, compiled=None):
+    """Parse, check and run a system given as TOML text; returns (master, result, recorder)."""
     desc = parse_system(text, write(tmp_path, text))
     checked = check_system(desc, fmu_dir)
     recorder = Recorder.for_ports(tmp_path / "out", checked.record, desc.n_steps + 1, {"system_toml": text})
-    result = Master(checked, recorder).run()
+    master = Master(checked, recorder, compiled=compiled)
+    result = master.run()
     recorder.close(result.to_dict())
-    return result, recorder
+    return master, result, recorder
+
+
+def run_text(tmp_path, text, fmu_dir=None):
+    """Parse, check and run a system given as TOML text; returns (result, recorder)."""
+    return run_master(tmp_path, text, fmu_dir)[1:]
 
 
 def loop_system(fmus, order, stop=1.0, step=0.1, extra=""):
@@ -838,3 +846,109 @@ def test_an_integer_start_value_that_does_not_fit_its_type_is_refused_at_the_che
     """ctypes would wrap it silently (u_in = -1 would become UINT64_MAX)."""
     problems = problems_of(tmp_path, probe_system(probes, parameters=parameters))
     assert any(p == f"fmus.p.parameters: {expected}" for p in problems), problems
+
+
+# --- the compiled stepping loop (cosim/stepping.py) ---------------------------------------------------------------
+def run_loops(tmp_path, text, fmu_dir=None):
+    """The system run by the Python loop and by the compiled loop: [(master, result, recorder)] in that order."""
+    runs = [run_master(tmp_path / folder, text, fmu_dir, compiled)
+            for folder, compiled in (("python", False), ("compiled", None))]
+    assert runs[0][0].loop is None and runs[1][0].loop is not None
+    return runs
+
+
+def chained_amps(amp, order: str, stop: float, extra: str = "") -> str:
+    """Two C amplifiers in a chain (amp_system's into a second one): 600 steps of 1 ms are two full chunks and
+    a part of the compiled loop; `extra` goes into [fmus.a]."""
+    text = amp_system(amp, step=0.001, stop=stop).replace("[fmus.amp]", "[fmus.a]").replace("amp.u", "a.u")
+    text = text.replace("[system]\n", f'[system]\norder = "{order}"\nsequence = ["a", "b"]\n')
+    text = text.replace(f'fmu = "{amp}"\n', f'fmu = "{amp}"\n{extra}\n')
+    return text + f'[fmus.b]\nfmu = "{amp}"\n' + conn("a.y", "b.u")
+
+
+@pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
+def test_the_compiled_loop_gives_the_python_loops_rows(tmp_path, c_fmu, order):
+    (_, slow, rec_slow), (_, fast, rec_fast) = run_loops(tmp_path, chained_amps(c_fmu(), order, 0.6))
+    assert slow.status == fast.status == "completed" and slow.steps == fast.steps == 600
+    assert slow.message == fast.message and slow.notes == fast.notes
+    assert np.array_equal(rec_slow.data, rec_fast.data)
+    assert np.abs(rec_fast.signal("b.y")).max() > 0.1
+    for name in ("results.csv",):
+        assert (tmp_path / "python" / "out" / name).read_bytes() == (tmp_path / "compiled" / "out" / name).read_bytes()
+
+
+def test_an_infinite_output_on_the_compiled_loop_fails_as_on_the_python_loop(tmp_path, c_fmu):
+    """An unbounded amplifier (limit = inf) with gain 1e308 driven by 1e308: its state overflows to inf - inf; both
+    loops stop at the same step naming the FMU, the variable and the value, with the rows before it on disk."""
+    text = chained_amps(c_fmu(), "gauss-seidel", 0.6, "parameters = { gain = 1e308, limit = inf }")
+    text = text.replace("amplitude = 1.0", "amplitude = 1e308")
+    (_, slow, rec_slow), (_, fast, rec_fast) = run_loops(tmp_path, text)
+    assert slow.status == fast.status == "failed"
+    assert slow.failure == fast.failure and slow.steps == fast.steps and slow.message == fast.message
+    assert (fast.failure.fmu, fast.failure.variable, fast.failure.step) == ("a", "y", 2)
+    assert fast.failure.reason == "output is nan at t = 0.002 s"
+    assert rec_slow.rows == rec_fast.rows == fast.steps + 1
+    assert np.array_equal(rec_slow.data[:rec_slow.rows], rec_fast.data[:rec_fast.rows])
+    assert len(load_results(tmp_path / "compiled" / "out")[0]) == fast.steps + 1
+
+
+def test_an_fmu_error_on_the_compiled_loop_fails_as_on_the_python_loop(tmp_path):
+    """The C ROM plant hit by a 1e300 N impulse at 0.1 s: its state overflows and fmi2DoStep returns an error;
+    both loops name the FMU and the call at step 11 and keep rows 0..10."""
+    from flexsat.fmus.c.catalog import build_c
+    plant = build_c("rom_plant", tmp_path / "fmus")
+    text = (f'[system]\nstep = 0.01\nstop_time = 3.0\n[fmus.plant]\nfmu = "{plant}"\n[[scenario.sources]]\n'
+            'kind = "impulse"\nto = "plant.beam1.force1"\namplitude = 1e300\n')
+    (_, slow, rec_slow), (_, fast, rec_fast) = run_loops(tmp_path, text)
+    assert slow.status == fast.status == "failed" and slow.failure == fast.failure
+    assert (fast.failure.fmu, fast.failure.step, fast.steps) == ("plant", 11, 10)
+    assert "fmi2DoStep" in fast.failure.reason
+    assert rec_fast.rows == 11 and np.array_equal(rec_slow.data[:11], rec_fast.data[:11])
+
+
+def test_a_progress_callback_interrupt_on_the_compiled_loop_keeps_every_row_so_far(tmp_path, c_fmu):
+    desc = parse_system(chained_amps(c_fmu(), "gauss-seidel", 2.0), write(tmp_path, "x"))
+    checked = check_system(desc)
+    recorder = Recorder.for_ports(tmp_path / "out", checked.record, desc.n_steps + 1, {})
+    calls = []
+
+    def progress(k, n):
+        calls.append(k)
+        if k > 600:
+            raise KeyboardInterrupt
+
+    result = Master(checked, recorder, progress).run()
+    recorder.close(result.to_dict())
+    assert calls == [256, 512, 768] and result.failure.reason == "interrupted by the user"
+    assert recorder.rows == 769 and len(load_results(tmp_path / "out")[0]) == 769
+
+
+@pytest.mark.parametrize("compiler", ["gcc", "x86_64-w64-mingw32-gcc"])
+def test_the_compiled_loop_compiles_warning_free(tmp_path, compiler):
+    from flexsat.cosim import stepping
+    from flexsat.fmus.c import build as cbuild
+    if shutil.which(compiler) is None:
+        pytest.skip(f"{compiler} is not installed")
+    for level in ("-O0", "-O2", "-O3"):
+        done = subprocess.run([compiler, "-std=c99", level, *cbuild.WARNINGS, "-c", str(stepping.SOURCE), "-o",
+                               str(tmp_path / "stepping.o")], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
+def test_the_compiled_loop_runs_clean_under_asan_and_ubsan(tmp_path):
+    """tests/chost/stepping_host.c: the loop with two C test FMUs, both orders, a refused step and a non-finite
+    output, under AddressSanitizer (leaks too) and UBSan; each case ends where it should."""
+    from flexsat.cosim import stepping
+    from flexsat.fmus.c import build as cbuild
+    from flexsat.fmus.c.build import FMI_HEADERS
+    from tests.cfmu.build import SOURCE as CFMU_SOURCE
+    exe, host = tmp_path / "stepping_host", Path(__file__).parent / "chost" / "stepping_host.c"
+    subprocess.run(["gcc", "-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                    "-fno-omit-frame-pointer", *cbuild.WARNINGS, '-DCFMU_GUID="stepping-host"', f"-I{FMI_HEADERS}",
+                    f"-I{stepping.SOURCE.parent}", "-o", str(exe), str(host), str(CFMU_SOURCE), "-lm"], check=True)
+    done = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120,
+                          env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"))
+    assert done.returncode == 0, done.stdout + done.stderr[-3000:]
+    assert done.stdout.split("\n")[:4] == ["ok gauss-seidel 300 0", "ok jacobi 300 0", "ok jump 100 2",
+                                           "ok overflow 1 4"]
