@@ -53,6 +53,25 @@ def rotation_vector_to_quaternion(theta) -> np.ndarray:
     return np.array([math.cos(angle / 2), k * x, k * y, k * z])
 
 
+def rotation_vectors_to_quaternions(theta) -> np.ndarray:
+    """rotation_vector_to_quaternion of each row of theta (m x 3) [rad], m x 4, with the same operations in the
+    same order (sqrt of x x + y y + z z, math.sin and math.cos of |theta| / 2): bit for bit the same quaternions."""
+    theta = np.asarray(theta, dtype=float)
+    x, y, z = theta[:, 0], theta[:, 1], theta[:, 2]
+    angle = np.sqrt(x * x + y * y + z * z)
+    small = angle < 1e-12
+    half = angle / 2
+    q = np.empty((len(theta), 4))
+    q[:, 0] = [math.cos(a) for a in half.tolist()]
+    k = np.array([math.sin(a) for a in half.tolist()]) / np.where(small, 1.0, angle)
+    q[:, 1:] = k[:, None] * theta
+    if small.any():
+        norm = np.sqrt(1.0 + 0.25 * angle[small] ** 2)
+        q[small, 0] = 1.0 / norm
+        q[small, 1:] = 0.5 * theta[small] / norm[:, None]
+    return q
+
+
 def attitude_error(q) -> np.ndarray:
     """Small-angle attitude error 2 sign(q0) q_vec [rad] of q against the identity (the target attitude)."""
     q = np.asarray(q, dtype=float)

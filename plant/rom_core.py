@@ -8,6 +8,15 @@ The C depends only on the model's dimensions (the data are an input), so it is c
 core/casadi_c.py (cached by the SHA-256 of the source, ~/.cache/flexsat/compiled) and called through ctypes.
 The same source is what the C FMU compiles (fmus/c/), so the Python ROM, the Python FMU and the C FMU run one
 implementation of the equations.
+
+The dense products z += X y of the ETDRK4 step (seven 28 x 28 operators, 13 products per step at 6 modes) are
+the bulk of a step's work. CasADi emits them row by row, z_j += X_jk y_k over k: a strided walk through the
+column-major X with every addition waiting for the one before (about 0.7 ns per multiply-add here). The
+generated source replaces that loop (`_column_products`) by one that walks X by columns, four at a time:
+z_j = (((z_j + X_jk y_k) + X_j,k+1 y_k+1) + ...), contiguous and independent over j, and the source is compiled at
+-O3 by gcc (a pragma, as controllers/dense_linalg.c: the column updates vectorise). Every z_j is still summed in the
+order k = 0, 1, ..., each element gets the same operations (C99 mode: no contraction into fused multiply-adds),
+so the results are bit-identical; C rom_step went from 9.5 to 4.5 us (a C loop over the step, load about 2).
 """
 from __future__ import annotations
 
@@ -33,7 +42,46 @@ def equations(dims: Dimensions) -> ROMEquations:
 def generate_source(dims: Dimensions, names: tuple[str, ...] | None = None) -> str:
     """Self-contained C (needs only math.h and string.h) of the functions `names` of ROMEquations(dims)
     (default: all)."""
-    return c_source([f for f in equations(dims).functions() if names is None or f.name() in names])
+    return _column_products(c_source([f for f in equations(dims).functions() if names is None or f.name() in names]))
+
+
+_ROW_PRODUCT = """    for (i=0; i<ncol_y; ++i) {
+      for (j=0; j<nrow_x; ++j) {
+        for (k=0; k<ncol_x; ++k) {
+          z[j + i*nrow_x] += x[j + k*nrow_x] * y[k + i*ncol_x];
+        }
+      }
+    }"""
+
+_COLUMN_PRODUCT = """    for (i=0; i<ncol_y; ++i) {
+      casadi_real* zi = z + i*nrow_x;
+      const casadi_real* yi = y + i*ncol_x;
+      const casadi_int rest = ncol_x % 4;
+      for (k=0; k<rest; ++k) {
+        const casadi_real yk = yi[k];
+        for (j=0; j<nrow_x; ++j) zi[j] += x[j + k*nrow_x]*yk;
+      }
+      for (k=rest; k<ncol_x; k+=4) {
+        const casadi_real *x0 = x + k*nrow_x, *x1 = x0 + nrow_x, *x2 = x1 + nrow_x, *x3 = x2 + nrow_x;
+        const casadi_real y0 = yi[k], y1 = yi[k+1], y2 = yi[k+2], y3 = yi[k+3];
+        for (j=0; j<nrow_x; ++j) zi[j] = (((zi[j] + x0[j]*y0) + x1[j]*y1) + x2[j]*y2) + x3[j]*y3;
+      }
+    }"""
+
+
+_OPTIMIZE = """#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("O3")     /* vectorises the column updates of casadi_mtimes_dense (the same result) */
+#endif
+"""
+
+
+def _column_products(source: str) -> str:
+    """`source` with casadi_mtimes_dense's untransposed loop walking X by columns and gcc's -O3 (module doc);
+    unchanged if CasADi emits another loop (tests/test_rom_core.py checks that the pinned CasADi's loop is
+    replaced)."""
+    if _ROW_PRODUCT not in source:
+        return source
+    return _OPTIMIZE + source.replace(_ROW_PRODUCT, _COLUMN_PRODUCT)
 
 
 def compiled_library(dims: Dimensions, name: str) -> Path | None:

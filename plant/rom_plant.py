@@ -7,7 +7,7 @@ import numpy as np
 
 from flexsat.core import ports
 from flexsat.core.block import Block
-from .kinematics import quaternion_multiply, rotation_vector_to_quaternion
+from .kinematics import quaternion_multiply, rotation_vectors_to_quaternions
 from flexsat.core.params import SatelliteParams
 from .rom import CoupledROM
 
@@ -21,22 +21,50 @@ class MeasurementModel:
     PZT sensor voltages get N(0, pzt_noise_std^2) [V]; the attitude is perturbed by a small rotation with
     N(0, attitude_noise_std^2) [rad] per axis; body rates get N(0, rate_noise_std^2) [rad/s].
     Tip deflections and modal coordinates (validation outputs) stay exact.
+
+    Each measurement takes n + 6 standard normals (n sensors, then attitude, then rate). They are drawn BLOCK
+    measurements at a time, one generator call filling a BLOCK x (n + 6) array row by row: the same stream as
+    one call per measurement, and the same numbers, scaled and turned into rotations by the same operations
+    (kinematics.rotation_vectors_to_quaternions is rotation_vector_to_quaternion row by row, bit for bit), at
+    about a third of the per-measurement cost (bench/rom_plant_step.py).
     """
+
+    BLOCK = 256                 # measurements drawn per generator call
 
     def __init__(self, params: SatelliteParams, seed: int | None = None):
         self.sensors = params.sensors
         self.rng = np.random.default_rng(seed)
+        self._next, self._size = self.BLOCK, -1          # the first measurement draws a block
+
+    def _refill(self, n: int) -> None:
+        """The next BLOCK measurements' noise: sensor voltages, attitude rotations dq, body rates."""
+        s = self.sensors
+        z = self.rng.standard_normal((self.BLOCK, n + 6))
+        self._sensor = s.pzt_noise_std * z[:, :n]
+        self._rotation = rotation_vectors_to_quaternions(s.attitude_noise_std * z[:, n:n + 3])
+        self._rate = s.rate_noise_std * z[:, n + 3:]
+        self._next, self._size = 0, n
+
+    def _take(self, n: int) -> int:
+        """Row of the current block for the next measurement of n sensors (a new block when it is used up; n is
+        the plant's sensor count, the same at every call)."""
+        if self._next == self.BLOCK or self._size != n:
+            self._refill(n)
+        self._next += 1
+        return self._next - 1
 
     def measure(self, sensor_v, quaternion, rate) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Draws n + 6 standard normals in one call (the same stream as n, 3 and 3 in turn): sensors, attitude,
-        rate."""
-        s, n = self.sensors, len(sensor_v)
-        z = self.rng.standard_normal(n + 6)
-        noisy_v = sensor_v + s.pzt_noise_std * z[:n]
-        dq = rotation_vector_to_quaternion(s.attitude_noise_std * z[n:n + 3])
-        noisy_q = quaternion_multiply(quaternion, dq)
-        noisy_rate = rate + s.rate_noise_std * z[n + 3:]
-        return noisy_v, noisy_q, noisy_rate
+        """sensor_v + sigma_pzt z_s, quaternion (x) dq(sigma_att z_a), rate + sigma_rate z_r."""
+        k = self._take(len(sensor_v))
+        return (sensor_v + self._sensor[k], quaternion_multiply(quaternion, self._rotation[k]),
+                rate + self._rate[k])
+
+    def add_to(self, y: np.ndarray, n: int) -> None:
+        """`measure` in place on outputs y in core/ports.py order: n sensor voltages, q (4), omega (3), ..."""
+        k = self._take(n)
+        y[:n] += self._sensor[k]
+        y[n + 4:n + 7] += self._rate[k]
+        y[n:n + 4] = quaternion_multiply(y[n:n + 4], self._rotation[k])
 
 
 class ROMPlant(Block):
@@ -79,8 +107,7 @@ class ROMPlant(Block):
         """Outputs in port order: the ROM's noise-free outputs (sensors, q, omega, tips, W), then the noise."""
         y = self.model.outputs(self.x, self._voltages)
         if self.noise:
-            n = self.model.n_pzt
-            y[:n], y[n:n + 4], y[n + 4:n + 7] = self._noise.measure(y[:n], y[n:n + 4], y[n + 4:n + 7])
+            self._noise.add_to(y, self.model.n_pzt)
         return y
 
     def step(self, t: float, dt: float, u) -> np.ndarray:

@@ -55,3 +55,28 @@ def test_an_unwritable_cache_keeps_the_rom_on_the_evaluator(monkeypatch, tmp_pat
         x = rom.integrate(rom.initial_state(), np.ones(rom.n_u), np.zeros(rom.n_d), 0.05)
     assert np.all(np.isfinite(x)) and not rom.core.compiled
     assert casadi_c.cache_dir().parent == blocked
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
+def test_column_products_change_no_bit_of_the_step():
+    """The generated step's matrix products walk the operators by columns (plant/rom_core.py): the pinned
+    CasADi's row loop is replaced, and the step gives the same bits as CasADi's own loop."""
+    from flexsat.core.casadi_c import NativeFunction, c_source, compile_source, load_library
+    from flexsat.plant import rom_core
+    rom = CoupledROM(default_params())
+    f = rom_core.equations(rom.dims).step
+    original, source = c_source([f]), rom_core.generate_source(rom.dims, ("rom_step",))
+    assert rom_core._ROW_PRODUCT in original and rom_core._ROW_PRODUCT not in source
+    assert rom_core._COLUMN_PRODUCT in source
+    rng = np.random.default_rng(3)
+    x = rom.initial_state(modal=0.01 * rng.standard_normal(rom.n_q), rate=0.1 * rng.standard_normal(3))
+    x[rom.layout.modal_rate] = 0.2 * rng.standard_normal(rom.n_q)
+    u, d = rng.standard_normal(rom.n_u), rng.standard_normal(rom.n_d)
+    steps = []
+    for text in (original, source):
+        fn = NativeFunction(load_library(str(compile_source(text, "the ROM step"))), f)
+        fn.bind(3, rom.core.p)
+        fn.bind(4, rom.step_operators(0.01).stacked())
+        steps.append(fn(x, u, d)[0])
+    np.testing.assert_array_equal(steps[0], steps[1])
+    assert np.abs(steps[0] - x).max() > 1e-4
