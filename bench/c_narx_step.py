@@ -6,7 +6,8 @@ Both controllers see the same measurements, recorded from a closed loop of the P
 (adaptation off; a 20 N tip impulse and the paper's random vibration; design.CLOSED_LOOP_INVERSE: H = 20,
 3 Gauss-Newton iterations). Per step, in CPU time of this thread (time.thread_time):
 
-    Python   NARXController.step (lags, inverse with its rollouts and scipy's BVLS, attitude PD)
+    Python   NARXController.step (lags, the inverse in compiled C: narx_network.c, the FMU's own code, through
+             ctypes; attitude PD)
     C        fmi2DoStep of the C FMU called through fmpy (ctypes): the same work in C plus fmpy's call overhead;
              the inputs are set before the timed call
 

@@ -8,7 +8,7 @@ real-time factor of the C ROM + C NMPC through `flexsat run`.
    (ctypes call included, setReal/getReal not), the Python steps by NMPCController.timings. Median and 95th
    percentile [us], ratios against the C step. Aim: C median <= 30 us.
 2. Real-time factor of C ROM + C NMPC through `flexsat run` (scenarios/pd_rom_impulse.toml with the controller
-   replaced), excluding start-up (difference of a 60 s and a 10 s run, bench/c_fmu_speed.py), against C ROM + C PD
+   replaced), excluding start-up (difference of a 1210 s and a 10 s run, bench/c_fmu_speed.py), against C ROM + C PD
    in the same run (the master's own cost). Aim: C ROM + C NMPC >= 200x real time.
 
     python bench/c_nmpc_step.py [repeats]      (default 3: best of 3 passes over the 300 samples)

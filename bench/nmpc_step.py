@@ -3,8 +3,9 @@
 Runs the NMPC closed loop on the ROM under the 20 N tip impulse and times every controller step (Kalman update +
 linearisation + ZOH + condensing + QP + KKT check + Kalman prediction) as CPU time of the thread
 (`NMPCController.timings`): the DAQP path with today's re-linearisation policy (relinearize_tol 2, the default;
-targets: median <= 100 us, p95 <= 300 us), DAQP re-linearising every sample, and the baseline of the same run,
-the cvxpy + Clarabel path. Then it solves the recorded QPs of the default run with both solvers (DAQP warm-started
+targets: median <= 100 us, p95 <= 300 us), the same on the numpy / SciPy path (`compiled=False`: no compiled
+kernels, controllers/nmpc_native.py), DAQP re-linearising every sample, and the baseline of the same run, the
+cvxpy + Clarabel path. Then it solves the recorded QPs of the default run with both solvers (DAQP warm-started
 as in the controller) and times the step's parts. Prints median and 95th percentile [us] and the ratios.
 
     python bench/nmpc_step.py [duration_s]        (default 3 s: 300 samples)
@@ -53,6 +54,7 @@ def main(duration: float = 3.0) -> int:
 
     runs = {}
     for label, make in (("daqp, default policy (tol 2)", lambda: Recorder(params)),
+                        ("daqp, default, numpy path", lambda: NMPCController(params, compiled=False)),
                         ("daqp, every sample", lambda: NMPCController(params, NMPCSettings(relinearize_tol=0.0))),
                         ("clarabel, default policy", lambda: NMPCController(params, NMPCSettings(solver="clarabel")))):
         ctrl = make()
@@ -66,6 +68,8 @@ def main(duration: float = 3.0) -> int:
               f"{ctrl.stats['linearizations']}/{ctrl.stats['steps']}   clarabel / this: median {base_med / med:5.1f}x, "
               f"p95 {base_p95 / p95:5.1f}x")
     med, p95 = stats(runs["daqp, default policy (tol 2)"].timings["step_time"])
+    np_med, np_p95 = stats(runs["daqp, default, numpy path"].timings["step_time"])
+    print(f"  numpy path / compiled kernels: median {np_med / med:.2f}x, p95 {np_p95 / p95:.2f}x")
     print(f"  targets (daqp, default): median {med:.1f} <= {MEDIAN_TARGET:.0f} us: {med <= MEDIAN_TARGET}; "
           f"p95 {p95:.1f} <= {P95_TARGET:.0f} us: {p95 <= P95_TARGET}")
 
@@ -91,17 +95,26 @@ def main(duration: float = 3.0) -> int:
     print(f"  ratio clarabel / daqp (median): {np.median(times['clarabel']) / np.median(times['daqp']):.0f}x; "
           f"max |u0 difference| (scaled) {np.abs(first['clarabel'] - first['daqp']).max():.1e}")
 
-    m, est = ctrl.model, ctrl.estimator
+    m, est, kernels = ctrl.model, ctrl.estimator, ctrl._kernels
     z, h_w = est.z.copy(), est.h_w.copy()
     dm = m.discrete(z, h_w)
     y = np.r_[np.zeros(m.n_pzt), 1.0, np.zeros(6)]
+    reference = NMPCController(params, compiled=False).estimator
+    reference.set_state(est.get_state())
     print("\nparts (CPU):")
-    for label, fun in (("design model linearize", lambda: m.design.linearize(m.full_state(z, h_w), np.zeros(nu))),
-                       ("ControlModel.continuous", lambda: m.continuous(z, h_w)),
-                       ("ControlModel.discrete (+ ZOH)", lambda: m.discrete(z, h_w)),
-                       ("NMPCController.condense (LTI)", lambda: ctrl.condense([dm] * ctrl.settings.prediction_horizon)),
-                       ("KalmanEstimator.update", lambda: est.update(y)),
-                       ("KalmanEstimator.predict", lambda: est.predict(np.zeros(nu), dm))):
+    parts = [("design model linearize", lambda: m.design.linearize(m.full_state(z, h_w), np.zeros(nu))),
+             ("ControlModel.continuous", lambda: m.continuous(z, h_w)),
+             ("ControlModel.discrete (+ ZOH)", lambda: m.discrete(z, h_w)),
+             ("NMPCController.condense (LTI)", lambda: ctrl.condense([dm] * ctrl.settings.prediction_horizon)),
+             ("KalmanEstimator.update, numpy", lambda: reference.update(y)),
+             ("KalmanEstimator.predict, numpy", lambda: reference.predict(np.zeros(nu), dm))]
+    if kernels is not None:
+        Q = est.process_noise_over(ctrl.sample_time)
+        parts += [("C discrete (linearise + ZOH)", lambda: kernels.discrete(z, h_w, ctrl.sample_time)),
+                  ("C condense", lambda: kernels.condense(dm, True)),
+                  ("C Kalman update", lambda: kernels.kalman_update(y, est._R_diag, est.u_held, z, est.P)),
+                  ("C Kalman predict", lambda: kernels.kalman_predict(dm, Q, est.u_held, z, est.P))]
+    for label, fun in parts:
         med, p95 = stats(cpu_times(fun))
         print(f"  {label:32s} median {med:8.1f} us   p95 {p95:8.1f} us")
     return 0

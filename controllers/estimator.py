@@ -76,7 +76,13 @@ class KalmanEstimator:
         self.R = np.diag(m.measurement_noise_std**2)
         self._R_diag = m.measurement_noise_std**2
         self._eye = np.eye(m.n_z)
+        self._kernels = None
         self.reset()
+
+    def use_kernels(self, kernels) -> None:
+        """Run the update, the prediction and the linearisation in compiled C (controllers/nmpc_native.py
+        CompiledKernels, the NMPC C FMU's code) instead of numpy; the same equations (module docstring)."""
+        self._kernels = kernels
 
     def process_noise_over(self, dt: float) -> np.ndarray:
         """Q for a step dt [s] (module docstring), computed once per step length."""
@@ -105,6 +111,9 @@ class KalmanEstimator:
 
     def update(self, y) -> np.ndarray:
         """Measurement update with a measurement-port vector y = [s, q, omega]; returns the posterior z."""
+        if self._kernels is not None:
+            self.z, self.P = self._kernels.kalman_update(y, self._R_diag, self.u_held, self.z, self.P)
+            return self.z
         C, P = self.C, self.P
         innovation = self.model.measurement(y) - C @ self.z - self.D @ self.u_held
         CP = C @ P
@@ -120,6 +129,8 @@ class KalmanEstimator:
     def linearize(self, dt: float | None = None) -> DiscreteModel:
         """The ZOH model over dt (default: the sample time) linearised at the current estimate (shared with the
         NMPC)."""
+        if self._kernels is not None:
+            return self._kernels.discrete(self.z, self.h_w, self.model.dt if dt is None else dt)
         return self.model.discrete(self.z, self.h_w, dt)
 
     def predict(self, u, model: DiscreteModel | None = None) -> None:
@@ -128,8 +139,12 @@ class KalmanEstimator:
         dm = model or self.linearize()
         u = np.asarray(u, float)
         self.u_held = self.model.scale_input(u)
-        self.z = dm.Ad @ self.z + dm.Bd @ self.u_held + dm.cd
-        self.P = dm.Ad @ self.P @ dm.Ad.T + self.process_noise_over(dm.dt)
+        if self._kernels is not None:
+            self.z, self.P = self._kernels.kalman_predict(dm, self.process_noise_over(dm.dt), self.u_held, self.z,
+                                                          self.P)
+        else:
+            self.z = dm.Ad @ self.z + dm.Bd @ self.u_held + dm.cd
+            self.P = dm.Ad @ self.P @ dm.Ad.T + self.process_noise_over(dm.dt)
         self.h_w = self.h_w - u[self.model.n_pzt:] * dm.dt
 
     def estimate(self) -> np.ndarray:

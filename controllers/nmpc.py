@@ -39,6 +39,7 @@ its condensed QP, and the counters: a few kB, the same after 10 steps as after 1
 from __future__ import annotations
 
 import copy
+import math
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -53,6 +54,7 @@ from flexsat.plant.rom import CoupledROM
 from .base import Controller
 from .control_model import ControlModel, DiscreteModel
 from .estimator import EstimatorTuning, KalmanEstimator
+from .nmpc_native import CompiledKernels
 from .qp import kkt_residual, make_solver
 
 
@@ -115,12 +117,15 @@ class NMPCController(Controller):
         sample_time: dt [s].
         design_model: the model it is designed on (flexsat.core.design_model.DesignModel); default the coupled
             ROM of `params` (plant/rom.py).
+        compiled: run the Kalman filter, the linearisation with its ZOH and the condensing in compiled C
+            (controllers/nmpc_native.py, the C FMU's kernels) where they apply (the coupled ROM as design model,
+            gcc available); False: numpy and SciPy. The same equations either way.
     """
 
     _STATE = ("_command", "_plan", "_multipliers", "_shifted", "_model", "_qp")
 
     def __init__(self, params: SatelliteParams, settings: NMPCSettings | None = None, sample_time: float = 0.01,
-                 design_model: DesignModel | None = None):
+                 design_model: DesignModel | None = None, compiled: bool = True):
         super().__init__(params, sample_time)
         self.settings = s = settings or NMPCSettings()
         if not 1 <= s.control_horizon <= s.prediction_horizon:
@@ -139,7 +144,15 @@ class NMPCController(Controller):
         self._condensing_structure()
         self.solver = make_solver(s.solver, self.n_x, self.lb, self.ub)
         self.estimator = KalmanEstimator(m, s.estimator)
+        self._kernels = CompiledKernels.load(self) if compiled else None
+        if self._kernels is not None:
+            self.estimator.use_kernels(self._kernels)
         self.reset()
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the step's linear algebra runs in compiled C (the `compiled` argument)."""
+        return self._kernels is not None
 
     def reset(self, seed: int | None = None) -> None:
         self._command = np.zeros(self.n_u)
@@ -261,6 +274,12 @@ class NMPCController(Controller):
         res = self.solver.solve(H, f, warm)
         self.stats["solves"] += 1
         self.timings["solve_time"].append(res.solve_time)
+        if self._kernels is not None:           # one C call; its residual is not finite for a non-finite x
+            r = self._kernels.kkt_residual(H, f, res.x, self.lb, self.ub) if res.ok else math.inf
+            ok = r <= self.settings.kkt_tol
+            if math.isfinite(r):
+                self.stats["max_kkt_residual"] = max(self.stats["max_kkt_residual"], r)
+            return res, ok
         ok = res.ok and np.all(np.isfinite(res.x))
         if ok:
             r = kkt_residual(H, f, self.lb, self.ub, res.x)
@@ -286,7 +305,10 @@ class NMPCController(Controller):
         if (self._model is None or s.relinearize_tol <= 0
                 or np.max(np.abs(z - self._model.point)) > s.relinearize_tol):
             self._model = est.linearize()
-            self._qp = self.condense([self._model] * s.prediction_horizon)
+            if self._kernels is not None:
+                self._qp = self._kernels.condense(self._model, s.terminal_cost)
+            else:
+                self._qp = self.condense([self._model] * s.prediction_horizon)
             self._resampled = {}
             self.stats["linearizations"] += 1
         H, F, g0 = self._qp

@@ -12,10 +12,15 @@ Two paths, selected by name in the NMPC settings:
   only rewrites parameter values; no re-canonicalisation per step. The interior-point solution is polished on its
   active set (`polish`), which removes the ~1e-5 offsets from weakly active bounds.
 - "daqp": DAQP (dual active-set, dense; Arnstrom et al., IEEE TAC 2022) with H, f and simple bounds, through one
-  `daqp.Model` workspace: H and f are written at every solve (an f-only update would keep DAQP's factorisation
-  of the previous working set and make a solve depend on the ones before it). Warm start: the working set of the previous sample's solution shifted along the control horizon,
-  passed explicitly as DAQP's constraint sense (active at the upper bound for a positive multiplier, at the
-  lower for a negative one), so a solve depends only on (H, f, warm start) and a rollback replays it exactly.
+  `daqp.Model` workspace. H is written only when it differs from the H the workspace holds (compared by value),
+  which saves DAQP's 45 x 45 factorisation on the samples that reuse the linearisation (the NMPC C FMU does the
+  same). A write of H is followed by one solve whose result is dropped: DAQP finishes its factorisation lazily
+  in the first solve after a write, so without it a solve right after a write and one after a skipped write
+  would differ in the last bits, and a rollback (which finds another H in the workspace and writes it) would
+  not replay the commands bit for bit. f and the working set are written at every solve. Warm start:
+  the working set of the previous sample's solution shifted along the control horizon, passed explicitly as
+  DAQP's constraint sense (active at the upper bound for a positive multiplier, at the lower for a negative one),
+  so a solve depends only on (H, f, warm start) and a rollback replays it exactly.
 """
 from __future__ import annotations
 
@@ -121,6 +126,7 @@ class DaqpQP:
         self._cold = np.zeros(n, dtype=np.int32)
         self.settings = dict(primal_tol=tolerance, iter_limit=1000)
         self._model = None
+        self._held_H = None                                 # the H whose factorisation the workspace holds
         self._setup_arrays = self._update_arrays = ()
 
     def _working_set(self, warm) -> np.ndarray:
@@ -128,24 +134,34 @@ class DaqpQP:
             return self._cold
         return np.where(warm > 0, ACTIVE, np.where(warm < 0, ACTIVE | LOWER, 0)).astype(np.int32)
 
+    def _load(self, H, f, sense) -> int:
+        """H into the workspace (set up on the first call), then one solve whose result is dropped: every solve
+        that counts then starts from a workspace that has solved with this H (module docstring)."""
+        if self._model is None:
+            self._model = self._daqp.Model()
+            flag = self._model.setup(H, f, self._A, self.ub, self.lb, sense)[0]
+            self._model.settings = self._model.settings | self.settings
+        else:
+            flag = self._model.update(H=H, f=f, sense=sense)
+        # The workspace points into the arrays it is set up or updated with: they live as long as it holds them.
+        self._held_H, self._setup_arrays = H, (f, sense)
+        if flag >= 0:
+            self._model.solve()
+        return flag
+
     def solve(self, H, f, warm: np.ndarray | None = None) -> QPResult:
         H = np.ascontiguousarray(H, dtype=float)
         f = np.ascontiguousarray(f, dtype=float)
         sense = self._working_set(warm).copy()              # DAQP writes its working set into `sense`
         t0 = time.perf_counter()
-        if self._model is None:
-            self._model = self._daqp.Model()
-            # The workspace points into the arrays it is set up with: they live as long as the model.
-            self._setup_arrays = (H, f, sense)
-            flag = self._model.setup(H, f, self._A, self.ub, self.lb, sense)[0]
-            self._model.settings = self._model.settings | self.settings
-        else:
-            # H every time: an update of f alone keeps DAQP's factorisation of the previous working set, so the
-            # result would depend on the solves before it (a rollback then differs by ~1e-13, measured).
-            self._update_arrays = (H, f, sense)             # alive until the next update replaces them
-            flag = self._model.update(H=H, f=f, sense=sense)
+        flag = 0
+        if self._model is None or (H is not self._held_H and not np.array_equal(H, self._held_H)):
+            flag = self._load(H, f, sense.copy())
+        if flag >= 0:
+            self._update_arrays = (f, sense)                # alive until the next update replaces them
+            flag = self._model.update(f=f, sense=sense)
         if flag < 0:                                        # e.g. H not positive definite: start afresh next time
-            self._model = None
+            self._model = self._held_H = None
             return QPResult(np.full(len(f), np.nan), False, time.perf_counter() - t0, message=f"setup exitflag {flag}")
         x, _, flag, info = self._model.solve()
         elapsed = time.perf_counter() - t0

@@ -2,6 +2,7 @@
 
     c_source(functions) -> str            CasADi's self-contained C of the functions, warning-free under -Wextra
     compile_source(source, what) -> Path  a shared library of the source, compiled once, cached by its SHA-256
+    compile_files(files, what, fallback)  the same for hand-written C files (the NARX network, the NMPC kernels)
     callable_function(f, what)            f compiled and loaded (NativeFunction), or on CasADi's evaluator
                                           (EvaluatedFunction) where it cannot be compiled
 
@@ -64,22 +65,55 @@ def compile_source(source: str, what: str) -> Path | None:
     """A shared library of C `source` in cache_dir(), keyed by its SHA-256 (compiled on first use); None without
     gcc (warns that `what` runs on CasADi's evaluator)."""
     digest = hashlib.sha256((source + " ".join(CFLAGS)).encode()).hexdigest()[:20]
-    target = cache_dir() / f"casadi_{digest}.so"
+    return compile_sources({"generated.c": source}, what, f"casadi_{digest}.so", "CasADi's evaluator (slower)")
+
+
+def compile_files(files, what: str, fallback: str, generated: dict[str, str] | None = None) -> Path | None:
+    """A shared library of the C files `files` (paths: the .c files and the headers they include) and the
+    `generated` ones (file name -> text) in cache_dir(), keyed by their names and texts (compiled on first use);
+    None without gcc (warns that `what` runs on `fallback`)."""
+    texts = {Path(f).name: Path(f).read_text() for f in files} | dict(generated or {})
+    digest = hashlib.sha256()
+    for name in sorted(texts):
+        digest.update(name.encode() + b"\0" + texts[name].encode() + b"\0")
+    digest.update(" ".join(CFLAGS).encode())
+    return compile_sources(texts, what, f"native_{digest.hexdigest()[:20]}.so", fallback)
+
+
+def load_native(files, what: str, fallback: str, generated: dict[str, str] | None = None) -> ctypes.CDLL | None:
+    """The shared library of `files` and `generated` (compile_files) loaded, or None where it cannot be built:
+    without gcc (compile_files warns) or when it does not compile (warns here that `what` runs on `fallback`).
+    Nothing about a failure is kept, so a later call tries again (gcc installed meanwhile, a test that hid it
+    finished); a library that was built is loaded once (load_library)."""
+    try:
+        path = compile_files(files, what, fallback, generated)
+    except (OSError, CoreBuildError) as exc:
+        warnings.warn(f"{what} cannot be compiled ({exc}); it runs on {fallback}", RuntimeWarning, stacklevel=3)
+        return None
+    return None if path is None else load_library(str(path))
+
+
+def compile_sources(texts: dict[str, str], what: str, name: str, fallback: str) -> Path | None:
+    """cache_dir()/name, compiled from the C files `texts` (file name -> text; every .c file is compiled, the
+    headers are found beside them) unless it is there; None without gcc (warns that `what` runs on `fallback`)."""
+    target = cache_dir() / name
     if target.is_file():
         return target
     gcc = shutil.which("gcc")
     if gcc is None:
-        warnings.warn(f"gcc not found: {what} runs on CasADi's evaluator (slower); install gcc for the compiled "
-                      "core", RuntimeWarning, stacklevel=3)
+        warnings.warn(f"gcc not found: {what} runs on {fallback}; install gcc for the compiled C", RuntimeWarning,
+                      stacklevel=3)
         return None
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-        c_file = Path(tmp) / "generated.c"
-        c_file.write_text(source)
+        for file, text in texts.items():
+            (Path(tmp) / file).write_text(text)
+        c_files = sorted(str(Path(tmp) / file) for file in texts if file.endswith(".c"))
         lib = Path(tmp) / target.name
-        done = subprocess.run([gcc, *CFLAGS, "-o", str(lib), str(c_file), "-lm"], capture_output=True, text=True)
+        done = subprocess.run([gcc, *CFLAGS, f"-I{tmp}", "-o", str(lib), *c_files, "-lm"], capture_output=True,
+                              text=True)
         if done.returncode != 0:
-            raise CoreBuildError(f"gcc failed on the generated C of {what}:\n{done.stderr[-4000:]}")
+            raise CoreBuildError(f"gcc failed on the C of {what}:\n{done.stderr[-4000:]}")
         os.replace(lib, target)          # atomic: concurrent processes see a whole library or none
     return target
 

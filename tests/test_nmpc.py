@@ -1,4 +1,5 @@
 """Kalman estimator, QP solver paths and the LTV-MPC ("NMPC") controller on the coupled ROM."""
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -38,13 +39,15 @@ def test_the_rom_implements_the_design_model_interface(params):
 
 def test_controllers_use_only_the_design_model_interface(params):
     """The NMPC (with its Kalman filter) designed on a model that has the interface's members only gives the same
-    commands, bit for bit, as the one designed on the ROM itself: nothing else of CoupledROM is used."""
+    commands, bit for bit, as the numpy path designed on the ROM itself: nothing else of CoupledROM is used. The
+    compiled kernels (controllers/nmpc_native.py), which linearise the ROM's own equations, serve the ROM only."""
     runs = []
     for design in (None, _InterfaceOnly(CoupledROM(params))):
-        ctrl = NMPCController(params, design_model=design)
+        ctrl = NMPCController(params, design_model=design, compiled=False)
         runs.append(run_impulse(params, ctrl, 0.2).commands)
     assert np.abs(runs[0]).max() > 1.0
     np.testing.assert_array_equal(runs[0], runs[1])
+    assert not NMPCController(params, design_model=_InterfaceOnly(CoupledROM(params))).compiled
     for module in ("control_model", "estimator"):
         source = (Path(__file__).parent.parent / "controllers" / f"{module}.py").read_text()
         assert "flexsat.plant.rom" not in source and "CoupledROM" not in source, module
@@ -318,6 +321,62 @@ def test_lti_condensing_equals_stage_by_stage_propagation(params):
     U1, U2 = rng.uniform(-1, 1, (2, ctrl.n_x))
     quad = lambda U: 0.5 * U @ H @ U + (F @ z0 + g0 + ctrl._rate_gradient @ u_prev) @ U     # noqa: E731
     assert abs((cost(U1) - cost(U2)) - (quad(U1) - quad(U2))) < 1e-9 * abs(cost(U1))
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed: no compiled kernels to compare")
+def test_compiled_kernels_equal_the_numpy_path(params):
+    """The C kernels (controllers/nmpc_native.py, the C FMU's nmpc_kernels.c) against the numpy / SciPy code at
+    a random state: the ZOH model, the Kalman update and prediction and the KKT residual to 1e-12 of their
+    largest entry, the condensed QP (with and without terminal cost, a rate weight on every input) to 1e-10 (the
+    recursion and the stacked products sum in other orders; g0's sums cancel); the impulse closed loop of the
+    two controllers to 1e-9 of the command bounds, with the same counters."""
+    weights = NMPCWeights(wheel_rate=0.3)
+    fast, slow = (NMPCController(params, NMPCSettings(weights=weights), compiled=c) for c in (True, False))
+    assert fast.compiled and not slow.compiled
+    k, m, rng = fast._kernels, fast.model, np.random.default_rng(3)
+    z, h_w = rng.standard_normal(m.n_z), 0.1 * rng.standard_normal(3)
+    dm, ref = k.discrete(z, h_w, 0.01), m.discrete(z, h_w)
+    for a, b in ((dm.Ad, ref.Ad), (dm.Bd, ref.Bd), (dm.cd, ref.cd), *zip(dm.continuous, ref.continuous)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+    for terminal in (True, False):
+        slow.settings.terminal_cost = terminal
+        slow._condensing_structure()
+        for a, b in zip(k.condense(dm, terminal), slow.condense([ref] * slow.settings.prediction_horizon)):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.abs(b).max())     # g0: sums that cancel
+    est, P = slow.estimator, np.eye(m.n_z) + 0.1 * np.ones((m.n_z, m.n_z))
+    y = np.r_[rng.normal(0, 0.1, m.n_pzt), 1.0, rng.normal(0, 1e-3, 3), rng.normal(0, 1e-3, 3)]
+    est.z, est.P, est.u_held = z.copy(), P.copy(), rng.uniform(-1, 1, m.n_u)
+    zk, Pk = k.kalman_update(y, est._R_diag, est.u_held, z, P)
+    est.update(y)
+    np.testing.assert_allclose(zk, est.z, rtol=0, atol=1e-12 * np.abs(est.z).max())
+    np.testing.assert_allclose(Pk, est.P, rtol=0, atol=1e-12 * np.abs(est.P).max())
+    zk, Pk = k.kalman_predict(ref, est.process_noise_over(0.01), est.u_held, est.z, est.P)
+    est.predict(m.unscale_input(est.u_held), ref)
+    np.testing.assert_allclose(zk, est.z, rtol=0, atol=1e-12 * np.abs(est.z).max())
+    np.testing.assert_allclose(Pk, est.P, rtol=0, atol=1e-12 * np.abs(est.P).max())
+    H, F, g0 = k.condense(dm, True)
+    x = rng.uniform(-1.2, 1.2, fast.n_x)
+    assert k.kkt_residual(H, F @ z + g0, x, fast.lb, fast.ub) == pytest.approx(
+        kkt_residual(H, F @ z + g0, fast.lb, fast.ub, x), rel=1e-12)
+    runs = []
+    for compiled in (True, False):
+        ctrl = NMPCController(params, compiled=compiled)
+        runs.append((run_impulse(params, ctrl, 0.5).commands, ctrl.stats))
+    bound = np.abs(fast.command_max)
+    assert np.max(np.abs(runs[0][0] - runs[1][0]) / bound) < 1e-9 and np.abs(runs[0][0]).max() > 1.0
+    assert {k: v for k, v in runs[0][1].items() if k != "max_kkt_residual"} == \
+        {k: v for k, v in runs[1][1].items() if k != "max_kkt_residual"}
+
+
+def test_without_a_compiler_the_nmpc_runs_on_numpy_and_says_so(params, monkeypatch, tmp_path):
+    from flexsat.core import casadi_c
+    monkeypatch.setenv("FLEXSAT_CACHE", str(tmp_path))
+    monkeypatch.setattr(casadi_c.shutil, "which", lambda name: None)
+    with pytest.warns(RuntimeWarning, match="gcc not found: the NMPC's linear algebra runs on numpy"):
+        ctrl = NMPCController(params)
+    assert not ctrl.compiled
+    commands = run_impulse(params, ctrl, 0.1).commands
+    assert np.all(np.isfinite(commands)) and np.abs(commands).max() > 1.0
 
 
 def test_reusing_the_linearisation_within_the_threshold_keeps_the_closed_loop(params):

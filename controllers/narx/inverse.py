@@ -27,6 +27,10 @@ act' = 1 (a > 0) else 0 for ReLU (torch's convention at 0), 1 - tanh^2 for tanh;
 Exact (the derivative of the active linear piece); forward differences (delta = 1e-3 V, used before) agree to
 1e-8 but turn rounding in the last bit of y_hat into differences of 1e-9 to 1e-6 V in S, so that no other
 implementation (the C FMU, fmus/c/narx_controller.c) could reproduce the command to better than that.
+
+`command` runs this algorithm in compiled C (narx_network.c through native.py, the C FMU's own code), about
+20 times faster than the numpy rollouts and SciPy's BVLS below, which remain the reference and the path without
+a compiler (`compiled=False`, or gcc missing: then a warning says so); tests/test_narx.py holds the two to 1e-9 V.
 """
 from __future__ import annotations
 
@@ -37,6 +41,7 @@ import torch
 from scipy.optimize import lsq_linear
 
 from .model import DTYPE, NARXModel
+from .native import CompiledInverse
 
 
 @dataclass
@@ -52,9 +57,11 @@ class InverseSettings:
 
 
 class NARXInverse:
-    """S(t) from the lag buffers by inverting the (current, possibly adapted) NARX model."""
+    """S(t) from the lag buffers by inverting the (current, possibly adapted) NARX model; `compiled` False runs
+    the numpy / SciPy reference instead of the compiled C (module docstring)."""
 
-    def __init__(self, model: NARXModel, v_min, v_max, settings: InverseSettings | None = None):
+    def __init__(self, model: NARXModel, v_min, v_max, settings: InverseSettings | None = None,
+                 compiled: bool = True):
         self.model = model
         self.settings = settings or InverseSettings()
         self.settings.validate()
@@ -66,6 +73,12 @@ class NARXInverse:
         self._y_mean = torch.as_tensor(np.tile(n.y_mean, self.settings.horizon), dtype=DTYPE)
         self._s_mean = torch.as_tensor(n.s_mean, dtype=DTYPE)
         self._s_std = torch.as_tensor(n.s_std, dtype=DTYPE)
+        self._compiled = CompiledInverse.load(model, self.v_min, self.v_max) if compiled else None
+
+    @property
+    def compiled(self) -> bool:
+        """Whether `command` runs the compiled C (False: numpy and SciPy)."""
+        return self._compiled is not None
 
     def predict(self, y_lags, s_past, command) -> np.ndarray:
         """Predicted outputs (H, n_y) [V] for `command` held over the horizon."""
@@ -126,6 +139,9 @@ class NARXInverse:
         S(t-1) (the move penalty's reference and the Gauss-Newton start; default zero)."""
         s = self.settings
         prev = np.zeros(self.model.n_s) if previous is None else np.asarray(previous, float)
+        if self._compiled is not None:
+            return self._compiled.command(y_lags, s_past, prev, s.horizon, s.iterations, self.backtracks,
+                                          s.effort_weight, s.move_weight)
         S = np.clip(prev, self.v_min, self.v_max)
         reg = np.sqrt(s.effort_weight) / self.s_max
         move = np.sqrt(s.move_weight) / self.s_max

@@ -96,7 +96,8 @@ class ModelSpec:
     """What fmus/c/build.py needs to build one C FMU."""
     identifier: str
     description: str
-    sources: tuple[str, ...]            # static files from fmus/c/ (.c and .h)
+    sources: tuple[str | Path, ...]     # static files (.c and .h): a name in fmus/c/, or the path of a
+                                        # file of a lower layer (C that a Python module runs too)
     generated: dict[str, str]           # file name -> text (rom_core.c, rom_data.c, ...)
     variables: list[Variable]
     defines: dict[str, int | float | str]   # sizes, limits and value references for model_config.h
@@ -245,7 +246,7 @@ def compile_binary(tool: Toolchain, sources: Path, target: Path, extra: tuple[st
 def stage_sources(spec: ModelSpec, folder: Path, fmi_version: int = 2) -> str:
     """Write every source of `spec` (and for FMI 3 the FMI 3 interface) into `folder`; returns the GUID (FMI 3:
     the instantiation token), a hash of the sources."""
-    texts = {name: (HERE / name).read_text() for name in spec.sources}
+    texts = {Path(name).name: (HERE / name).read_text() for name in spec.sources}
     texts.update(spec.generated)
     texts["variables.c"] = variables_source(spec.variables)
     if fmi_version == 3:

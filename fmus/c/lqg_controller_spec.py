@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from flexsat.controllers.lqg import LQGController
 from flexsat.controllers.nmpc import NMPCWeights
+from flexsat.controllers.nmpc_native import LINALG_SOURCES
 from flexsat.core import params as parameters
 from flexsat.core import ports
 
@@ -19,8 +20,7 @@ from .. import parameters as flat_parameters
 from .build import ModelSpec, Variable, _c_number
 from .nmpc_controller_spec import _array
 
-STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", "dense_linalg.c", "dense_linalg.h", "lqg_controller.c",
-                  "lqg_controller.h")
+STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", *LINALG_SOURCES, "lqg_controller.c", "lqg_controller.h")
 OPTIONS = {"pzt_weight": ("pzt", "LQR weight on (V / V_max)^2"),
            "pzt_rate_weight": ("pzt_rate", "LQR weight on (Delta V / V_max)^2"),
            "tip_weight": ("tip", "LQR weight on (tip / tip_ref)^2")}

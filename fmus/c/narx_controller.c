@@ -11,8 +11,8 @@
  *             in free-run mode; Gauss-Newton from S(t-1) (NARX_ITERATIONS iterations), each a bounded linear
  *             least-squares problem (box_lsq.c, the BVLS of SciPy's lsq_linear) and up to NARX_BACKTRACKS
  *             halvings towards the current iterate until the objective falls (else stop); y_hat and dy_hat/dS
- *             from one rollout with forward sensitivities, as inverse.py (NARXInverse.response):
- *             dz(k+1)/dS = W2 diag(act'(a(k))) W1 dphi(k)/dS, act' = [a > 0] (ReLU) or 1 - tanh^2
+ *             from one rollout with forward sensitivities: narx_inverse of controllers/narx/narx_network.c, the
+ *             code the Python inverse runs too (controllers/narx/native.py)
  *   wheels    the attitude PD of controllers/pd.py with its PZT gains zero: the generated pd_law.c
  *   command   saturated to the voltage and torque limits; S(t) enters the input lags.
  *   NND       with resources/narx_nnd.bin: the discriminator's forward pass (nnd.py) on the window of the last
@@ -24,18 +24,13 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "box_lsq.h"
 #include "flexsat_fmi2.h"
+#include "narx_network.h"
 #include "plain_arrays.h"
 
 struct ModelWork {
-    int n_y, n_s, dy, ds, hidden, n_in, tanh_activation;
-    double *y_mean, *y_std, *s_mean, *s_std, *w1, *b1, *w2, *b2;      /* the network and its normalisation */
-    double *zy, *zs_past, *zs_now, *ylist, *phi, *act, *slope;        /* rollout scratch */
-    double *sens, *d_a, *dz;                                          /* its sensitivities to S */
-    double *G, *Gc, *y0, *yc, *A, *b, *S, *cand, *reg, *move, *lsq;   /* inverse scratch */
-    int *lsq_int;
-    double *block;           /* every array above lives in this one allocation */
+    NarxNetwork net;         /* the network, its normalisation and the inverse's scratch (narx_network.h) */
+    double *block;           /* the network's arrays and its scratch live in this one allocation */
     int has_nnd, window, check_interval, d_hidden;                    /* the discriminator, if given */
     double *f_mean, *f_std, *d_w1, *d_b1, *d_w2, d_b2, *free, *zs_window, *features;
     double *nnd_block;
@@ -105,43 +100,34 @@ static int read_shapes(const PlainFile *f, ModelWork *w, char *error) {
         snprintf(error, PLAIN_ERROR_BYTES, "holds a \"%s\", not a NARX network (kind \"narx\")", f->kind);
         return 0;
     }
-    if (!take_integer(f, "output_lags", 1, NARX_MAX_LAGS, &w->dy, error)) return 0;
-    if (!take_integer(f, "input_lags", 1, NARX_MAX_LAGS, &w->ds, error)) return 0;
-    if (!take_integer(f, "activation", 0, 1, &w->tanh_activation, error)) return 0;
+    if (!take_integer(f, "output_lags", 1, NARX_MAX_LAGS, &w->net.dy, error)) return 0;
+    if (!take_integer(f, "input_lags", 1, NARX_MAX_LAGS, &w->net.ds, error)) return 0;
+    if (!take_integer(f, "activation", 0, 1, &w->net.tanh_activation, error)) return 0;
     if (!(hidden = plain_array(f, "hidden.weight", PLAIN_FLOAT64, 2, any, error))) return 0;
-    w->n_y = w->n_s = NPZT;
-    w->n_in = w->dy * w->n_y + w->ds * w->n_s;
-    w->hidden = (int)hidden->dims[0];
-    if (w->hidden < 1 || w->hidden > NARX_MAX_HIDDEN) {
-        snprintf(error, PLAIN_ERROR_BYTES, "%d hidden neurons, outside [1, %d]", w->hidden, NARX_MAX_HIDDEN);
+    w->net.n_y = w->net.n_s = NPZT;
+    w->net.n_in = w->net.dy * w->net.n_y + w->net.ds * w->net.n_s;
+    w->net.hidden = (int)hidden->dims[0];
+    if (w->net.hidden < 1 || w->net.hidden > NARX_MAX_HIDDEN) {
+        snprintf(error, PLAIN_ERROR_BYTES, "%d hidden neurons, outside [1, %d]", w->net.hidden, NARX_MAX_HIDDEN);
         return 0;
     }
-    if ((long)hidden->dims[1] != w->n_in) {
+    if ((long)hidden->dims[1] != w->net.n_in) {
         snprintf(error, PLAIN_ERROR_BYTES, "hidden.weight has %u columns; output_lags %d x %d sensors + "
-                 "input_lags %d x %d voltages need %d", (unsigned)hidden->dims[1], w->dy, NPZT, w->ds, NPZT,
-                 w->n_in);
+                 "input_lags %d x %d voltages need %d", (unsigned)hidden->dims[1], w->net.dy, NPZT, w->net.ds, NPZT,
+                 w->net.n_in);
         return 0;
     }
     return 1;
 }
 
-/* Carves every array of the work memory out of one allocation. */
+/* The network's arrays and the inverse's scratch for the largest horizon, carved out of one allocation. */
 static int allocate_arrays(Instance *inst, ModelWork *w) {
-    const int n = w->n_s, ny = w->n_y, H = NARX_MAX_HORIZON, rows = NARX_MAX_HORIZON * NPZT + 2 * NPZT;
-    const size_t sizes[] = {
-        (size_t)ny, (size_t)ny, (size_t)n, (size_t)n, (size_t)w->hidden * w->n_in, (size_t)w->hidden,
-        (size_t)ny * w->hidden, (size_t)ny,
-        (size_t)w->dy * ny, (size_t)NARX_MAX_LAGS * n, (size_t)n, (size_t)w->dy * ny, (size_t)w->n_in,
-        (size_t)w->hidden, (size_t)w->hidden,
-        (size_t)w->dy * ny * n, (size_t)w->hidden * n, (size_t)ny * n,
-        (size_t)H * ny * n, (size_t)H * ny * n, (size_t)H * ny, (size_t)H * ny, (size_t)rows * n, (size_t)rows,
-        (size_t)n, (size_t)n, (size_t)n, (size_t)n, (size_t)box_lsq_doubles(rows, n)};
-    double **targets[] = {&w->y_mean, &w->y_std, &w->s_mean, &w->s_std, &w->w1, &w->b1, &w->w2, &w->b2,
-                          &w->zy, &w->zs_past, &w->zs_now, &w->ylist, &w->phi, &w->act, &w->slope,
-                          &w->sens, &w->d_a, &w->dz,
-                          &w->G, &w->Gc, &w->y0, &w->yc, &w->A, &w->b, &w->S, &w->cand, &w->reg, &w->move,
-                          &w->lsq};
-    size_t total = 0, k;
+    NarxNetwork *net = &w->net;
+    const size_t n = (size_t)net->n_s, ny = (size_t)net->n_y, hidden = (size_t)net->hidden;
+    const size_t sizes[] = {ny, ny, n, n, hidden * (size_t)net->n_in, hidden, ny * hidden, ny};
+    double **targets[] = {&net->y_mean, &net->y_std, &net->s_mean, &net->s_std, &net->w1, &net->b1, &net->w2,
+                          &net->b2};
+    size_t total = narx_scratch_doubles(net, NARX_MAX_HORIZON), k;
     double *p;
     casadi_int_t n_arg, n_res, n_iw, n_w;
     pd_law_work(&n_arg, &n_res, &n_iw, &n_w);
@@ -149,22 +135,25 @@ static int allocate_arrays(Instance *inst, ModelWork *w) {
     w->pd_iw = (casadi_int_t *)inst->cb.allocateMemory((size_t)n_iw + 1, sizeof(casadi_int_t));
     w->pd_w = (double *)inst->cb.allocateMemory((size_t)n_w + 1, sizeof(double));
     if (!w->pd_iw || !w->pd_w) return 0;
-    if (sizeof sizes / sizeof sizes[0] != sizeof targets / sizeof targets[0]) return 0;
     for (k = 0; k < sizeof sizes / sizeof sizes[0]; k++) total += sizes[k];
     w->block = (double *)inst->cb.allocateMemory(total, sizeof(double));
-    w->lsq_int = (int *)inst->cb.allocateMemory(3 * (size_t)n, sizeof(int));
-    if (!w->block || !w->lsq_int) return 0;
+    net->lsq_int = (int *)inst->cb.allocateMemory(3 * n, sizeof(int));
+    if (!w->block || !net->lsq_int) return 0;
     for (p = w->block, k = 0; k < sizeof sizes / sizeof sizes[0]; p += sizes[k], k++) *targets[k] = p;
+    narx_carve_scratch(net, NARX_MAX_HORIZON, p);
     return 1;
 }
 
 static int read_network(const PlainFile *f, ModelWork *w, char *error) {
-    return take_vector(f, "y_mean", w->n_y, w->y_mean, 0, error) && take_vector(f, "y_std", w->n_y, w->y_std, 1, error)
-        && take_vector(f, "s_mean", w->n_s, w->s_mean, 0, error) && take_vector(f, "s_std", w->n_s, w->s_std, 1, error)
-        && take_matrix(f, "hidden.weight", w->hidden, w->n_in, w->w1, error)
-        && take_vector(f, "hidden.bias", w->hidden, w->b1, 0, error)
-        && take_matrix(f, "out.weight", w->n_y, w->hidden, w->w2, error)
-        && take_vector(f, "out.bias", w->n_y, w->b2, 0, error);
+    NarxNetwork *net = &w->net;
+    return take_vector(f, "y_mean", net->n_y, net->y_mean, 0, error)
+        && take_vector(f, "y_std", net->n_y, net->y_std, 1, error)
+        && take_vector(f, "s_mean", net->n_s, net->s_mean, 0, error)
+        && take_vector(f, "s_std", net->n_s, net->s_std, 1, error)
+        && take_matrix(f, "hidden.weight", net->hidden, net->n_in, net->w1, error)
+        && take_vector(f, "hidden.bias", net->hidden, net->b1, 0, error)
+        && take_matrix(f, "out.weight", net->n_y, net->hidden, net->w2, error)
+        && take_vector(f, "out.bias", net->n_y, net->b2, 0, error);
 }
 
 /* resources/narx_nnd.bin, if present (else has_nnd = 0): the discriminator and the window it needs. */
@@ -187,7 +176,8 @@ static int read_discriminator(Instance *inst, ModelWork *w, const char *path, ch
          && take_integer(&f, "check_interval", 1, 1000000, &w->check_interval, error)
          && (hidden = plain_array(&f, "hidden.weight", PLAIN_FLOAT64, 2, any, error)) != NULL;
     if (ok) {
-        const size_t ny = (size_t)w->n_y, L = (size_t)((w->dy > w->ds ? w->dy : w->ds) + check_horizon);
+        const int lag = w->net.dy > w->net.ds ? w->net.dy : w->net.ds;
+        const size_t ny = (size_t)w->net.n_y, L = (size_t)(lag + check_horizon);
         w->d_hidden = (int)hidden->dims[0];
         w->window = (int)L;
         if (w->d_hidden < 1 || w->d_hidden > NARX_MAX_HIDDEN) {
@@ -196,7 +186,7 @@ static int read_discriminator(Instance *inst, ModelWork *w, const char *path, ch
         } else {
             const size_t dh = (size_t)w->d_hidden;
             w->nnd_block = (double *)inst->cb.allocateMemory(2 * 2 * ny + dh * 2 * ny + 2 * dh + L * ny
-                                                             + L * (size_t)w->n_s + 2 * ny, sizeof(double));
+                                                             + L * (size_t)w->net.n_s + 2 * ny, sizeof(double));
             if (!w->nnd_block) {
                 snprintf(error, PLAIN_ERROR_BYTES, "out of memory for the discriminator");
                 ok = 0;
@@ -208,10 +198,10 @@ static int read_discriminator(Instance *inst, ModelWork *w, const char *path, ch
                 w->d_w2 = w->d_b1 + dh;
                 w->free = w->d_w2 + dh;
                 w->zs_window = w->free + L * ny;
-                w->features = w->zs_window + L * (size_t)w->n_s;
-                ok = take_vector(&f, "feature_mean", 2 * w->n_y, w->f_mean, 0, error)
-                     && take_vector(&f, "feature_std", 2 * w->n_y, w->f_std, 1, error)
-                     && take_matrix(&f, "hidden.weight", w->d_hidden, 2 * w->n_y, w->d_w1, error)
+                w->features = w->zs_window + L * (size_t)w->net.n_s;
+                ok = take_vector(&f, "feature_mean", 2 * w->net.n_y, w->f_mean, 0, error)
+                     && take_vector(&f, "feature_std", 2 * w->net.n_y, w->f_std, 1, error)
+                     && take_matrix(&f, "hidden.weight", w->d_hidden, 2 * w->net.n_y, w->d_w1, error)
                      && take_vector(&f, "hidden.bias", w->d_hidden, w->d_b1, 0, error)
                      && take_matrix(&f, "out.weight", 1, w->d_hidden, w->d_w2, error)
                      && take_vector(&f, "out.bias", 1, &w->d_b2, 0, error);
@@ -226,7 +216,7 @@ static int read_discriminator(Instance *inst, ModelWork *w, const char *path, ch
 static void free_work(Instance *inst, ModelWork *w) {
     if (!w) return;
     if (w->block) inst->cb.freeMemory(w->block);
-    if (w->lsq_int) inst->cb.freeMemory(w->lsq_int);
+    if (w->net.lsq_int) inst->cb.freeMemory(w->net.lsq_int);
     if (w->nnd_block) inst->cb.freeMemory(w->nnd_block);
     if (w->pd_iw) inst->cb.freeMemory(w->pd_iw);
     if (w->pd_w) inst->cb.freeMemory(w->pd_w);
@@ -275,99 +265,33 @@ void model_free_work(Instance *inst) {
     inst->work = NULL;
 }
 
-/* --- the network --------------------------------------------------------------------------------------- */
-/* w->act = act(W1 phi + b1) and w->slope = act'(W1 phi + b1) for the regressors w->phi. */
-static void hidden_layer(ModelWork *w) {
-    int i, k;
-    for (k = 0; k < w->hidden; k++) {
-        const double *row = &w->w1[k * w->n_in];
-        double a = 0.0;
-        for (i = 0; i < w->n_in; i++) a += row[i] * w->phi[i];
-        a += w->b1[k];
-        if (w->tanh_activation) {
-            w->act[k] = tanh(a);
-            w->slope[k] = 1.0 - w->act[k] * w->act[k];
-        } else {
-            w->act[k] = a > 0.0 ? a : 0.0;
-            w->slope[k] = a > 0.0 ? 1.0 : 0.0;
-        }
-    }
-}
-
-/* z_y(k+1)[o] = (W2 act + b2)[o] */
-static double output(const ModelWork *w, int o) {
-    const double *row = &w->w2[o * w->hidden];
-    double a = 0.0;
-    int k;
-    for (k = 0; k < w->hidden; k++) a += row[k] * w->act[k];
-    return a + w->b2[o];
-}
-
-/* Predicted outputs y[h n_y + o] [V], h = 0..H-1, for `command` [V] held over the horizon, and their derivatives
- * G[(h n_y + o) n_s + i] = dy/dS_i [V/V], from the normalised lags w->zy (newest first) and w->zs_past
- * (chronological, ds - 1 rows). */
-static void response(ModelWork *w, const double *command, int H, double *y, double *G) {
-    const int ny = w->n_y, n = w->n_s, dy = w->dy, ds = w->ds, n_lag = dy * ny;
-    int h, i, j, k, o;
-    for (i = 0; i < n; i++) w->zs_now[i] = (command[i] - w->s_mean[i]) / w->s_std[i];
-    memcpy(w->ylist, w->zy, sizeof(double) * (size_t)n_lag);
-    memset(w->sens, 0, sizeof(double) * (size_t)(n_lag * n));
-    for (h = 0; h < H; h++) {
-        memcpy(w->phi, w->ylist, sizeof(double) * (size_t)n_lag);
-        for (j = 0; j < ds; j++)                     /* slot j holds S(t + h - j): held if h - j >= 0 */
-            memcpy(&w->phi[n_lag + j * n], h - j >= 0 ? w->zs_now : &w->zs_past[(h + ds - 1 - j) * n],
-                   sizeof(double) * (size_t)n);
-        hidden_layer(w);
-        for (k = 0; k < w->hidden; k++) {
-            const double *row = &w->w1[k * w->n_in];
-            for (i = 0; i < n; i++) {
-                double d = 0.0, held = 0.0;
-                for (j = 0; j < n_lag; j++) d += row[j] * w->sens[j * n + i];
-                for (j = 0; j <= h && j < ds; j++) held += row[n_lag + j * n + i];
-                w->d_a[k * n + i] = w->slope[k] * (d + held / w->s_std[i]);
-            }
-        }
-        /* the new output and its sensitivity become the newest lag */
-        memmove(&w->ylist[ny], w->ylist, sizeof(double) * (size_t)(n_lag - ny));
-        memmove(&w->sens[ny * n], w->sens, sizeof(double) * (size_t)((n_lag - ny) * n));
-        for (o = 0; o < ny; o++) {
-            const double *row = &w->w2[o * w->hidden];
-            w->ylist[o] = output(w, o);
-            y[h * ny + o] = w->ylist[o] * w->y_std[o] + w->y_mean[o];
-            for (i = 0; i < n; i++) {
-                double d = 0.0;
-                for (k = 0; k < w->hidden; k++) d += row[k] * w->d_a[k * n + i];
-                w->sens[o * n + i] = d;
-                G[(h * ny + o) * n + i] = d * w->y_std[o];
-            }
-        }
-    }
-}
-
 /* --- the discriminator (nnd.py, forward pass only) ------------------------------------------------------- */
 /* p = sigmoid(V2 tanh(V1 fn + c1) + c2), fn = (f - mean_f) / std_f, from the window of the last m + H_c pairs:
  * f = [log10 mean_k zr_k^2 + 1e-12 (per sensor), log10 mean_k z_y,k^2 + 1e-12], zr = (y - y_free) / std_y with
  * y_free the network's free run over the window from its first m measured outputs, driven by the applied S. */
 static double discriminator(ModelWork *w, const ModelState *m) {
-    const int ny = w->n_y, n = w->n_s, L = w->window, lag = w->dy > w->ds ? w->dy : w->ds;
+    const int ny = w->net.n_y, n = w->net.n_s, L = w->window, lag = w->net.dy > w->net.ds ? w->net.dy : w->net.ds;
     int i, j, k, o;
     double x;
     for (k = 0; k < L; k++)
-        for (i = 0; i < ny; i++) w->free[k * ny + i] = (m->nnd_y[k * NPZT + i] - w->y_mean[i]) / w->y_std[i];
+        for (i = 0; i < ny; i++)
+            w->free[k * ny + i] = (m->nnd_y[k * NPZT + i] - w->net.y_mean[i]) / w->net.y_std[i];
     for (k = 0; k < L; k++)
-        for (i = 0; i < n; i++) w->zs_window[k * n + i] = (m->nnd_s[k * NPZT + i] - w->s_mean[i]) / w->s_std[i];
+        for (i = 0; i < n; i++)
+            w->zs_window[k * n + i] = (m->nnd_s[k * NPZT + i] - w->net.s_mean[i]) / w->net.s_std[i];
     for (k = lag - 1; k < L - 1; k++) {             /* free[k + 1] from free[k], ..., and S(k), ... */
-        for (j = 0; j < w->dy; j++) memcpy(&w->phi[j * ny], &w->free[(k - j) * ny], sizeof(double) * (size_t)ny);
-        for (j = 0; j < w->ds; j++)
-            memcpy(&w->phi[w->dy * ny + j * n], &w->zs_window[(k - j) * n], sizeof(double) * (size_t)n);
-        hidden_layer(w);
-        for (o = 0; o < ny; o++) w->free[(k + 1) * ny + o] = output(w, o);
+        for (j = 0; j < w->net.dy; j++)
+            memcpy(&w->net.phi[j * ny], &w->free[(k - j) * ny], sizeof(double) * (size_t)ny);
+        for (j = 0; j < w->net.ds; j++)
+            memcpy(&w->net.phi[w->net.dy * ny + j * n], &w->zs_window[(k - j) * n], sizeof(double) * (size_t)n);
+        narx_hidden_layer(&w->net);
+        for (o = 0; o < ny; o++) w->free[(k + 1) * ny + o] = narx_output(&w->net, o);
     }
     for (o = 0; o < ny; o++) {
         double r2 = 0.0, y2 = 0.0;
         for (k = lag; k < L; k++) {
-            const double y = m->nnd_y[k * NPZT + o], free = w->free[k * ny + o] * w->y_std[o] + w->y_mean[o];
-            const double zr = (y - free) / w->y_std[o], zy = (y - w->y_mean[o]) / w->y_std[o];
+            const double y = m->nnd_y[k * NPZT + o], free = w->free[k * ny + o] * w->net.y_std[o] + w->net.y_mean[o];
+            const double zr = (y - free) / w->net.y_std[o], zy = (y - w->net.y_mean[o]) / w->net.y_std[o];
             r2 += zr * zr;
             y2 += zy * zy;
         }
@@ -398,75 +322,6 @@ static void observe(Instance *inst, const double *y) {
     if (m->nnd_count < 2147483647) m->nnd_count++;
     if (m->nnd_count >= w->window && m->nnd_count % w->check_interval == 0)
         inst->s.r[VR_NND_PROBABILITY] = discriminator(w, m);
-}
-
-static double objective(const ModelWork *w, const double *S, const double *y, int rows, const double *prev) {
-    double e = 0.0, effort = 0.0, move = 0.0;
-    int k;
-    for (k = 0; k < rows; k++) e += y[k] * y[k];
-    for (k = 0; k < w->n_s; k++) {
-        const double a = w->reg[k] * S[k], d = w->move[k] * (S[k] - prev[k]);
-        effort += a * a;
-        move += d * d;
-    }
-    return e + effort + move;
-}
-
-/* S(t) into w->S (inverse.py NARXInverse.command); 0 if a least-squares subproblem was rank deficient. */
-static int inverse(ModelWork *w, const ModelState *m, int H, const double *lo, const double *hi,
-                   double effort_weight, double move_weight) {
-    const int n = w->n_s, ny = w->n_y, rows = H * ny, m_rows = rows + 2 * n;
-    const double *prev = m->command;
-    double cost, *swap;
-    int i, j, r, iteration;
-    for (j = 0; j < w->dy; j++)
-        for (i = 0; i < ny; i++) w->zy[j * ny + i] = (m->y_lags[j * ny + i] - w->y_mean[i]) / w->y_std[i];
-    for (j = 0; j < w->ds - 1; j++)                  /* chronological: row j is S(t-(ds-1-j)) */
-        for (i = 0; i < n; i++)
-            w->zs_past[j * n + i] = (m->s_past[(w->ds - 2 - j) * n + i] - w->s_mean[i]) / w->s_std[i];
-    for (i = 0; i < n; i++) {
-        const double s_max = fmax(fabs(lo[i]), fabs(hi[i]));
-        w->reg[i] = sqrt(effort_weight) / s_max;
-        w->move[i] = sqrt(move_weight) / s_max;
-        w->S[i] = fmu_clip(prev[i], lo[i], hi[i]);
-    }
-    response(w, w->S, H, w->y0, w->G);
-    cost = objective(w, w->S, w->y0, rows, prev);
-    for (iteration = 0; iteration < NARX_ITERATIONS; iteration++) {
-        int accepted = 0, halvings;
-        double c_cost = 0.0;
-        memset(w->A, 0, sizeof(double) * (size_t)m_rows * n);
-        for (r = 0; r < rows; r++) {
-            double gs = 0.0;
-            for (i = 0; i < n; i++) {
-                w->A[r * n + i] = w->G[r * n + i];
-                gs += w->G[r * n + i] * w->S[i];
-            }
-            w->b[r] = gs - w->y0[r];
-        }
-        for (i = 0; i < n; i++) {
-            w->A[(rows + i) * n + i] = w->reg[i];
-            w->b[rows + i] = 0.0;
-            w->A[(rows + n + i) * n + i] = w->move[i];
-            w->b[rows + n + i] = w->move[i] * prev[i];
-        }
-        if (box_lsq(w->A, w->b, m_rows, n, lo, hi, w->cand, w->lsq, w->lsq_int) < 0) return 0;
-        for (halvings = 0; halvings < NARX_BACKTRACKS; halvings++) {
-            response(w, w->cand, H, w->yc, w->Gc);
-            c_cost = objective(w, w->cand, w->yc, rows, prev);
-            if (c_cost < cost) {
-                accepted = 1;
-                break;
-            }
-            for (i = 0; i < n; i++) w->cand[i] = 0.5 * (w->cand[i] + w->S[i]);
-        }
-        if (!accepted) break;
-        memcpy(w->S, w->cand, sizeof(double) * (size_t)n);
-        swap = w->y0; w->y0 = w->yc; w->yc = swap;
-        swap = w->G; w->G = w->Gc; w->Gc = swap;
-        cost = c_cost;
-    }
-    return 1;
 }
 
 /* --- FMI hooks ----------------------------------------------------------------------------------------- */
@@ -549,20 +404,21 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
     if (!fmu_fixed_step(inst, t, h, NARX_SAMPLE_TIME, "the NARX model")) return fmi2Error;
     if (!settings_ok(inst, lo, hi)) return fmi2Error;
     if (!m->started) {
-        for (k = 0; k < w->dy; k++) memcpy(&m->y_lags[k * NPZT], s, sizeof(double) * NPZT);
+        for (k = 0; k < w->net.dy; k++) memcpy(&m->y_lags[k * NPZT], s, sizeof(double) * NPZT);
         m->started = 1;
     } else {
-        memmove(&m->y_lags[NPZT], m->y_lags, sizeof(double) * (size_t)((w->dy - 1) * NPZT));
+        memmove(&m->y_lags[NPZT], m->y_lags, sizeof(double) * (size_t)((w->net.dy - 1) * NPZT));
         memcpy(m->y_lags, s, sizeof(double) * NPZT);
     }
     if (w->has_nnd) observe(inst, s);
-    if (!inverse(w, m, inst->s.i[VR_HORIZON], lo, hi, r[VR_EFFORT_WEIGHT], r[VR_MOVE_WEIGHT])) {
+    if (!narx_inverse(&w->net, m->y_lags, m->s_past, m->command, inst->s.i[VR_HORIZON], lo, hi,
+                      r[VR_EFFORT_WEIGHT], r[VR_MOVE_WEIGHT], NARX_ITERATIONS, NARX_BACKTRACKS)) {
         fmu_log(inst, fmi2Error, "doStep(%g, %g): the inverse's least-squares problem is rank deficient (set "
                 "effort_weight > 0)", t, h);
         return fmi2Error;
     }
     if (!attitude(inst, lo, hi)) return fmi2Error;
-    for (k = 0; k < NPZT; k++) command[k] = fmu_clip(w->S[k], lo[k], hi[k]);
+    for (k = 0; k < NPZT; k++) command[k] = fmu_clip(w->net.S[k], lo[k], hi[k]);
     for (k = NPZT; k < NPZT + 3; k++) command[k] = fmu_clip(w->pd_command[k], -r[VR_TORQUE_MAX], r[VR_TORQUE_MAX]);
     for (k = 0; k < NPZT + 3; k++)
         if (!isfinite(command[k])) {
@@ -570,8 +426,8 @@ fmi2Status model_do_step(Instance *inst, double t, double h) {
                     REAL_VARIABLES[VR_OUTPUT0 + k].name);
             return fmi2Error;
         }
-    if (w->ds > 1) {
-        memmove(&m->s_past[NPZT], m->s_past, sizeof(double) * (size_t)((w->ds - 2) * NPZT));
+    if (w->net.ds > 1) {
+        memmove(&m->s_past[NPZT], m->s_past, sizeof(double) * (size_t)((w->net.ds - 2) * NPZT));
         memcpy(m->s_past, command, sizeof(double) * NPZT);
     }
     memcpy(m->command, command, sizeof command);

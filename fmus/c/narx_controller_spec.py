@@ -8,7 +8,9 @@ parameter of the set is a constant. Online adaptation is off: `adaptation` is a 
 Python FMU, which has it; with the design's discriminator (resources/narx_nnd.bin) its probability is computed
 as in nnd.py and readable as the local variable nnd_probability. The network is not compiled in: resources/narx_model.bin (controllers/narx/
 plain_format.py) is read at instantiation, so the binaries of one parameter set serve every retrained model.
-The control law is written in C in narx_controller.c (tests/test_c_narx.py holds it to the Python controller).
+The network's rollout and inverse are controllers/narx/narx_network.c and box_lsq.c, the C that the Python
+inverse runs too (controllers/narx/native.py); narx_controller.c adds the lags, the discriminator and the attitude
+PD (tests/test_c_narx.py holds the FMU to the Python controller).
 """
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ from flexsat.controllers.base import Controller
 from flexsat.controllers.narx.design import MODEL_FILE, NND_FILE
 from flexsat.controllers.narx.inverse import InverseSettings, NARXInverse
 from flexsat.controllers.narx.model import NARXModel
+from flexsat.controllers.narx.native import NETWORK_SOURCES
 from flexsat.controllers.narx.nnd import load_discriminator
 from flexsat.controllers.narx.plain_format import discriminator_bytes, model_bytes
 from flexsat.controllers.pd import PDGains
@@ -29,7 +32,7 @@ from flexsat.fmus.narx_fmu import FlexsatNarxController
 from .build import CFMUBuildError, ModelSpec, Variable
 from .pd_controller_spec import controller_ports, limit_data, parameter_set_variables
 
-STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", "box_lsq.c", "box_lsq.h", "plain_arrays.c", "plain_arrays.h",
+STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", *NETWORK_SOURCES, "plain_arrays.c", "plain_arrays.h",
                   "pd_law.h", "narx_controller.c", "narx_controller.h")
 RESOURCE = "narx_model.bin"          # resources/<RESOURCE>: the network (controllers/narx/plain_format.py)
 NND_RESOURCE = "narx_nnd.bin"        # resources/<NND_RESOURCE>: the discriminator, if the design has one

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexsat.controllers.nmpc import _COUNTERS, NMPCController, NMPCSettings
+from flexsat.controllers.nmpc_native import KERNEL_SOURCES, sizes, sizes_header
 from flexsat.core import params as parameters
 from flexsat.core import ports
 from flexsat.plant.rom_core import generate_source
@@ -28,8 +29,7 @@ from .. import parameters as flat_parameters
 from .build import ModelSpec, Variable, _c_number
 from .daqp_source import daqp_sources
 
-STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", "dense_linalg.c", "dense_linalg.h", "nmpc_controller.c",
-                  "nmpc_controller.h")
+STATIC_SOURCES = ("flexsat_fmi2.c", "flexsat_fmi2.h", *KERNEL_SOURCES, "nmpc_controller.c", "nmpc_controller.h")
 NOISE_STDS = {"pzt_noise_std": "V", "attitude_noise_std": "rad", "rate_noise_std": "rad/s"}
 DAQP_PRIMAL_TOL = 1e-10         # controllers/qp.py DaqpQP's tolerance
 DAQP_ITERATION_LIMIT = 1000     # and its iteration limit
@@ -111,12 +111,7 @@ def nmpc_controller_spec(params: parameters.SatelliteParams | None = None) -> Mo
     reals = [v.name for v in variables if v.type == "Real"]
     ints = [v.name for v in variables if v.type == "Integer"]
     bools = [v.name for v in variables if v.type == "Boolean"]
-    layout = rom.layout
-    s = defaults
-    defines = dict(NZ=m.n_z, NU=m.n_u, NPZT=m.n_pzt, NQ=m.n_q, NMEAS=m.n_pzt + 6, NXR=layout.size, ND=rom.n_d,
-                   NP=rom.core.p.size, NPRED=s.prediction_horizon, NCTRL=s.control_horizon, NQP=ctrl.n_x,
-                   X_QUATERNION=layout.quaternion.start, X_WHEEL_MOMENTUM=layout.wheel_momentum.start,
-                   VR_INPUT0=0, VR_OUTPUT0=m.n_pzt + 7, VR_RELINEARIZE_TOL=reals.index("relinearize_tol"),
+    defines = dict(VR_INPUT0=0, VR_OUTPUT0=m.n_pzt + 7, VR_RELINEARIZE_TOL=reals.index("relinearize_tol"),
                    VR_PZT_NOISE_STD=reals.index("params.sensors.pzt_noise_std"),
                    VR_ATTITUDE_NOISE_STD=reals.index("params.sensors.attitude_noise_std"),
                    VR_RATE_NOISE_STD=reals.index("params.sensors.rate_noise_std"),
@@ -124,7 +119,8 @@ def nmpc_controller_spec(params: parameters.SatelliteParams | None = None) -> Mo
                    IVR_ITERATION_LIMIT=ints.index("qp_iteration_limit"), IVR_STATS=ints.index("stats.steps"),
                    N_STATS=len(_COUNTERS), BVR_FAST_SOLVER=bools.index("fast_solver"),
                    BVR_TERMINAL_COST=bools.index("terminal_cost"))
-    generated = {"rom_core.c": generate_source(rom.dims, ("rom_linearize",)), "nmpc_data.c": nmpc_data(ctrl)}
+    generated = {"rom_core.c": generate_source(rom.dims, ("rom_linearize",)), "nmpc_data.c": nmpc_data(ctrl),
+                 "nmpc_sizes.h": sizes_header(sizes(ctrl))}
     generated.update(daqp_sources())
     return ModelSpec(
         identifier="nmpc_controller",

@@ -1,4 +1,5 @@
-/* Small dense linear algebra for the C NMPC (column-major, no allocation: the caller passes every buffer).
+/* Small dense linear algebra for the NMPC kernels (nmpc_kernels.c) and the C LQG (column-major, no
+ * allocation: the caller passes every buffer).
  *
  *   mat_mul(m, k, n, A, ta, B, tb, alpha, beta, C)   C = alpha op(A) op(B) + beta C, op(X) = X or X^T
  *                                                    (C is m x n, op(A) m x k, op(B) k x n; C must not
