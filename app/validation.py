@@ -52,6 +52,9 @@ IMPULSE_CLOSED_LOOP = 10.0  # [N], the paper's mid-range impulse for the control
 # (the model-uncertainty case, ValidationConfig.truth_perturbation).
 CLOSED_LOOP_PLANTS = ("rom", "truth", "truth_perturbed")
 PLANT_LABELS = {"rom": "ROM", "truth": "truth", "truth_perturbed": "perturbed truth"}
+# The PD of the paper's figure pairs (Figs. 5-8), in order of preference, with its label: the PD tuned on its effort
+# (docs/baselines.md) before the swept-best PD, which sits at its bounds (bang-bang) and is kept as a reference.
+PD_BASELINES = {"pd_pareto": "Pareto PD", "pd": "PD"}
 BOUND_FRACTION = 0.5       # a controller whose commands sit at a voltage bound this long "sits at its bounds"
 
 
@@ -395,29 +398,33 @@ class Validation:
     def _paper_figures(self, runs, pairs=None) -> None:
         """The paper's Figs. 5-8 from `runs` {(plant, controller): (t, signals)}: for each (controller,
         registry.PaperFigure) of `pairs` (default: the declarations' paper_figure, fmus/registry.py), its modal
-        coefficients and PZT modal force against PD's."""
+        coefficients and PZT modal force against the PD baseline: the PD tuned on its effort (`pd_pareto`) when it
+        runs, else the swept-best PD (`pd`, which bangs at its voltage bounds and would make "smoother than PD" nearly
+        guaranteed, issue 16); no figure without either."""
         r = self.report
         if pairs is None:
             pairs = [(name, spec.paper_figure) for name, spec in registry.controllers().items() if spec.paper_figure]
+        base = next((b for b in PD_BASELINES if b in self.config.controllers), None)
         for ctrl, figure in pairs:
-            if ctrl not in self.config.controllers or "pd" not in self.config.controllers:
+            if ctrl not in self.config.controllers or base is None:
                 continue
             plant, fig, title = figure.plant, figure.label, figure.title
             if plant not in CLOSED_LOOP_PLANTS:
                 raise ValueError(f"controller {ctrl!r}: paper_figure plant {plant!r} is not a closed-loop plant of "
                                  f"the validation ({', '.join(CLOSED_LOOP_PLANTS)})")
-            t, _ = runs[(plant, "pd")]
-            sigs = {name.upper(): runs[(plant, name)][1] for name in ("pd", ctrl)}
+            t, _ = runs[(plant, base)]
+            sigs = {PD_BASELINES[base] if name == base else name.upper(): runs[(plant, name)][1] for name in (base, ctrl)}
             n = min(3, self.rom_params.beams[0].n_modes)
             coeff = {k: _modal_coefficients(v, n) for k, v in sigs.items()}
             force = {k: self._modal_force(v, n) for k, v in sigs.items()}
             r.figure(figures.panels(t, [(f"W{s + 1} [kg^0.5 m]", {k: v[:, s] for k, v in coeff.items()})
                                         for s in range(n)], f"{title}: modal coefficients"),
-                     f"{fig}: first {n} modal coefficients W_s [kg^0.5 m] of beam 1 against time [s], {title}")
+                     f"{fig}: first {n} modal coefficients W_s [kg^0.5 m] of beam 1 against time [s], {title}; PD: "
+                     f"the {PD_BASELINES[base]} (`{base}`)")
             r.figure(figures.panels(t, [(f"F_c{s + 1} [N m kg^-0.5]", {k: v[:, s] for k, v in force.items()})
                                         for s in range(n)], f"{title}: PZT modal force"),
                      f"{fig}: PZT modal force F_c = sum_j M_j (psi'(y2) - psi'(y1)) [N m kg^-0.5] on beam 1's first "
-                     f"modes against time [s], {title}")
+                     f"modes against time [s], {title}; PD: the {PD_BASELINES[base]} (`{base}`)")
 
     def _patch_strain(self, sig: dict, truth: bool) -> np.ndarray:
         """Mean surface strain under beam 1's patch 1 from its sensor voltage, read back through the sensor law of

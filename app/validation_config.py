@@ -11,8 +11,10 @@ naming the file:
     step = 0.01                      # communication step = controller sample time [s]
     open_loop_duration = 4.0         # [s]
     closed_loop_duration = 4.0       # [s]
-    controllers = ["pd", "nmpc", "narx"]   # registered controllers (flexsat.fmus.registry; NARX-NND: trained on
-                                           # the ROM first)
+    controllers = ["pd_pareto", "nmpc", "narx"]   # registered controllers (flexsat.fmus.registry; NARX-NND:
+                                           # trained on the ROM first; PD: the PD tuned on its effort, the PD
+                                           # of the paper's figure pairs; "pd", the swept-best PD that bangs at
+                                           # its bounds, by name)
     seed = 1                         # sensor noise and random disturbances
     validity_amplitudes = [5.0, 20.0, 50.0, 100.0, 200.0, 400.0]   # [N] impulses for the ROM's validity limit
     settling_fraction = 0.1          # settling band as a fraction of the open-loop peak tip deflection
@@ -113,7 +115,7 @@ class ValidationConfig(_Config):
     open_loop_duration: Positive = 4.0
     closed_loop_duration: Positive = 4.0
     controllers: list[Annotated[str, Choice(_registered_controllers)]] = field(
-        default_factory=lambda: ["pd", "nmpc", "narx"])
+        default_factory=lambda: ["pd_pareto", "nmpc", "narx"])
     seed: Annotated[int, Range(0)] = 1
     amplitudes: dict[str, Annotated[list[Positive], Length(2)]] = field(default_factory=lambda: {
         "impulse": [5.0, 20.0], "sine": [0.2, 1.0], "random": [0.1, 1.0]})

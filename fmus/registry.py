@@ -91,7 +91,8 @@ class PlantSpec(Spec):
 
 @dataclass(frozen=True)
 class PaperFigure:
-    """The paper's figure pair of a controller against the PD: on `plant` (a closed-loop plant of `flexsat
+    """The paper's figure pair of a controller against the PD (the Pareto PD, `pd_pareto`, when the validation runs
+    it, else the swept-best `pd`; app/validation.py PD_BASELINES): on `plant` (a closed-loop plant of `flexsat
     validate`: "rom", "truth", "truth_perturbed"), captioned `label` (e.g. "Fig. 5 / 6") and `title`."""
     plant: str
     label: str

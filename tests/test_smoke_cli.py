@@ -49,8 +49,10 @@ def test_demo_runs_the_default_validation_with_no_argument(tmp_path, monkeypatch
     assert passed and passed[1] == passed[2] and int(passed[2]) >= 12, out     # every check, not "0 of 12"
     assert "report:" in out
     metrics = json.loads((tmp_path / "flexsat-demo" / "metrics.json").read_text())
-    assert set(metrics["closed_loop"]) == {"pd", "nmpc", "narx"}
-    assert "Fig. 7 / 8" in (tmp_path / "flexsat-demo" / "report.html").read_text()
+    assert set(metrics["closed_loop"]) == {"pd_pareto", "nmpc", "narx"}
+    report = (tmp_path / "flexsat-demo" / "report.html").read_text()
+    # the paper's figure pairs against the PD tuned on its effort, not the swept-best PD that bangs (issue 16)
+    assert "Fig. 7 / 8" in report and "PD: the Pareto PD (`pd_pareto`)" in report
     assert (tmp_path / "flexsat-demo" / "report.html").stat().st_size > 100_000
 
 

@@ -97,20 +97,26 @@ class ModelFamily:
         return cls(blob["minus"], blob["zero"], blob["plus"])
 
 
+def fine_tune(model: NARXModel, record: Dataset, horizon: int = 60, epochs: int = 20,
+              stride: int = 10) -> torch.Tensor:
+    """The weight vector of a copy of `model` fine-tuned on `record` (multi-step LM, `horizon`-step segments
+    `stride` apart, at most `epochs` epochs, the last 20 % of the record held out for early stopping); `model`
+    is not changed."""
+    work = copy.deepcopy(model)
+    rollout = work.rollout(horizon)
+    n_fit = int(0.8 * len(record))
+    x, t = work.segment_pairs(record.slice(0, n_fit), horizon, stride)
+    xv, tv = work.segment_pairs(record.slice(n_fit, len(record)), horizon, stride)
+    train_lm(rollout, x, t, xv, tv, LMSettings(epochs=epochs), jacobian=rollout.value_and_jacobian)
+    return FlatParameters(work.net).get()
+
+
 def fit_family(model: NARXModel, lower: Dataset, upper: Dataset, horizon: int = 60, epochs: int = 20,
                stride: int = 10) -> ModelFamily:
-    """Fine-tune copies of `model` on records of the lower and upper plant of the uncertainty set (multi-step LM,
-    `horizon`-step segments, the last 20 % of each record held out for early stopping) and return the family."""
-    thetas = []
-    for record in (lower, upper):
-        work = copy.deepcopy(model)
-        rollout = work.rollout(horizon)
-        n_fit = int(0.8 * len(record))
-        x, t = work.segment_pairs(record.slice(0, n_fit), horizon, stride)
-        xv, tv = work.segment_pairs(record.slice(n_fit, len(record)), horizon, stride)
-        train_lm(rollout, x, t, xv, tv, LMSettings(epochs=epochs), jacobian=rollout.value_and_jacobian)
-        thetas.append(FlatParameters(work.net).get())
-    return ModelFamily(thetas[0], FlatParameters(model.net).get(), thetas[1])
+    """Fine-tune copies of `model` on records of the lower and upper plant of the uncertainty set (`fine_tune`)
+    and return the family."""
+    return ModelFamily(fine_tune(model, lower, horizon, epochs, stride), FlatParameters(model.net).get(),
+                       fine_tune(model, upper, horizon, epochs, stride))
 
 
 class FamilyAdapter:
