@@ -2,8 +2,9 @@
 real-time factor of the C ROM + C NMPC through `flexsat run`.
 
 1. A 3 s closed loop of the Python NMPC on the ROM (20 N tip impulse, sensor noise) records the measurements;
-   the C NMPC FMU, the Python NMPC (DAQP) and the Python NMPC with cvxpy + Clarabel are then fed the same 300
-   measurement vectors. CPU time of the thread per control step (Kalman update, linearisation when the policy
+   the C NMPC FMU, the Python NMPC (DAQP: its default runs the FMU's C sample, controllers/nmpc_step.c, through
+   ctypes; `native_step=False` the sample in Python around the C kernels) and the Python NMPC with cvxpy +
+   Clarabel are then fed the same 300 measurement vectors. CPU time of the thread per control step (Kalman update, linearisation when the policy
    asks, ZOH, condensing, QP, KKT check, Kalman prediction): the C step is timed around fmi2DoStep through fmpy
    (ctypes call included, setReal/getReal not), the Python steps by NMPCController.timings. Median and 95th
    percentile [us], ratios against the C step. Aim: C median <= 30 us.
@@ -85,8 +86,8 @@ def c_step_times(path: Path, measurements: np.ndarray) -> tuple[list[float], np.
     return times, np.array(commands), counters
 
 
-def python_step_times(params, settings: NMPCSettings, measurements: np.ndarray):
-    ctrl = NMPCController(params, settings)
+def python_step_times(params, settings: NMPCSettings, measurements: np.ndarray, native_step: bool = True):
+    ctrl = NMPCController(params, settings, native_step=native_step)
     commands = [ctrl.step(k * DT, DT, y).copy() for k, y in enumerate(measurements)]
     return list(ctrl.timings["step_time"]), np.array(commands), ctrl
 
@@ -102,6 +103,8 @@ def main(repeats: int = 3) -> int:
         _, c_commands, c_counters = runs[0]
         daqp = min((python_step_times(params, NMPCSettings(), ys) for _ in range(repeats)),
                    key=lambda r: np.median(r[0]))
+        python_sample = min((python_step_times(params, NMPCSettings(), ys, native_step=False)
+                             for _ in range(repeats)), key=lambda r: np.median(r[0]))
         clarabel = python_step_times(params, NMPCSettings(solver="clarabel"), ys)
         scale = daqp[2].model.input_scale
         # Rounding sensitivity of the recorded (open-loop fed) sequence: the Python NMPC against itself with the
@@ -113,12 +116,14 @@ def main(repeats: int = 3) -> int:
         c_med, c_p95 = stats(c_times)
         print(f"NMPC control step, CPU, {len(ys)} recorded samples of a 3 s ROM closed loop (20 N tip impulse), "
               f"best of {repeats}:")
-        print(f"  C FMU (doStep via fmpy)      median {c_med:7.1f} us   p95 {c_p95:7.1f} us   linearisations "
+        print(f"  C FMU (doStep via fmpy)        median {c_med:7.1f} us   p95 {c_p95:7.1f} us   linearisations "
               f"{c_counters['linearizations']}/{len(ys)}")
-        for label, (times, commands, ctrl) in (("Python, DAQP", daqp), ("Python, cvxpy + Clarabel", clarabel)):
+        for label, (times, commands, ctrl) in (("Python NMPC, DAQP (C sample)", daqp),
+                                               ("Python sample, C kernels", python_sample),
+                                               ("Python, cvxpy + Clarabel", clarabel)):
             med, p95 = stats(times)
             diff = np.abs((commands - c_commands) / scale).max()
-            print(f"  {label:28s} median {med:7.1f} us   p95 {p95:7.1f} us   this / C: median {med / c_med:5.1f}x, "
+            print(f"  {label:30s} median {med:7.1f} us   p95 {p95:7.1f} us   this / C: median {med / c_med:5.1f}x, "
                   f"p95 {p95 / c_p95:5.1f}x   max |u - u_C| / u_max {diff:.1e}")
         print(f"  C mean {np.mean(c_times) * 1e6:.1f} us; rounding sensitivity of the sequence (Python NMPC against "
               f"itself, first reading x (1 + 1e-15)): max |du| / u_max {sensitivity:.1e}")

@@ -2,11 +2,12 @@
 
 Runs the NMPC closed loop on the ROM under the 20 N tip impulse and times every controller step (Kalman update +
 linearisation + ZOH + condensing + QP + KKT check + Kalman prediction) as CPU time of the thread
-(`NMPCController.timings`): the DAQP path with today's re-linearisation policy (relinearize_tol 2, the default;
-targets: median <= 100 us, p95 <= 300 us), the same on the numpy / SciPy path (`compiled=False`: no compiled
-kernels, controllers/nmpc_native.py), DAQP re-linearising every sample, and the baseline of the same run, the
-cvxpy + Clarabel path. Then it solves the recorded QPs of the default run with both solvers (DAQP warm-started
-as in the controller) and times the step's parts. Prints median and 95th percentile [us] and the ratios.
+(`NMPCController.timings`): the DAQP path with today's re-linearisation policy (relinearize_tol 2, the default:
+the whole sample in C, controllers/nmpc_step.c; targets: median <= 100 us, p95 <= 300 us), the same sample in
+Python with the compiled kernels (`native_step=False`) and on the numpy / SciPy path (`compiled=False`), DAQP
+re-linearising every sample, and the baseline of the same run, the cvxpy + Clarabel path. Then it solves the QPs
+recorded on the Python sample with both solvers (DAQP warm-started as in the controller) and times the step's
+parts. Prints median and 95th percentile [us] and the ratios.
 
     python bench/nmpc_step.py [duration_s]        (default 3 s: 300 samples)
 
@@ -53,7 +54,8 @@ def main(duration: float = 3.0) -> int:
             return super()._solve(H, f)
 
     runs = {}
-    for label, make in (("daqp, default policy (tol 2)", lambda: Recorder(params)),
+    for label, make in (("daqp, default policy (tol 2)", lambda: NMPCController(params)),
+                        ("daqp, default, Python sample", lambda: Recorder(params, native_step=False)),
                         ("daqp, default, numpy path", lambda: NMPCController(params, compiled=False)),
                         ("daqp, every sample", lambda: NMPCController(params, NMPCSettings(relinearize_tol=0.0))),
                         ("clarabel, default policy", lambda: NMPCController(params, NMPCSettings(solver="clarabel")))):
@@ -68,12 +70,14 @@ def main(duration: float = 3.0) -> int:
               f"{ctrl.stats['linearizations']}/{ctrl.stats['steps']}   clarabel / this: median {base_med / med:5.1f}x, "
               f"p95 {base_p95 / p95:5.1f}x")
     med, p95 = stats(runs["daqp, default policy (tol 2)"].timings["step_time"])
-    np_med, np_p95 = stats(runs["daqp, default, numpy path"].timings["step_time"])
-    print(f"  numpy path / compiled kernels: median {np_med / med:.2f}x, p95 {np_p95 / p95:.2f}x")
+    print(f"  the default's sample runs in C: {runs['daqp, default policy (tol 2)'].native_step}")
+    for label in ("daqp, default, Python sample", "daqp, default, numpy path"):
+        other_med, other_p95 = stats(runs[label].timings["step_time"])
+        print(f"  {label[15:]} / default: median {other_med / med:.2f}x, p95 {other_p95 / p95:.2f}x")
     print(f"  targets (daqp, default): median {med:.1f} <= {MEDIAN_TARGET:.0f} us: {med <= MEDIAN_TARGET}; "
           f"p95 {p95:.1f} <= {P95_TARGET:.0f} us: {p95 <= P95_TARGET}")
 
-    ctrl = runs["daqp, default policy (tol 2)"]
+    ctrl = runs["daqp, default, Python sample"]
     nu = ctrl.model.n_u
     print(f"\n{len(recorded)} recorded QPs of size {ctrl.n_x}, solved again:")
     times, first = {}, {}

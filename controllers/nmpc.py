@@ -24,17 +24,24 @@ At each sample k (dt = 0.01 s):
    the linearisation at rest, which makes the short 0.1 s horizon behave like constrained LQR.
 4. Solve with the selected path (controllers/qp.py: "daqp" or "clarabel"); apply u_0; Kalman prediction.
 
+Where it can (the coupled ROM as design model, the DAQP path without SQP iterations, gcc and DAQP's sdist at
+hand), the whole sample runs in compiled C (controllers/nmpc_step.c, the NMPC C FMU's own code, through
+controllers/nmpc_native.py CompiledStep): the same algorithm, step by step (36 us median, 207 us p95
+against 135 / 398 us for the same sample in Python around the C kernels, bench/nmpc_step.py). Otherwise the
+kernels alone run in C (CompiledKernels) or everything in numpy.
+
 A failed or inaccurate solve (solver status, non-finite x or KKT residual above `kkt_tol`) never stops the loop:
 the shifted previous plan is applied (at most Nc - 1 times in a row), then the saturated linear feedback
 u = sat(-K_lqr z) of the same DARE. `stats` counts solves, fallbacks and linearisations; `timings` keeps the
-CPU times of the last TIMING_SAMPLES steps and solves (diagnostics, not state: a rollback does not undo them).
+CPU times of the last TIMING_SAMPLES steps (diagnostics, not state: a rollback does not undo them).
 
 Step length: `step(t, dt, y)` holds the command over dt, and the Kalman prediction propagates the estimate and the
 wheel momentum over that dt (the same linearisation held over dt: exact for the affine model), so a master that
 halves a step gets a consistent controller. The QP's prediction stages stay at the design sample time.
 
 State (get_state / set_state): the estimate and covariance, the last command, plan, warm start, linearisation and
-its condensed QP, and the counters: a few kB, the same after 10 steps as after 10^5.
+its condensed QP, and the counters (the C step's NmpcState as bytes where the sample runs in C): a few kB, the
+same after 10 steps as after 10^5.
 """
 from __future__ import annotations
 
@@ -54,8 +61,8 @@ from flexsat.plant.rom import CoupledROM
 from .base import Controller
 from .control_model import ControlModel, DiscreteModel
 from .estimator import EstimatorTuning, KalmanEstimator
-from .nmpc_native import CompiledKernels
-from .qp import kkt_residual, make_solver
+from . import nmpc_native
+from .qp import DAQP_ITERATION_LIMIT, kkt_residual, make_solver
 
 
 TIMING_SAMPLES = 100_000     # step and solve times kept in `timings` (the last ones)
@@ -86,6 +93,7 @@ class NMPCSettings:
                                    # (docs/nmpc.md: tip RMS within 1e-5 of every-sample, ~1/3 of the samples)
     sqp_iterations: int = 0        # extra re-linearisations along the predicted trajectory per sample
     kkt_tol: float = 1e-6
+    qp_iteration_limit: int = DAQP_ITERATION_LIMIT   # DAQP's (a solve that reaches it fails: the fallback acts)
     weights: NMPCWeights = field(default_factory=NMPCWeights)
     estimator: EstimatorTuning = field(default_factory=EstimatorTuning)
 
@@ -117,15 +125,17 @@ class NMPCController(Controller):
         sample_time: dt [s].
         design_model: the model it is designed on (flexsat.core.design_model.DesignModel); default the coupled
             ROM of `params` (plant/rom.py).
-        compiled: run the Kalman filter, the linearisation with its ZOH and the condensing in compiled C
-            (controllers/nmpc_native.py, the C FMU's kernels) where they apply (the coupled ROM as design model,
-            gcc available); False: numpy and SciPy. The same equations either way.
+        compiled: run the whole sample in compiled C where it applies, else the Kalman filter, the linearisation
+            with its ZOH and the condensing (controllers/nmpc_native.py, the C FMU's code; module docstring);
+            False: numpy and SciPy. The same equations either way.
+        native_step: False keeps the sample in Python with the compiled kernels (the reference of the C step,
+            and the path that other QP settings take).
     """
 
     _STATE = ("_command", "_plan", "_multipliers", "_shifted", "_model", "_qp")
 
     def __init__(self, params: SatelliteParams, settings: NMPCSettings | None = None, sample_time: float = 0.01,
-                 design_model: DesignModel | None = None, compiled: bool = True):
+                 design_model: DesignModel | None = None, compiled: bool = True, native_step: bool = True):
         super().__init__(params, sample_time)
         self.settings = s = settings or NMPCSettings()
         if not 1 <= s.control_horizon <= s.prediction_horizon:
@@ -143,8 +153,13 @@ class NMPCController(Controller):
         self.lqr_gain = np.linalg.solve(self.Ks + BtP @ rest.Bd, BtP @ rest.Ad)
         self._condensing_structure()
         self.solver = make_solver(s.solver, self.n_x, self.lb, self.ub)
+        if s.solver == "daqp":
+            self.solver.set_iteration_limit(s.qp_iteration_limit)
         self.estimator = KalmanEstimator(m, s.estimator)
-        self._kernels = CompiledKernels.load(self) if compiled else None
+        self._native, self._kernels = None, None
+        if compiled:
+            self._native, self._kernels = nmpc_native.load(
+                self, step=native_step and s.solver == "daqp" and s.sqp_iterations == 0)
         if self._kernels is not None:
             self.estimator.use_kernels(self._kernels)
         self.reset()
@@ -153,6 +168,31 @@ class NMPCController(Controller):
     def compiled(self) -> bool:
         """Whether the step's linear algebra runs in compiled C (the `compiled` argument)."""
         return self._kernels is not None
+
+    @property
+    def native_step(self) -> bool:
+        """Whether the whole sample runs in compiled C (controllers/nmpc_step.c; module docstring)."""
+        return self._native is not None
+
+    @property
+    def stats(self) -> dict:
+        """The counters of _COUNTERS and the largest KKT residual of an accepted solution (a copy)."""
+        if self._native is not None:
+            counts, kkt = self._native.counters()
+            return dict(zip(_COUNTERS, counts)) | {"max_kkt_residual": kkt}
+        return dict(self._stats)
+
+    def estimate(self) -> np.ndarray:
+        """The posterior state estimate z of the last sample (scaled control state), a copy."""
+        return self._native.estimate if self._native is not None else self.estimator.estimate()
+
+    def set_qp_iteration_limit(self, limit: int) -> None:
+        """DAQP's iteration limit from the next sample on, on either path (NMPCSettings.qp_iteration_limit)."""
+        self.settings.qp_iteration_limit = int(limit)
+        if self._native is not None:
+            self._native.options.iteration_limit = int(limit)
+        elif self.settings.solver == "daqp":
+            self.solver.set_iteration_limit(limit)
 
     def reset(self, seed: int | None = None) -> None:
         self._command = np.zeros(self.n_u)
@@ -163,20 +203,28 @@ class NMPCController(Controller):
         self._qp = None
         self._resampled = {}          # step length -> self._model held over it (derived, not state)
         self.estimator.reset()
-        self.stats = dict.fromkeys(_COUNTERS, 0) | {"max_kkt_residual": 0.0}
-        self.timings = {"step_time": deque(maxlen=TIMING_SAMPLES), "solve_time": deque(maxlen=TIMING_SAMPLES)}
+        if self._native is not None:
+            self._native.reset()
+        self._stats = dict.fromkeys(_COUNTERS, 0) | {"max_kkt_residual": 0.0}
+        self.timings = {"step_time": deque(maxlen=TIMING_SAMPLES)}
 
     def get_state(self) -> dict:
         """The whole state (module docstring), copied; its size does not depend on the run length."""
+        if self._native is not None:
+            return {"native": self._native.get_state()}
         state = {k: copy.deepcopy(getattr(self, k)) for k in self._STATE}
-        state["stats"] = dict(self.stats)
+        state["stats"] = dict(self._stats)
         state["estimator"] = self.estimator.get_state()
         return state
 
     def set_state(self, state: dict) -> None:
+        if self._native is not None:
+            self._native.set_state(state["native"])
+            self._command = np.array(self._native.state.command)
+            return
         for k in self._STATE:
             setattr(self, k, copy.deepcopy(state[k]))
-        self.stats = dict(state["stats"])
+        self._stats = dict(state["stats"])
         self.estimator.set_state(state["estimator"])
         self._resampled = {}
 
@@ -272,18 +320,17 @@ class NMPCController(Controller):
             nu = self.model.n_u
             warm = np.concatenate((self._multipliers[nu:], self._multipliers[-nu:]))
         res = self.solver.solve(H, f, warm)
-        self.stats["solves"] += 1
-        self.timings["solve_time"].append(res.solve_time)
+        self._stats["solves"] += 1
         if self._kernels is not None:           # one C call; its residual is not finite for a non-finite x
             r = self._kernels.kkt_residual(H, f, res.x, self.lb, self.ub) if res.ok else math.inf
             ok = r <= self.settings.kkt_tol
             if math.isfinite(r):
-                self.stats["max_kkt_residual"] = max(self.stats["max_kkt_residual"], r)
+                self._stats["max_kkt_residual"] = max(self._stats["max_kkt_residual"], r)
             return res, ok
         ok = res.ok and np.all(np.isfinite(res.x))
         if ok:
             r = kkt_residual(H, f, self.lb, self.ub, res.x)
-            self.stats["max_kkt_residual"] = max(self.stats["max_kkt_residual"], r)
+            self._stats["max_kkt_residual"] = max(self._stats["max_kkt_residual"], r)
             ok = r <= self.settings.kkt_tol
         return res, ok
 
@@ -300,6 +347,11 @@ class NMPCController(Controller):
         t0 = time.thread_time()
         if not dt > 0:
             raise ValueError(f"NMPCController.step: the step dt must be > 0 s, got {dt!r}")
+        if self._native is not None:
+            self._native.options.relinearize_tol = self.settings.relinearize_tol
+            self._command = self._native.step(y, dt)
+            self.timings["step_time"].append(time.thread_time() - t0)
+            return self._command
         s, m, est = self.settings, self.model, self.estimator
         z = est.update(y)
         if (self._model is None or s.relinearize_tol <= 0
@@ -310,7 +362,7 @@ class NMPCController(Controller):
             else:
                 self._qp = self.condense([self._model] * s.prediction_horizon)
             self._resampled = {}
-            self.stats["linearizations"] += 1
+            self._stats["linearizations"] += 1
         H, F, g0 = self._qp
         u_prev = m.scale_input(self._command)
         rate_term = self._rate_gradient @ u_prev
@@ -318,7 +370,7 @@ class NMPCController(Controller):
         for _ in range(s.sqp_iterations if ok else 0):
             points = self.predict([self._model] * s.prediction_horizon, z, res.x)
             stages = [m.discrete(p, est.h_w) for p in points]
-            self.stats["linearizations"] += len(stages)
+            self._stats["linearizations"] += len(stages)
             H2, F2, g2 = self.condense(stages)
             res2, ok2 = self._solve(H2, F2 @ z + g2 + rate_term)
             if not ok2:
@@ -328,20 +380,20 @@ class NMPCController(Controller):
             self._plan, self._multipliers, self._shifted = res.x, res.multipliers if res.multipliers.size else None, 0
             u_scaled = res.x[:m.n_u]
         else:
-            self.stats["solver_failures"] += 1
+            self._stats["solver_failures"] += 1
             self._multipliers = None
             if self._plan is not None and self._shifted < s.control_horizon - 1:
                 nu = m.n_u
                 self._plan = np.r_[self._plan[nu:], self._plan[-nu:]]
                 self._shifted += 1
-                self.stats["fallback_shifted_plan"] += 1
+                self._stats["fallback_shifted_plan"] += 1
                 u_scaled = self._plan[:nu]
             else:
                 self._plan = None
-                self.stats["fallback_linear_feedback"] += 1
+                self._stats["fallback_linear_feedback"] += 1
                 u_scaled = np.clip(-self.lqr_gain @ z, self.lb[:m.n_u], self.ub[:m.n_u])
         self._command = self.saturate(m.unscale_input(u_scaled))
         est.predict(self._command, self._held_over(dt))
-        self.stats["steps"] += 1
+        self._stats["steps"] += 1
         self.timings["step_time"].append(time.thread_time() - t0)
         return self._command

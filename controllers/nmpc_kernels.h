@@ -29,8 +29,9 @@ const casadi_int_t *rom_linearize_sparsity_out(casadi_int_t i);
 #define NAUG_MAX (NZ + NIN_MAX)
 #define NMPC_MAX_ARGS 16
 
-/* The design the kernels work with (NMPCController's constant parts, fmus/c/nmpc_controller_spec.py writes them
- * as nmpc_data.c for the FMU; the Python NMPC passes its own arrays). */
+/* The design the kernels and the controller step work with (NMPCController's constant parts:
+ * fmus/c/nmpc_controller_spec.py writes them as nmpc_data.c for the FMU; the Python NMPC passes its own arrays,
+ * controllers/nmpc_native.py). */
 typedef struct {
     const double *rom_p;           /* NP: ROM data vector (plant/rom_equations.py DataLayout) */
     const int *design_rows;        /* NZ - 3: ROM state rows kept by the control state (modal, rate, modal rate) */
@@ -41,6 +42,21 @@ typedef struct {
     const double *ky;              /* NZ x NZ: stage weight */
     const double *terminal;        /* NZ x NZ: DARE terminal weight */
     const double *input_weight;    /* NQP x NQP: sum E_j^T K_s E_j + Dif^T K_d Dif */
+    /* the rest of the controller, for nmpc_step.h */
+    const double *command_min;     /* NU: command bounds [V, N m] */
+    const double *command_max;     /* NU */
+    const double *lqr_gain;        /* NU x NZ: the fallback's u = sat(-K_lqr z) (scaled) */
+    const double *rate_gradient;   /* NQP x NU: f += G_rate u_prev (the input-rate penalty) */
+    const double *qp_lb;           /* NQP: QP bounds (scaled inputs) */
+    const double *qp_ub;           /* NQP */
+    const double *rest_a;          /* NZ x NZ: continuous A at rest (scaled), for the process noise */
+    const double *dist_input;      /* NZ x ND: disturbance input matrix at rest (scaled) */
+    const double *dist_var;        /* ND: disturbance variances per sample */
+    const double *accel_per_time;  /* NZ: model-error acceleration std / scale (rates) [1/s] */
+    double sample_time;            /* [s] */
+    double kkt_tol;                /* largest KKT residual of an accepted solution */
+    double initial_var;            /* initial estimate variance (scaled) */
+    double daqp_primal_tol;        /* DAQP's primal tolerance */
 } NmpcData;
 
 typedef struct {

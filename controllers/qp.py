@@ -108,6 +108,8 @@ class ClarabelQP:
 
 
 ACTIVE, LOWER = 1, 2          # DAQP constraint sense bits: in the working set, at the lower bound
+DAQP_PRIMAL_TOL = 1e-10       # DAQP's primal tolerance (the C step and the C FMU use it too)
+DAQP_ITERATION_LIMIT = 1000   # and its default iteration limit (NMPCSettings.qp_iteration_limit)
 
 
 class DaqpQP:
@@ -116,7 +118,8 @@ class DaqpQP:
 
     name = "daqp"
 
-    def __init__(self, n: int, lb, ub, tolerance: float = 1e-10):
+    def __init__(self, n: int, lb, ub, tolerance: float = DAQP_PRIMAL_TOL,
+                 iteration_limit: int = DAQP_ITERATION_LIMIT):
         import daqp
 
         self._daqp = daqp
@@ -124,10 +127,16 @@ class DaqpQP:
         self.ub = np.asarray(ub, float)
         self._A = np.zeros((0, n))
         self._cold = np.zeros(n, dtype=np.int32)
-        self.settings = dict(primal_tol=tolerance, iter_limit=1000)
+        self.settings = dict(primal_tol=tolerance, iter_limit=iteration_limit)
         self._model = None
         self._held_H = None                                 # the H whose factorisation the workspace holds
         self._setup_arrays = self._update_arrays = ()
+
+    def set_iteration_limit(self, limit: int) -> None:
+        """DAQP's iteration limit from the next solve on (a solve that reaches it fails)."""
+        self.settings["iter_limit"] = int(limit)
+        if self._model is not None:
+            self._model.settings = {"iter_limit": int(limit)}
 
     def _working_set(self, warm) -> np.ndarray:
         if warm is None or len(warm) != len(self._cold):

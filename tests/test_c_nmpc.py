@@ -1,7 +1,9 @@
 """The C NMPC FMU (fmus/c/nmpc_controller.c): the Python NMPC's commands, counters and closed loop, in C.
 
 Recorded measurement sequences come from closed loops of the Python NMPC on the ROM (noise on) and on the
-Exudyn truth plant; both controllers are fed the same sequences and must apply the same first input.
+Exudyn truth plant; both controllers are fed the same sequences and must apply the same first input. The Python
+NMPC compared runs its sample in Python (`native_step=False`: the C kernels, the daqp package's QP), so that the
+FMU's sample (controllers/nmpc_step.c) is held against the Python algorithm, not against itself.
 The portability tests (plain C host, Wine, fmpy without flexsat, ASan + UBSan) are in tests/test_c_fmus.py."""
 from __future__ import annotations
 
@@ -96,7 +98,7 @@ def test_c_nmpc_has_the_python_nmpcs_ports_options_and_parameter_names(nmpc_fmu,
 def test_c_nmpc_first_input_equals_the_python_nmpcs_on_recorded_sequences(nmpc_fmu, params, recorded, run):
     """Every sample's applied first input within 1e-6 (scaled), the same counters, KKT residuals below 1e-9."""
     ys = recorded[run]
-    py = NMPCController(params)
+    py = NMPCController(params, native_step=False)
     block = FMUBlock(nmpc_fmu)
     try:
         scale = py.model.input_scale
@@ -120,7 +122,7 @@ def test_c_nmpc_options_and_step_lengths_match_python(nmpc_fmu, params, recorded
     for options, dt in (({"relinearize_tol": 0.0, "terminal_cost": False}, DT), ({}, DT / 2)):
         settings = NMPCSettings(relinearize_tol=options.get("relinearize_tol", 2.0),
                                 terminal_cost=options.get("terminal_cost", True))
-        py = NMPCController(params, settings)
+        py = NMPCController(params, settings, native_step=False)
         block = FMUBlock(nmpc_fmu, options)
         try:
             for k, y in enumerate(ys):
@@ -135,17 +137,17 @@ def test_a_failed_qp_falls_back_counts_like_python_and_is_logged(nmpc_fmu, param
     """DAQP's iteration limit at 1 makes every solve fail: the shifted plan NCTRL - 1 times, then the linear
     feedback; the same counters and commands as the Python NMPC with the same DAQP setting; then it recovers."""
     ys = recorded["rom_impulse"]
-    py = NMPCController(params)
+    py = NMPCController(params, native_step=False)
     block = FMUBlock(nmpc_fmu)
     limit = block.by_name["qp_iteration_limit"].valueReference
     try:
         for k, y in enumerate(ys[:30]):
             if k == 10:
                 block.fmu.setInteger([limit], [1])
-                py.solver._model.settings = {"iter_limit": 1}
+                py.set_qp_iteration_limit(1)
             if k == 22:
                 block.fmu.setInteger([limit], [1000])
-                py.solver._model.settings = {"iter_limit": 1000}
+                py.set_qp_iteration_limit(1000)
             a, b = py.step(k * DT, DT, y), block.step(k * DT, DT, y)
             assert np.abs((a - b) / py.model.input_scale).max() <= FIRST_INPUT_TOL, k
         counters = _counters(block)

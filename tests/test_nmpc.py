@@ -184,17 +184,26 @@ class _FailingSolver:
         return QPResult(np.full(len(f), np.nan), False, 0.0, message="injected failure")
 
 
-def test_failed_solves_fall_back_and_never_stop_the_loop(params):
-    ctrl = NMPCController(params)
+@pytest.mark.parametrize("failure", ["injected solver", "iteration limit, C sample"])
+def test_failed_solves_fall_back_and_never_stop_the_loop(params, failure):
+    """Ten failed solves after five good ones: the shifted plan NCTRL - 1 times, then the linear feedback; on the
+    Python sample with a solver that always fails, and on the C sample (nmpc_step.c) with DAQP's iteration limit
+    at 1; then the C sample recovers with the limit back."""
+    ctrl = NMPCController(params, native_step=failure != "injected solver")
+    assert ctrl.native_step == (failure != "injected solver") or shutil.which("gcc") is None
     plant = ROMPlant(params, initial_state=ctrl.model.design.initial_state(modal=[0.02, 0, 0, 0.01, 0, 0]), seed=0)
     nm = len(ctrl.input_names)
+
+    def sample(k):
+        return ctrl.step(0.01 * k, 0.01, plant.step(0.01 * k, 0.01, np.r_[ctrl.outputs(), np.zeros(7)])[:nm])
+
     for k in range(5):                                   # good solves build a plan
-        ctrl.step(0.01 * k, 0.01, plant.step(0.01 * k, 0.01, np.r_[ctrl.outputs(), np.zeros(7)])[:nm])
-    ctrl.solver = _FailingSolver()
-    commands = []
-    for k in range(5, 15):
-        y = plant.step(0.01 * k, 0.01, np.r_[ctrl.outputs(), np.zeros(7)])
-        commands.append(ctrl.step(0.01 * k, 0.01, y[:nm]))
+        sample(k)
+    if failure == "injected solver":
+        ctrl.solver = _FailingSolver()
+    else:
+        ctrl.set_qp_iteration_limit(1)
+    commands = [sample(k) for k in range(5, 15)]
     s = ctrl.stats
     assert s["solver_failures"] == 10
     assert s["fallback_shifted_plan"] == ctrl.settings.control_horizon - 1
@@ -202,10 +211,15 @@ def test_failed_solves_fall_back_and_never_stop_the_loop(params):
     c = np.array(commands)
     assert np.all(np.isfinite(c)) and np.all(c >= ctrl.command_min) and np.all(c <= ctrl.command_max)
     assert np.abs(c[-1, :6]).max() > 1.0                 # the linear feedback really acts
+    if failure != "injected solver":
+        ctrl.set_qp_iteration_limit(1000)
+        sample(15)
+        assert ctrl.stats["solver_failures"] == 10 and ctrl.stats["solves"] == 16
 
 
-def test_get_set_state_reproduces_the_next_commands(params):
-    ctrl = NMPCController(params)
+@pytest.mark.parametrize("native_step", [True, False])
+def test_get_set_state_reproduces_the_next_commands(params, native_step):
+    ctrl = NMPCController(params, native_step=native_step)
     plant = ROMPlant(params, initial_state=ctrl.model.design.initial_state(modal=[0.02, 0, 0, 0, 0, 0]), seed=0)
     nm = len(ctrl.input_names)
     ys = [plant.step(0.01 * k, 0.01, np.zeros(len(plant.input_names)))[:nm] for k in range(8)]
@@ -232,19 +246,20 @@ def test_state_size_does_not_grow_with_the_run(params):
     state and bounded (TIMING_SAMPLES)."""
     import pickle
 
-    ctrl = NMPCController(params)
-    sizes, shapes = {}, {}
-    for k in range(3000):
-        ctrl.step(0.01 * k, 0.01, _measurements(ctrl, k))
-        if k + 1 in (10, 3000):
-            state = ctrl.get_state()
-            sizes[k + 1] = len(pickle.dumps(state))
-            shapes[k + 1] = sorted((key, np.shape(v)) for key, v in state["estimator"].items())
-    assert ctrl.stats["steps"] == 3000 and len(ctrl.timings["step_time"]) == 3000
-    assert abs(sizes[3000] - sizes[10]) <= 16, sizes
-    assert sizes[10] < 60_000, sizes
-    assert shapes[3000] == shapes[10]
-    assert ctrl.timings["step_time"].maxlen == TIMING_SAMPLES
+    for native_step in (True, False):
+        ctrl = NMPCController(params, native_step=native_step)
+        sizes, shapes = {}, {}
+        for k in range(3000):
+            ctrl.step(0.01 * k, 0.01, _measurements(ctrl, k))
+            if k + 1 in (10, 3000):
+                state = ctrl.get_state()
+                sizes[k + 1] = len(pickle.dumps(state))
+                shapes[k + 1] = sorted((key, np.shape(v)) for key, v in state.get("estimator", {}).items())
+        assert ctrl.stats["steps"] == 3000 and len(ctrl.timings["step_time"]) == 3000
+        assert abs(sizes[3000] - sizes[10]) <= 16, sizes
+        assert sizes[10] < 60_000, sizes
+        assert shapes[3000] == shapes[10]
+        assert ctrl.timings["step_time"].maxlen == TIMING_SAMPLES
 
 
 def test_the_estimate_follows_the_step_length_it_is_given(params):
@@ -253,7 +268,7 @@ def test_the_estimate_follows_the_step_length_it_is_given(params):
     0.5 s step ends elsewhere than a 0.01 s step (the commands used to be identical)."""
     runs = {}
     for steps in ((0.01,), (0.005, 0.005), (0.5,)):
-        ctrl = NMPCController(params)
+        ctrl = NMPCController(params, native_step=False)     # the Python estimator, stepped here by hand
         for k in range(5):
             ctrl.step(0.01 * k, 0.01, _measurements(ctrl, k))
         est = ctrl.estimator
@@ -329,7 +344,8 @@ def test_compiled_kernels_equal_the_numpy_path(params):
     a random state: the ZOH model, the Kalman update and prediction and the KKT residual to 1e-12 of their
     largest entry, the condensed QP (with and without terminal cost, a rate weight on every input) to 1e-10 (the
     recursion and the stacked products sum in other orders; g0's sums cancel); the impulse closed loop of the
-    two controllers to 1e-9 of the command bounds, with the same counters."""
+    controllers (the whole sample in C, controllers/nmpc_step.c; the Python sample on the C kernels; numpy) to
+    1e-9 of the command bounds, with the same counters."""
     weights = NMPCWeights(wheel_rate=0.3)
     fast, slow = (NMPCController(params, NMPCSettings(weights=weights), compiled=c) for c in (True, False))
     assert fast.compiled and not slow.compiled
@@ -359,13 +375,16 @@ def test_compiled_kernels_equal_the_numpy_path(params):
     assert k.kkt_residual(H, F @ z + g0, x, fast.lb, fast.ub) == pytest.approx(
         kkt_residual(H, F @ z + g0, fast.lb, fast.ub, x), rel=1e-12)
     runs = []
-    for compiled in (True, False):
-        ctrl = NMPCController(params, compiled=compiled)
+    for compiled, native_step in ((True, True), (True, False), (False, False)):
+        ctrl = NMPCController(params, compiled=compiled, native_step=native_step)
+        assert ctrl.native_step == native_step
         runs.append((run_impulse(params, ctrl, 0.5).commands, ctrl.stats))
     bound = np.abs(fast.command_max)
-    assert np.max(np.abs(runs[0][0] - runs[1][0]) / bound) < 1e-9 and np.abs(runs[0][0]).max() > 1.0
-    assert {k: v for k, v in runs[0][1].items() if k != "max_kkt_residual"} == \
-        {k: v for k, v in runs[1][1].items() if k != "max_kkt_residual"}
+    assert np.abs(runs[0][0]).max() > 1.0
+    counters = [{k: v for k, v in stats.items() if k != "max_kkt_residual"} for _, stats in runs]
+    for (commands, _), count in zip(runs[1:], counters[1:]):     # the Python sample, kernels in C or numpy
+        assert np.max(np.abs(runs[0][0] - commands) / bound) < 1e-9
+        assert count == counters[0]
 
 
 def test_without_a_compiler_the_nmpc_runs_on_numpy_and_says_so(params, monkeypatch, tmp_path):
@@ -375,6 +394,23 @@ def test_without_a_compiler_the_nmpc_runs_on_numpy_and_says_so(params, monkeypat
     with pytest.warns(RuntimeWarning, match="gcc not found: the NMPC's linear algebra runs on numpy"):
         ctrl = NMPCController(params)
     assert not ctrl.compiled
+    commands = run_impulse(params, ctrl, 0.1).commands
+    assert np.all(np.isfinite(commands)) and np.abs(commands).max() > 1.0
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed: no compiled sample")
+def test_without_daqps_sources_the_sample_runs_in_python_and_says_so(params, monkeypatch):
+    """DAQP's sdist neither cached nor downloadable: a warning names it, the kernels still run in C, the sample in
+    Python (the daqp package's QP), and the controller damps."""
+    from flexsat.core import daqp_source
+
+    def unavailable(version=None):
+        raise daqp_source.DaqpSourceUnavailable("DAQP 0.11.0's source distribution is not in /nowhere")
+
+    monkeypatch.setattr(daqp_source, "daqp_sources", unavailable)
+    with pytest.warns(RuntimeWarning, match="sample runs in Python with the daqp package's QP .*/nowhere"):
+        ctrl = NMPCController(params)
+    assert ctrl.compiled and not ctrl.native_step
     commands = run_impulse(params, ctrl, 0.1).commands
     assert np.all(np.isfinite(commands)) and np.abs(commands).max() > 1.0
 

@@ -1,4 +1,5 @@
-"""DAQP's C sources (MIT, Arnstrom et al.) for the C NMPC FMU, taken at build time from DAQP's PyPI sdist.
+"""DAQP's C sources (MIT, Arnstrom et al.), taken at build time from DAQP's PyPI sdist: compiled into the C NMPC
+FMU (fmus/c/nmpc_controller_spec.py) and into the Python NMPC's compiled step (controllers/nmpc_native.py).
 
     daqp_sources() -> dict[file name, text]      csrc/src/*.c, csrc/include/*.h and the licence, flat
 
@@ -17,7 +18,12 @@ import tarfile
 from importlib import metadata
 from pathlib import Path, PurePosixPath
 
-from .build import CFMUBuildError
+
+
+
+class DaqpSourceUnavailable(RuntimeError):
+    """DAQP's sdist is neither in the cache nor downloadable (the message says where to put it)."""
+
 
 FALLBACK_VERSION = "0.11.0"       # the version measured here (docs/fmus.md), if daqp is not installed
 
@@ -35,20 +41,25 @@ def cache_dir() -> Path:
 
 
 def sdist_path(version: str | None = None) -> Path:
-    """The cached sdist of DAQP `version`, downloaded with pip on first use; CFMUBuildError if unobtainable."""
+    """The cached sdist of DAQP `version`, downloaded with pip on first use; DaqpSourceUnavailable if
+    unobtainable."""
     version = version or daqp_version()
     folder = cache_dir()
     target = folder / f"daqp-{version}.tar.gz"
     if target.is_file():
         return target
+    where = f"Put daqp-{version}.tar.gz from https://pypi.org/project/daqp/#files into {folder}"
+    if not Path(sys.executable).name.lower().startswith("python"):
+        # an embedded interpreter (a Python FMU in another tool): sys.executable is the tool, not a Python with pip
+        raise DaqpSourceUnavailable(f"DAQP {version}'s source distribution is not in {folder}, and this process "
+                                    f"({sys.executable}) cannot run pip to download it. {where}")
     folder.mkdir(parents=True, exist_ok=True)
     command = [sys.executable, "-m", "pip", "download", "--no-binary", "daqp", "--no-deps",
                "-q", "-d", str(folder), f"daqp=={version}"]
     done = subprocess.run(command, capture_output=True, text=True)
     if done.returncode != 0 or not target.is_file():
-        raise CFMUBuildError(f"nmpc_controller: DAQP {version}'s source distribution is not in {folder} and pip "
-                             f"could not download it ({' '.join(command)}):\n{done.stderr[-2000:]}\nPut "
-                             f"daqp-{version}.tar.gz from https://pypi.org/project/daqp/#files into {folder}")
+        raise DaqpSourceUnavailable(f"DAQP {version}'s source distribution is not in {folder} and pip "
+                                    f"could not download it ({' '.join(command)}):\n{done.stderr[-2000:]}\n{where}")
     return target
 
 
@@ -69,5 +80,5 @@ def daqp_sources(version: str | None = None) -> dict[str, str]:
                 name = "daqp_LICENSE.txt" if parts[1:] == ("LICENSE",) else path.name
                 out[name] = tar.extractfile(member).read().decode()
     if not any(n.endswith(".c") for n in out) or "api.h" not in out:
-        raise CFMUBuildError(f"nmpc_controller: {sdist_path(version)} holds no csrc/ (not a DAQP sdist?)")
+        raise DaqpSourceUnavailable(f"{sdist_path(version)} holds no csrc/ (not a DAQP sdist?)")
     return out
