@@ -52,9 +52,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from flexsat.controllers.closed_loop import closed_loop_tips
 from flexsat.controllers.narx.controller import NARXController
 from flexsat.controllers.narx.design import (CLOSED_LOOP_INVERSE, MODEL_FILE, NND_FILE, DesignSettings,
-                                             closed_loop_check, closed_loop_tips, design_controller,
+                                             closed_loop_check, design_controller,
                                              mismatch_record)
 from flexsat.controllers.narx.family import FamilyAdapter, fine_tune, load_family
 from flexsat.controllers.narx.lm import FlatParameters
@@ -87,7 +88,7 @@ def realisation_seeds(j: int) -> tuple[tuple[int, int], int]:
 
 
 def closed_loop(plant_params, controller, duration, realisation=0):
-    """(RMS tip over the run, over its second half) [m], worst beam: the tests' scenario (design.closed_loop_tips)
+    """(RMS tip over the run, over its second half) [m], worst beam: the tests' scenario (closed_loop.closed_loop_tips)
     in realisation `realisation`."""
     vibration, noise = realisation_seeds(realisation)
     tips = closed_loop_tips(plant_params, timed(controller), duration, vibration, noise)

@@ -11,7 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexsat.core.block import Block
-from flexsat.plant.disturbances import DisturbanceSet
+from flexsat.core.params import SatelliteParams
+from flexsat.plant.disturbances import DisturbanceSet, Impulse, RandomVibration
+from flexsat.plant.rom_plant import ROMPlant
 
 
 @dataclass
@@ -56,3 +58,22 @@ def simulate(plant: Block, controller: Block | None, duration: float, dt: float 
     commands.append(commands[-1] if commands else np.zeros(0))
     return Trajectory(np.array(times), np.array(outputs), np.array(commands).reshape(n + 1, -1),
                       list(plant.output_names), list(command_names))
+
+
+def paper_disturbances(duration: float, seeds: tuple[int, int] = (11, 12)) -> DisturbanceSet:
+    """The paper's disturbances (section V.A) of the long closed-loop runs: a 10 N tip impulse on beam 1 at 0.1 s,
+    a -15 N one on beam 2 at duration / 2 (both for the parameter set's impulse duration), and random vibration of
+    std 0.1 N band-limited to 5 Hz at both tips (generator seeds `seeds`)."""
+    return DisturbanceSet([Impulse("beam1.force1", 10.0, start=0.1),
+                           Impulse("beam2.force1", -15.0, start=duration / 2),
+                           RandomVibration("beam1.force1", 0.1, 5.0, duration=duration + 1, seed=seeds[0]),
+                           RandomVibration("beam2.force1", 0.1, 5.0, duration=duration + 1, seed=seeds[1])])
+
+
+def closed_loop_tips(plant_params: SatelliteParams, controller, duration: float, seeds: tuple[int, int] = (11, 12),
+                     plant_seed: int = 1) -> np.ndarray:
+    """Tip deflections (samples x beams) [m] of `controller` on the ROM of `plant_params` (sensor noise seeded
+    `plant_seed`) under paper_disturbances(duration, seeds), `duration` s at the 10 ms sample."""
+    tr = simulate(ROMPlant(plant_params, max_step=0.01, seed=plant_seed), controller, duration, 0.01,
+                  paper_disturbances(duration, seeds))
+    return np.column_stack([tr.output(f"beam{i + 1}.tip_deflection") for i in range(len(plant_params.beams))])

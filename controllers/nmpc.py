@@ -228,6 +228,22 @@ class NMPCController(Controller):
         self.estimator.set_state(state["estimator"])
         self._resampled = {}
 
+    def continue_from(self, estimator_state: dict, command) -> None:
+        """Go on from another filter's view of the plant: `estimator_state` (KalmanEstimator.get_state of a
+        filter on this controller's model: prior estimate z, covariance P, wheel momentum h_w, scaled held
+        command u_held) and the command applied last [physical units]. The linearisation, the plan and the warm
+        start are dropped (the next sample re-linearises and solves cold); the counters go on. Used by
+        controllers/adaptive_nmpc.py to hand the plant over to the NMPC of another design model."""
+        command = np.asarray(command, float)
+        if self._native is not None:
+            self._native.continue_from(estimator_state, command)
+        else:
+            self.estimator.set_state(estimator_state)
+            self._model = self._qp = self._plan = self._multipliers = None
+            self._shifted = 0
+            self._resampled = {}
+        self._command = command.copy()
+
     # --- condensed QP ----------------------------------------------------------------------------------------
     def _condensing_structure(self):
         """Constant parts of the condensed QP: where the blocks of an LTI horizon's prediction matrix come from,

@@ -391,6 +391,15 @@ class CompiledStep:
         """The counters in the order of controllers/nmpc.py _COUNTERS, and the largest KKT residual."""
         return list(self.state.stats), self.state.max_kkt_residual
 
+    def continue_from(self, estimator_state: dict, command: np.ndarray) -> None:
+        """NMPCController.continue_from on the C state: the filter's z, P, h_w, u_held and the command written
+        into NmpcState; no linearisation, plan or warm start."""
+        st = self.state
+        for name in ("z", "P", "h_w", "u_held"):
+            np.ctypeslib.as_array(getattr(st, name))[:] = np.ravel(estimator_state[name])
+        self._command[:] = command
+        st.has_model = st.has_plan = st.has_multipliers = st.shifted = 0
+
     def get_state(self) -> bytes:
         return ctypes.string_at(self._state_p, ctypes.sizeof(self.state))
 

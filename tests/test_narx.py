@@ -10,7 +10,8 @@ from torch.func import jacrev, vmap
 
 from flexsat.controllers.closed_loop import simulate
 from flexsat.controllers.narx.controller import NARXController
-from flexsat.controllers.narx.design import CLOSED_LOOP_INVERSE, closed_loop_tips as design_closed_loop_tips
+from flexsat.controllers.closed_loop import closed_loop_tips as paper_closed_loop_tips
+from flexsat.controllers.narx.design import CLOSED_LOOP_INVERSE
 from flexsat.controllers.narx.family import FamilyAdapter, FamilySettings, ModelFamily
 from flexsat.controllers.narx.data import CollectSettings, collect, lagged, load_dataset, save_dataset, split
 from flexsat.controllers.narx.inverse import InverseSettings, NARXInverse
@@ -477,9 +478,9 @@ def test_pair_window_and_every_adapter_state_round_trips(trained, discriminator)
 # --- closed loop ---------------------------------------------------------------------------------------------
 def closed_loop_tips(plant_params, controller, duration):
     """Tip deflections (samples x beams) [m] of a closed loop on the ROM under the paper's disturbances
-    (design.paper_disturbances: 10 N and -15 N tip impulses at 0.1 s and half time, random vibration std 0.1 N /
+    (closed_loop.paper_disturbances: 10 N and -15 N tip impulses at 0.1 s and half time, random vibration std 0.1 N /
     5 Hz at both tips, seeds 11 / 12) with sensor noise (seed 1); not the seeds of the design's own check."""
-    return design_closed_loop_tips(plant_params, controller, duration)
+    return paper_closed_loop_tips(plant_params, controller, duration)
 
 
 def closed_loop_rms(plant_params, controller, duration):

@@ -40,8 +40,8 @@ import torch
 
 from flexsat.core import metrics as core_metrics
 from flexsat.core.params import SatelliteParams
-from flexsat.plant.disturbances import DisturbanceSet, Impulse, RandomVibration
-from flexsat.plant.rom_plant import ROMPlant
+
+from flexsat.controllers.closed_loop import closed_loop_tips
 
 from .data import CollectSettings, collect, split
 from .family import fit_family
@@ -78,27 +78,6 @@ class DesignSettings:
             raise ValueError(f"NARX design settings: mismatch_stiffness must be [lower < 1, upper > 1] (the bounds "
                              f"of the uncertainty set the adaptation's model family spans), got "
                              f"{self.mismatch_stiffness}")
-
-
-def paper_disturbances(duration: float, seeds: tuple[int, int] = (11, 12)) -> DisturbanceSet:
-    """The paper's disturbances (section V.A) of the NARX closed-loop runs: a 10 N tip impulse on beam 1 at 0.1 s,
-    a -15 N one on beam 2 at duration / 2 (both for the parameter set's impulse duration), and random vibration of
-    std 0.1 N band-limited to 5 Hz at both tips (generator seeds `seeds`)."""
-    return DisturbanceSet([Impulse("beam1.force1", 10.0, start=0.1),
-                           Impulse("beam2.force1", -15.0, start=duration / 2),
-                           RandomVibration("beam1.force1", 0.1, 5.0, duration=duration + 1, seed=seeds[0]),
-                           RandomVibration("beam2.force1", 0.1, 5.0, duration=duration + 1, seed=seeds[1])])
-
-
-def closed_loop_tips(plant_params: SatelliteParams, controller, duration: float, seeds: tuple[int, int] = (11, 12),
-                     plant_seed: int = 1) -> np.ndarray:
-    """Tip deflections (samples x beams) [m] of `controller` on the ROM of `plant_params` (sensor noise seeded
-    `plant_seed`) under paper_disturbances(duration, seeds), `duration` s at the 10 ms sample."""
-    from flexsat.controllers.closed_loop import simulate
-
-    tr = simulate(ROMPlant(plant_params, max_step=0.01, seed=plant_seed), controller, duration, 0.01,
-                  paper_disturbances(duration, seeds))
-    return np.column_stack([tr.output(f"beam{i + 1}.tip_deflection") for i in range(len(plant_params.beams))])
 
 
 def closed_loop_check(params: SatelliteParams, model: NARXModel, duration: float, seed: int,

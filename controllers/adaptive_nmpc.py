@@ -1,0 +1,236 @@
+"""NMPC that identifies its design model online: multiple-model adaptive estimation over a bank of candidate plants.
+
+The candidates are the satellite with every beam's stiffness EI x c_i (`AdaptationSettings.candidates`, the
+uncertainty set's grid; c = 1 the nominal design). Each candidate i has
+- a Kalman filter on its own coupled ROM (controllers/estimator.py), fed the measurements y(k) and the command
+  actually applied u(k), so that every filter sees the same plant under the same inputs;
+- an NMPC designed on that ROM (controllers/nmpc.py: the same weights, horizons and policy).
+
+Evidence (Magill 1965; Athans et al. 1977, multiple-model adaptive estimation): the innovation of filter i before
+its update, e_i = y_m - C_i z_i - D_i u_held with covariance S_i = C_i P_i C_i^T + R, is Gaussian under candidate
+i, so -log p(y(k) | candidate i, past) = 1/2 (e_i^T S_i^-1 e_i + log det S_i) + const. Each candidate's evidence is
+that negative log-likelihood summed with exponential forgetting over `memory` seconds:
+
+    L_i(k) = lambda L_i(k-1) + 1/2 (e_i^T S_i^-1 e_i + log det S_i),     lambda = exp(-dt / memory).
+
+From `start_time` on (the filters have forgotten their initial covariance) the active candidate changes to the
+one of least L when that one leads the active one by `switch_margin` (a log-likelihood ratio: the data are
+exp(margin) times more likely under it).
+
+Which NMPC acts for a candidate is decided at design time, on the candidate's own plant hypothesis and nothing
+else (`accepted_candidates`): candidate c acts with its own NMPC only if that NMPC damps the ROM of c better than
+the nominal NMPC does, in every one of `check_realizations` closed-loop runs of `check_duration` s under the
+paper's disturbances (design seeds, not the tests'); otherwise the nominal NMPC acts while c is the most likely. A
+model that is right is not always the model that damps best (a softer design model damps every plant of the
+uncertainty set better, docs/narx.md), and the check keeps the adaptation from trading damping for accuracy. When
+the acting NMPC changes, the new one goes on from the prior of its own model's filter and the last command
+(NMPCController.continue_from). With `enabled = False` the nominal NMPC acts throughout, its commands equal to
+those of NMPCController(params): the controller's frozen self.
+
+Cost per sample: one NMPC step plus, per candidate, one filter update and prediction (compiled kernels where the
+NMPC has them, controllers/nmpc_native.py) and the innovation's likelihood (bench/adaptive_nmpc.py).
+What it gains and where (docs/narx.md, "Adaptation mechanisms"): the NMPC damps a plant within about 25 % of its
+design stiffness nearly as well with the nominal model as with the right one; far outside (EI x 0.5) the nominal
+NMPC loses most of its damping and the identified model restores it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexsat.core import metrics
+from flexsat.core.params import SatelliteParams
+
+from .base import Controller
+from .closed_loop import closed_loop_tips
+from .estimator import KalmanEstimator
+from .nmpc import NMPCController, NMPCSettings
+
+
+@dataclass
+class AdaptationSettings:
+    candidates: tuple[float, ...] = (0.5, 0.625, 0.75, 0.875, 1.0, 1.125, 1.25)   # beam stiffness factors
+    nominal: float = 1.0           # the candidate that acts first (and throughout when not enabled)
+    memory: float = 5.0            # [s] forgetting time of the evidence
+    switch_margin: float = 20.0    # log-likelihood lead [-] the best candidate needs over the active one
+    start_time: float = 2.0        # [s] no change of model before
+    check_duration: float = 10.0   # [s] each design-time closed-loop run of accepted_candidates
+    check_realizations: int = 3    # runs per candidate; the candidate's NMPC must win every one
+    accepted: tuple[float, ...] | None = None   # candidates that act with their own NMPC; None: accepted_candidates
+    enabled: bool = True
+
+    def check(self) -> None:
+        if not self.candidates or any(not c > 0 for c in self.candidates):
+            raise ValueError(f"AdaptationSettings.candidates: need stiffness factors > 0, got {self.candidates}")
+        if self.nominal not in self.candidates:
+            raise ValueError(f"AdaptationSettings.nominal: {self.nominal} is not one of the candidates "
+                             f"{self.candidates}")
+        if self.check_realizations < 1 or not self.check_duration > 0:
+            raise ValueError(f"AdaptationSettings: check_duration must be > 0 and check_realizations >= 1, got "
+                             f"{self.check_duration}, {self.check_realizations}")
+        if self.accepted is not None and not set(self.accepted) <= set(self.candidates):
+            raise ValueError(f"AdaptationSettings.accepted: {self.accepted} are not all candidates "
+                             f"{self.candidates}")
+        for name in ("memory", "switch_margin", "start_time"):
+            if not getattr(self, name) >= 0 or (name == "memory" and not self.memory > 0):
+                raise ValueError(f"AdaptationSettings.{name}: must be {'> 0' if name == 'memory' else '>= 0'}, "
+                                 f"got {getattr(self, name)}")
+
+
+def accepted_candidates(params: SatelliteParams, settings: NMPCSettings | None = None,
+                        adaptation: AdaptationSettings | None = None, sample_time: float = 0.01) -> tuple[float, ...]:
+    """The candidates whose own NMPC damps their own plant hypothesis better than the nominal NMPC (module
+    docstring): for candidate c, run j = 0 .. check_realizations - 1 of check_duration s on the ROM of
+    params.with_beam_stiffness(c) under closed_loop.paper_disturbances (vibration seeds 51 + 10 j, 52 + 10 j,
+    sensor noise 53 + 10 j), RMS tip over the run, worst beam (core.metrics.tip_rms); accepted if below the
+    nominal NMPC's in every run. The nominal candidate is always accepted."""
+    a = adaptation or AdaptationSettings()
+    settings = settings or NMPCSettings()
+
+    def rms(design: float, plant: float, j: int) -> float:
+        nmpc = NMPCController(params.with_beam_stiffness(design), settings, sample_time)
+        seeds = (51 + 10 * j, 52 + 10 * j)
+        tips = closed_loop_tips(params.with_beam_stiffness(plant), nmpc, a.check_duration, seeds, 53 + 10 * j)
+        return metrics.tip_rms(tips)
+
+    runs = range(a.check_realizations)
+    return tuple(c for c in a.candidates
+                 if c == a.nominal or all(rms(c, c, j) < rms(a.nominal, c, j) for j in runs))
+
+
+class _Candidate:
+    """One candidate plant: its NMPC and the filter that tracks the plant under the applied commands."""
+
+    def __init__(self, factor: float, params: SatelliteParams, settings: NMPCSettings, sample_time: float):
+        self.factor = factor
+        self.nmpc = NMPCController(params.with_beam_stiffness(factor), settings, sample_time)
+        self.filter = KalmanEstimator(self.nmpc.model, settings.estimator)
+        if self.nmpc.compiled:
+            self.filter.use_kernels(self.nmpc._kernels)
+        self.tolerance = settings.relinearize_tol
+        self.reset()
+
+    def reset(self) -> None:
+        self.nmpc.reset()
+        self.filter.reset()
+        self.linearization = None
+
+    def negative_log_likelihood(self, y_m: np.ndarray) -> float:
+        """1/2 (e^T S^-1 e + log det S) of the filter's prior innovation for the mapped measurement y_m."""
+        f = self.filter
+        e = y_m - f.C @ f.z - f.D @ f.u_held
+        S = f.C @ f.P @ f.C.T + f.R
+        L = np.linalg.cholesky(S)
+        w = np.linalg.solve(L, e)
+        return 0.5 * float(w @ w) + float(np.sum(np.log(np.diag(L))))
+
+    def track(self, y, command: np.ndarray, dt: float) -> None:
+        """The filter's update with y and prediction over dt with the applied command (the NMPC's policy of
+        re-linearisation: when the posterior moves more than relinearize_tol from the last point)."""
+        f = self.filter
+        z = f.update(y)
+        if (self.linearization is None or self.tolerance <= 0
+                or np.max(np.abs(z - self.linearization.point)) > self.tolerance):
+            self.linearization = f.linearize()
+        dm = self.linearization
+        if abs(dt - dm.dt) > 1e-12 * dm.dt:
+            dm = self.nmpc.model.resample(dm, dt)
+        f.predict(command, dm)
+
+
+class AdaptiveNMPC(Controller):
+    """NMPC on the most likely of a bank of candidate design models (module docstring).
+
+    Args:
+        params: the nominal satellite (ports, limits, sensor noise; candidate c is params.with_beam_stiffness(c)).
+        settings: the NMPC settings of every candidate.
+        adaptation: the bank, the evidence's memory and the switching rule.
+    """
+
+    def __init__(self, params: SatelliteParams, settings: NMPCSettings | None = None,
+                 adaptation: AdaptationSettings | None = None, sample_time: float = 0.01):
+        super().__init__(params, sample_time)
+        self.adaptation = a = adaptation or AdaptationSettings()
+        a.check()
+        settings = settings or NMPCSettings()
+        factors = a.candidates if a.enabled else (a.nominal,)
+        self.candidates = [_Candidate(c, params, settings, sample_time) for c in factors]
+        accepted = (a.accepted if a.accepted is not None or not a.enabled
+                    else accepted_candidates(params, settings, a, sample_time))
+        self.accepted = tuple(c for c in factors if c == a.nominal or c in accepted)
+        nominal = factors.index(a.nominal)
+        # index of the candidate whose NMPC acts while candidate i is the active one
+        self._acting = [i if c in self.accepted else nominal for i, c in enumerate(factors)]
+        self._forget = math.exp(-sample_time / a.memory)
+        self._measurement = self.candidates[0].nmpc.model.measurement      # y -> y_m, the same for every model
+        self.reset()
+
+    @property
+    def factors(self) -> list[float]:
+        return [c.factor for c in self.candidates]
+
+    @property
+    def active_factor(self) -> float:
+        """The stiffness factor of the most likely candidate (the plant hypothesis in force)."""
+        return self.candidates[self._active].factor
+
+    @property
+    def acting_factor(self) -> float:
+        """The stiffness factor of the design model of the NMPC now acting."""
+        return self.candidates[self._acting[self._active]].factor
+
+    @property
+    def switches(self) -> list[tuple[float, float]]:
+        """(time [s], stiffness factor) of every change of the most likely candidate, in order."""
+        return list(self._switches)
+
+    @property
+    def evidence(self) -> np.ndarray:
+        """L_i of every candidate (module docstring), a copy; lower is more likely."""
+        return self._evidence.copy()
+
+    def reset(self, seed: int | None = None) -> None:
+        for c in self.candidates:
+            c.reset()
+        self._active = self.factors.index(self.adaptation.nominal)
+        self._evidence = np.zeros(len(self.candidates))
+        self._switches = []
+        self._command = np.zeros(self.n_pzt + 3)
+
+    def step(self, t: float, dt: float, y) -> np.ndarray:
+        a = self.adaptation
+        if len(self.candidates) > 1:
+            y_m = self._measurement(y)
+            nll = np.array([c.negative_log_likelihood(y_m) for c in self.candidates])
+            self._evidence = self._forget * self._evidence + nll
+            best = int(np.argmin(self._evidence))
+            if (t >= a.start_time and best != self._active
+                    and self._evidence[self._active] - self._evidence[best] > a.switch_margin):
+                if self._acting[best] != self._acting[self._active]:
+                    acting = self.candidates[self._acting[best]]
+                    acting.nmpc.continue_from(acting.filter.get_state(), self._command)
+                self._active = best
+                self._switches.append((t, self.candidates[best].factor))
+        self._command = self.candidates[self._acting[self._active]].nmpc.step(t, dt, y)
+        if len(self.candidates) > 1:
+            for c in self.candidates:
+                c.track(y, self._command, dt)
+        return self._command
+
+    def get_state(self) -> dict:
+        return {"active": self._active, "evidence": self._evidence.copy(), "switches": list(self._switches),
+                "command": self._command.copy(),
+                "candidates": [{"nmpc": c.nmpc.get_state(), "filter": c.filter.get_state(),
+                                "linearization": c.linearization} for c in self.candidates]}
+
+    def set_state(self, state: dict) -> None:
+        self._active = int(state["active"])
+        self._evidence = np.array(state["evidence"])
+        self._switches = list(state["switches"])
+        self._command = np.array(state["command"])
+        for c, s in zip(self.candidates, state["candidates"]):
+            c.nmpc.set_state(s["nmpc"])
+            c.filter.set_state(s["filter"])
+            c.linearization = s["linearization"]

@@ -1,0 +1,124 @@
+"""The NMPC with an online-identified design model (controllers/adaptive_nmpc.py): frozen it is the nominal NMPC;
+adaptive it identifies a softer plant and damps it better than its frozen self, recovers the damping the nominal
+design loses far outside its set, holds on the nominal plant, and does not act on a candidate whose own NMPC the
+design-time check rejected."""
+import numpy as np
+import pytest
+
+from flexsat.controllers.adaptive_nmpc import AdaptationSettings, AdaptiveNMPC, accepted_candidates
+from flexsat.controllers.closed_loop import closed_loop_tips, paper_disturbances, simulate
+from flexsat.controllers.estimator import KalmanEstimator
+from flexsat.controllers.nmpc import NMPCController
+from flexsat.core import metrics
+from flexsat.core.params import default_params
+from flexsat.plant.rom_plant import ROMPlant
+
+PARAMS = default_params()
+
+
+@pytest.fixture(scope="module")
+def accepted():
+    """The design-time check of the default bank (about 10 s)."""
+    return accepted_candidates(PARAMS)
+
+
+def adaptive(accepted, enabled=True):
+    return AdaptiveNMPC(PARAMS, adaptation=AdaptationSettings(accepted=accepted, enabled=enabled))
+
+
+def late_rms(controller, stiffness, duration):
+    """RMS tip [m], worst beam, over the second half of the paper's disturbances on the ROM with stiffness x
+    `stiffness` (realisation 0 of docs/narx.md: vibration seeds 11, 12, noise seed 1)."""
+    tips = closed_loop_tips(PARAMS.with_beam_stiffness(stiffness), controller, duration)
+    return metrics.tip_rms(tips[len(tips) // 2:])
+
+
+def commands(controller, stiffness, duration):
+    plant = ROMPlant(PARAMS.with_beam_stiffness(stiffness), max_step=0.01, seed=1)
+    return simulate(plant, controller, duration, 0.01, paper_disturbances(duration)).commands
+
+
+def test_the_design_check_accepts_the_softer_candidates_and_rejects_the_stiffer(accepted):
+    # Measured (bench/nmpc_design_mismatch.py): a design model softer than the plant damps it better, the matched
+    # stiffer one worse than the nominal design; the check sees this on each candidate's own ROM.
+    assert 1.0 in accepted
+    assert {0.5, 0.75} <= set(accepted)
+    assert 1.25 not in accepted
+
+
+def test_frozen_it_is_the_nominal_nmpc():
+    frozen = commands(AdaptiveNMPC(PARAMS, adaptation=AdaptationSettings(enabled=False)), 0.8, 3.0)
+    nominal = commands(NMPCController(PARAMS), 0.8, 3.0)
+    np.testing.assert_array_equal(frozen, nominal)
+
+
+def test_it_identifies_the_softer_plant_and_damps_it_better_than_its_frozen_self(accepted):
+    # Issue 16's test: the ROM with beam stiffness x0.8, 30 s, late window after the adaptation period. Measured:
+    # late RMS 5.79 mm against 6.12 mm frozen (0.946; 0.941-0.979 over four realisations, docs/narx.md).
+    ctrl = adaptive(accepted)
+    adapted = late_rms(ctrl, 0.8, 30.0)
+    frozen = late_rms(adaptive(accepted, enabled=False), 0.8, 30.0)
+    assert ctrl.switches and ctrl.switches[0][0] <= 3.0
+    assert all(factor < 1.0 for _, factor in ctrl.switches)
+    assert adapted < 0.97 * frozen
+
+
+def test_far_outside_the_nominal_set_it_recovers_the_damping(accepted):
+    # Beam stiffness x0.5: the nominal NMPC damps poorly (17.8 mm late against 8.8 mm with the right model).
+    ctrl = adaptive(accepted)
+    adapted = late_rms(ctrl, 0.5, 20.0)
+    frozen = late_rms(adaptive(accepted, enabled=False), 0.5, 20.0)
+    assert ctrl.active_factor == 0.5 and ctrl.acting_factor == 0.5
+    assert adapted < 0.7 * frozen
+
+
+def test_on_the_nominal_plant_it_holds(accepted):
+    ctrl = adaptive(accepted)
+    np.testing.assert_array_equal(commands(ctrl, 1.0, 10.0), commands(adaptive(accepted, enabled=False), 1.0, 10.0))
+    assert ctrl.switches == []
+
+
+def test_a_rejected_candidate_is_identified_but_the_nominal_nmpc_acts(accepted):
+    ctrl = adaptive(accepted)
+    u = commands(ctrl, 1.25, 5.0)
+    assert ctrl.active_factor == 1.25 and ctrl.acting_factor == 1.0
+    np.testing.assert_array_equal(u, commands(adaptive(accepted, enabled=False), 1.25, 5.0))
+
+
+def test_state_round_trip_replays_the_commands(accepted):
+    ctrl = adaptive(accepted)
+    plant = ROMPlant(PARAMS.with_beam_stiffness(0.5), max_step=0.01, seed=1)
+    dist = paper_disturbances(4.0)
+    simulate(plant, ctrl, 2.5, 0.01, dist)                 # past the first switch (at 2 s)
+    assert ctrl.switches
+    saved, y = ctrl.get_state(), plant.outputs()[[plant.output_names.index(n) for n in ctrl.input_names]]
+    first = [ctrl.step(2.5 + 0.01 * k, 0.01, y).copy() for k in range(20)]
+    ctrl.set_state(saved)
+    again = [ctrl.step(2.5 + 0.01 * k, 0.01, y).copy() for k in range(20)]
+    np.testing.assert_array_equal(first, again)
+
+
+@pytest.mark.parametrize("native_step", [True, False])
+def test_continue_from_takes_the_filters_view_on_either_path(native_step):
+    # The hand-over: an NMPC that goes on from a filter's prior commands as one whose own filter had that prior.
+    nmpc = NMPCController(PARAMS, native_step=native_step)
+    reference = NMPCController(PARAMS, native_step=False)
+    filt = KalmanEstimator(reference.model, reference.settings.estimator)
+    filt.z = np.linspace(-0.5, 0.5, reference.model.n_z)
+    state = filt.get_state()
+    command = np.r_[np.full(PARAMS.n_patches, 20.0), np.zeros(3)]
+    nmpc.continue_from(state, command)
+    reference.estimator.set_state(state)
+    reference._command = command.copy()
+    y = np.r_[np.zeros(PARAMS.n_patches), 1.0, 0.0, 0.0, 0.0, np.zeros(3)]
+    for k in range(5):
+        np.testing.assert_allclose(nmpc.step(0.01 * k, 0.01, y), reference.step(0.01 * k, 0.01, y),
+                                   atol=1e-9 * 100.0)
+
+
+@pytest.mark.parametrize("field, value", [("candidates", (0.5, -1.0)), ("nominal", 0.9), ("memory", 0.0),
+                                          ("switch_margin", -1.0), ("check_realizations", 0),
+                                          ("accepted", (2.0,))])
+def test_bad_settings_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        AdaptationSettings(**{field: value}).check()
