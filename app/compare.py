@@ -282,7 +282,8 @@ def _aggregate(cases: list[dict], reduce) -> dict:
 
 
 # --- the paper's claims -------------------------------------------------------------------------------------------
-NAMES = {"pd": "PD", "pd_pareto": "Pareto PD", "nmpc": "NMPC", "narx": "NARX-NND", "ppf": "PPF", "lqg": "LQG"}
+NAMES = {"pd": "PD", "pd_pareto": "Pareto PD", "nmpc": "NMPC", "narx": "NARX-NND", "ppf": "PPF", "lqg": "LQG",
+         "adaptive_nmpc": "adaptive NMPC"}
 
 
 def _verdict(better: float, worse: float) -> str:
@@ -345,6 +346,10 @@ def paper_claims(m: dict, controllers: list[str]) -> list[dict]:
                               "mode (RMS of W1-W3, beam 1)", ctrl, base, "modal_rms", "1e-3 kg^0.5 m", 1e3, plant)
                 compare_modes(f"{figs[1]}: {NAMES[ctrl]}'s PZT modal force smoother than {NAMES[base]}'s (RMS of "
                               "dF_c/dt, every mode)", ctrl, base, "modal_force_rate_rms", "N m kg^-0.5/s", 1.0, plant)
+    if {"nmpc", "adaptive_nmpc"} <= have:
+        compare_scalar("An adaptation that earns its name: the adaptive NMPC damps the perturbed plant better than its "
+                       "frozen self, the NMPC (ours, issue 16; RMS tip)", "adaptive_nmpc", "nmpc", "rms_tip_m", "mm",
+                       1e3, plants=("truth_perturbed",))
     if {"nmpc", "narx"} <= have:
         compare_scalar("NARX-NND more effective than NMPC under model uncertainty (Sec. V; RMS tip)", "narx", "nmpc",
                        "rms_tip_m", "mm", 1e3, plants=("truth_perturbed",))

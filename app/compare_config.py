@@ -3,7 +3,7 @@ robustness sweep. A TOML file may override any field; the dataclasses below are 
 checked whole, with the parameter set it names, before anything runs:
 
     params = "sat.toml"              # satellite parameter set (default: Table I; relative to this file)
-    controllers = ["pd", "pd_pareto", "ppf", "lqg", "nmpc", "narx"]    # registered controllers (fmus/registry.py)
+    controllers = ["pd", "pd_pareto", "ppf", "lqg", "nmpc", "narx", "adaptive_nmpc"]   # registered (fmus/registry.py)
     duration = 30.0                  # [s] every run (long enough for NARX-NND's adaptation window, 10 s)
     step = 0.01                      # communication step = controller sample time [s]
     truth_elements = 10              # ANCF elements per beam of the truth plant
@@ -42,7 +42,7 @@ from flexsat.fmus import registry
 from .validation_config import KNOWN_SCENARIOS, ParameterFactors, ValidationConfig
 
 Positive = Annotated[float, POSITIVE]
-DEFAULT_CONTROLLERS = ["pd", "pd_pareto", "ppf", "lqg", "nmpc", "narx"]
+DEFAULT_CONTROLLERS = ["pd", "pd_pareto", "ppf", "lqg", "nmpc", "narx", "adaptive_nmpc"]
 
 
 class ConfigError(schema.ConfigError):

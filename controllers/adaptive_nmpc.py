@@ -35,8 +35,11 @@ NMPC loses most of its damping and the identified model restores it.
 """
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -49,12 +52,16 @@ from .estimator import KalmanEstimator
 from .nmpc import NMPCController, NMPCSettings
 
 
+DESIGN_FILE = "adaptive_nmpc_design.json"     # the FMU's resource written by design_files
+
+
 @dataclass
 class AdaptationSettings:
     candidates: tuple[float, ...] = (0.5, 0.625, 0.75, 0.875, 1.0, 1.125, 1.25)   # beam stiffness factors
     nominal: float = 1.0           # the candidate that acts first (and throughout when not enabled)
     memory: float = 5.0            # [s] forgetting time of the evidence
-    switch_margin: float = 20.0    # log-likelihood lead [-] the best candidate needs over the active one
+    switch_margin: float = 20.0    # log-likelihood lead [-] the best candidate needs over the active one: 1.5 x
+    #                                the largest lead a wrong candidate took on the nominal ROM (13.4, docs/narx.md)
     start_time: float = 2.0        # [s] no change of model before
     check_duration: float = 10.0   # [s] each design-time closed-loop run of accepted_candidates
     check_realizations: int = 3    # runs per candidate; the candidate's NMPC must win every one
@@ -80,24 +87,58 @@ class AdaptationSettings:
 
 
 def accepted_candidates(params: SatelliteParams, settings: NMPCSettings | None = None,
-                        adaptation: AdaptationSettings | None = None, sample_time: float = 0.01) -> tuple[float, ...]:
+                        adaptation: AdaptationSettings | None = None, sample_time: float = 0.01,
+                        seed: int = 0) -> tuple[float, ...]:
     """The candidates whose own NMPC damps their own plant hypothesis better than the nominal NMPC (module
     docstring): for candidate c, run j = 0 .. check_realizations - 1 of check_duration s on the ROM of
-    params.with_beam_stiffness(c) under closed_loop.paper_disturbances (vibration seeds 51 + 10 j, 52 + 10 j,
-    sensor noise 53 + 10 j), RMS tip over the run, worst beam (core.metrics.tip_rms); accepted if below the
-    nominal NMPC's in every run. The nominal candidate is always accepted."""
+    params.with_beam_stiffness(c) under closed_loop.paper_disturbances (vibration seeds seed + 51 + 10 j,
+    seed + 52 + 10 j, sensor noise seed + 53 + 10 j), RMS tip over the run, worst beam (core.metrics.tip_rms);
+    accepted if below the nominal NMPC's in every run. The nominal candidate is always accepted."""
     a = adaptation or AdaptationSettings()
     settings = settings or NMPCSettings()
 
     def rms(design: float, plant: float, j: int) -> float:
         nmpc = NMPCController(params.with_beam_stiffness(design), settings, sample_time)
-        seeds = (51 + 10 * j, 52 + 10 * j)
-        tips = closed_loop_tips(params.with_beam_stiffness(plant), nmpc, a.check_duration, seeds, 53 + 10 * j)
+        base = seed + 10 * j
+        tips = closed_loop_tips(params.with_beam_stiffness(plant), nmpc, a.check_duration, (base + 51, base + 52),
+                                base + 53)
         return metrics.tip_rms(tips)
 
     runs = range(a.check_realizations)
     return tuple(c for c in a.candidates
                  if c == a.nominal or all(rms(c, c, j) < rms(a.nominal, c, j) for j in runs))
+
+
+def design_files(params: SatelliteParams, out_dir: str | Path, seed: int = 0) -> dict[str, Path]:
+    """The design step of the adaptive_nmpc_controller FMU (fmus/registry.py): the default bank's
+    accepted_candidates, written to `out_dir`/DESIGN_FILE as JSON {"candidates", "accepted", "check_duration",
+    "check_realizations", "seed"}; {resource file name: path}."""
+    a = AdaptationSettings()
+    accepted = accepted_candidates(params, adaptation=a, seed=seed)
+    path = Path(out_dir) / DESIGN_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"candidates": list(a.candidates), "accepted": list(accepted),
+                                "check_duration": a.check_duration, "check_realizations": a.check_realizations,
+                                "seed": seed}, indent=1))
+    return {DESIGN_FILE: path}
+
+
+def load_design(path: str | Path, adaptation: AdaptationSettings | None = None) -> AdaptationSettings:
+    """`adaptation` (default: AdaptationSettings()) with the candidates and the accepted ones of a design file
+    (design_files); raises ValueError naming the file for a malformed one."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+        candidates = tuple(float(c) for c in data["candidates"])
+        accepted = tuple(float(c) for c in data["accepted"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: not an adaptive NMPC design file ({type(exc).__name__}: {exc})") from exc
+    settings = dataclasses.replace(adaptation or AdaptationSettings(), candidates=candidates, accepted=accepted)
+    try:
+        settings.check()
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from exc
+    return settings
 
 
 class _Candidate:

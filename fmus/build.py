@@ -69,14 +69,14 @@ def build_fmu(name: str, out_dir: str | Path, params: parameters.SatelliteParams
         stage = Path(tmp)
         shutil.copy2(script, stage / script.name)
         parameters.save(params, stage / PARAMS_RESOURCE)
-        (stage / REQUIREMENTS).write_text("\n".join(requirements(spec.slave)) + "\n")
+        for key, path in resources.items():
+            shutil.copy2(path, stage / key)
+        (stage / REQUIREMENTS).write_text("\n".join(requirements(spec.slave, str(stage))) + "\n")
         bundle = stage / "flexsat"
         bundle.mkdir()
         shutil.copy2(Path(flexsat.__file__), bundle / "__init__.py")
         for layer in BUNDLED_LAYERS:
             shutil.copytree(flexsat.layer_dir(layer), bundle / layer, ignore=shutil.ignore_patterns("__pycache__"))
-        for key, path in resources.items():
-            shutil.copy2(path, stage / key)
         try:
             FmuBuilder.build_FMU(stage / script.name, dest=target,
                                  project_files=[stage / PARAMS_RESOURCE, stage / REQUIREMENTS, bundle]

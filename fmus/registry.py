@@ -200,5 +200,10 @@ for _spec in (
                    summary="positive position feedback per PZT patch, tuned to the ROM's first two modes"),
     ControllerSpec("lqg", fmu="lqg_controller", slave="flexsat.fmus.lqg_fmu",
                    summary="LQG: steady-state Kalman filter + LQR on the ROM (the NMPC's unconstrained limit)"),
+    ControllerSpec("adaptive_nmpc", fmu="adaptive_nmpc_controller", slave="flexsat.fmus.adaptive_nmpc_fmu",
+                   summary="NMPC on the most likely of a bank of beam-stiffness candidates (multiple-model adaptive "
+                           "estimation, design-time checked)",
+                   design="flexsat.controllers.adaptive_nmpc:design_files",
+                   resources=("adaptive_nmpc_design.json",)),
 ):
     register(_spec)

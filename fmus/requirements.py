@@ -1,12 +1,12 @@
 """The Python packages a Python FMU needs on the importing side, measured, for its resources/requirements.txt.
 
-    requirements(slave_module) -> ["numpy==2.4.6", "pythonfmu==0.7.0", ...]
+    requirements(slave_module, resources_dir=None) -> ["numpy==2.4.6", "pythonfmu==0.7.0", ...]
 
 A fresh interpreter imports the slave script (modules the interpreter loads by itself, e.g. from .pth hooks, are
-not counted) and builds its block with the paper's parameter set and the
-default options (what fmi2Instantiate does), then every third-party top-level module it loaded is mapped to
-its installed distribution and version (importlib.metadata). flexsat itself is bundled in the FMU and left out.
-A block that cannot be built without its design files (the NARX controller) is measured at import only.
+not counted) and builds its block with the paper's parameter set and the default options (what fmi2Instantiate
+does; a slave whose make_block reads its design files from `self.resources` gets `resources_dir`, the folder the
+build stages them in), then every third-party top-level module it loaded is mapped to its installed distribution
+and version (importlib.metadata). flexsat itself is bundled in the FMU and left out.
 """
 from __future__ import annotations
 
@@ -25,10 +25,13 @@ from flexsat.core.params import default_params
 from flexsat.fmus.adapter import BlockSlave
 for cls in vars(module).values():
     if inspect.isclass(cls) and issubclass(cls, BlockSlave) and cls is not BlockSlave:
-        try:
-            cls.make_block(default_params(), {n: o.start for n, o in cls.options.items()})
-        except Exception:
-            pass
+        options = {n: o.start for n, o in cls.options.items()}
+        if isinstance(inspect.getattr_static(cls, "make_block"), staticmethod):
+            cls.make_block(default_params(), options)
+        else:                                 # reads its design files: an instance that knows where they are
+            slave = cls.__new__(cls)
+            slave.resources = sys.argv[2]
+            slave.make_block(default_params(), options)
 owners = metadata.packages_distributions()
 names = set()
 for top in {m.split(".")[0] for m in set(sys.modules) - before}:
@@ -41,8 +44,9 @@ print(json.dumps(sorted(f"{d}=={metadata.version(d)}" for d in names if d.lower(
 
 
 @functools.lru_cache(maxsize=None)
-def requirements(slave_module: str) -> list[str]:
-    done = subprocess.run([sys.executable, "-c", _PROBE, slave_module], capture_output=True, text=True)
+def requirements(slave_module: str, resources_dir: str | None = None) -> list[str]:
+    done = subprocess.run([sys.executable, "-c", _PROBE, slave_module, resources_dir or ""], capture_output=True,
+                          text=True)
     if done.returncode != 0:
         raise RuntimeError(f"measuring the requirements of {slave_module} failed:\n{done.stderr[-2000:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])

@@ -1,8 +1,9 @@
 """The FMU of each registered block for tests that run it outside this process (tests/test_fmu_isolation.py,
 tests/test_fmu_requirements.py).
 
-    fmu_for_test(name, tmp_path) -> Path      the cached build (cosim/resolve.py), or for a controller with a
-                                             design step a build with untrained design files
+    fmu_for_test(name, tmp_path) -> Path      the cached build (cosim/resolve.py, with its design step if it has
+                                             one), or for the NARX controller a build with untrained design files
+                                             (its design trains for about 30 s)
 """
 from __future__ import annotations
 
@@ -11,7 +12,6 @@ import numpy as np
 from flexsat.core import ports
 from flexsat.core.params import default_params
 from flexsat.cosim.resolve import cached_fmu
-from flexsat.fmus import registry
 from flexsat.fmus.build import build_fmu
 
 
@@ -39,8 +39,6 @@ def untrained_narx_files(folder) -> dict:
 
 
 def fmu_for_test(name: str, tmp_path):
-    spec = registry.fmu(name)
-    if not spec.design:
+    if name != "narx_controller":                # a design step of seconds (adaptive NMPC's check) is cached
         return cached_fmu(name).path
-    assert name == "narx_controller", f"{name}: give this test the files of its design step"
     return build_fmu(name, tmp_path / "fmu", resources=untrained_narx_files(tmp_path))

@@ -5,13 +5,16 @@ design-time check rejected."""
 import numpy as np
 import pytest
 
-from flexsat.controllers.adaptive_nmpc import AdaptationSettings, AdaptiveNMPC, accepted_candidates
+from flexsat.controllers.adaptive_nmpc import (DESIGN_FILE, AdaptationSettings, AdaptiveNMPC, accepted_candidates,
+                                               load_design)
 from flexsat.controllers.closed_loop import closed_loop_tips, paper_disturbances, simulate
 from flexsat.controllers.estimator import KalmanEstimator
 from flexsat.controllers.nmpc import NMPCController
 from flexsat.core import metrics
 from flexsat.core.params import default_params
+from flexsat.cosim.resolve import cached_fmu
 from flexsat.plant.rom_plant import ROMPlant
+from test_fmus import Instance
 
 PARAMS = default_params()
 
@@ -122,3 +125,42 @@ def test_continue_from_takes_the_filters_view_on_either_path(native_step):
 def test_bad_settings_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         AdaptationSettings(**{field: value}).check()
+
+
+def test_the_fmu_gives_the_in_process_commands_through_a_switch(tmp_path):
+    """adaptive_nmpc_controller (fmus/adaptive_nmpc_fmu.py, its design file from the FMU cache's design step)
+    against the in-process controller on the same design, on the x0.5 ROM: the same commands through the change of
+    design model at 2 s; its design file read back."""
+    entry = cached_fmu("adaptive_nmpc_controller", PARAMS)
+    adaptation = load_design(entry.design_dir / DESIGN_FILE)
+    assert 1.0 in adaptation.accepted and 0.5 in adaptation.accepted
+    fmu = Instance(entry.path, "adaptive", tmp=tmp_path / "fmu")
+    reference = AdaptiveNMPC(PARAMS, adaptation=adaptation)
+    first, second = [], []
+
+    class Both:
+        """The FMU and the in-process controller on the same measurements; the in-process commands act."""
+        input_names, output_names = reference.input_names, reference.output_names
+
+        def step(self, t, dt, y):
+            fmu.set(fmu.inputs, y[[reference.input_names.index(n) for n in fmu.inputs]])
+            fmu.slave.doStep(t, dt)
+            first.append(fmu.get(reference.output_names))
+            second.append(reference.step(t, dt, y).copy())
+            return second[-1]
+
+    simulate(ROMPlant(PARAMS.with_beam_stiffness(0.5), max_step=0.01, seed=1), Both(), 2.5, 0.01,
+             paper_disturbances(3.0))
+    fmu.close()
+    assert reference.switches and reference.switches[0][0] == pytest.approx(2.0)
+    np.testing.assert_allclose(first, second, rtol=0, atol=1e-12)
+
+
+def test_a_malformed_design_file_is_refused_by_name(tmp_path):
+    path = tmp_path / DESIGN_FILE
+    path.write_text('{"candidates": [0.5, 1.0]}')
+    with pytest.raises(ValueError, match=str(path)):
+        load_design(path)
+    path.write_text('{"candidates": [0.5, 1.0], "accepted": [0.7]}')
+    with pytest.raises(ValueError, match="accepted"):
+        load_design(path)

@@ -16,6 +16,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from flexsat.app.validation_config import ValidationConfig
 from flexsat.controllers.closed_loop import simulate
 from flexsat.controllers.narx.controller import NARXController
 from flexsat.controllers.narx.design import CLOSED_LOOP_INVERSE, MODEL_FILE
@@ -40,7 +41,8 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None,
 
 @pytest.fixture(scope="session")
 def narx_design() -> dict[str, Path]:
-    entry = cached_fmu("narx_controller", default_params())
+    """The design `flexsat demo` and `flexsat validate` use (their seed), so that the demo's test finds it cached."""
+    entry = cached_fmu("narx_controller", default_params(), ValidationConfig().seed)
     return {"python_fmu": entry.path, **{f.name: f for f in entry.design_dir.iterdir()}}
 
 

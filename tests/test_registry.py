@@ -61,7 +61,8 @@ def test_the_shipped_declarations():
     assert {"pd", "nmpc", "narx"} <= set(registry.controllers())
     assert registry.fmu_names() == ["rom_plant", "truth_plant", "pd_controller", "nmpc_controller",
                                     "pd_pareto_controller", "ppf_controller", "lqg_controller"]
-    assert set(registry.fmu_names(with_design=True)) - set(registry.fmu_names()) == {"narx_controller"}
+    assert set(registry.fmu_names(with_design=True)) - set(registry.fmu_names()) == {"narx_controller",
+                                                                                   "adaptive_nmpc_controller"}
     for spec in registry.fmu_specs().values():
         assert spec.slave_file().is_file()
     assert registry.controller("pd").options_for_validation()["pzt_kd"] == 2.0     # the swept-best PD
