@@ -27,6 +27,9 @@ the acting NMPC changes, the new one goes on from the prior of its own model's f
 (NMPCController.continue_from). With `enabled = False` the nominal NMPC acts throughout, its commands equal to
 those of NMPCController(params): the controller's frozen self.
 
+The identification is pluggable (AdaptiveNMPC's `identifier`): this likelihood (LikelihoodIdentifier) by default;
+controllers/narx/identifier.py names the candidate from the NARX-NND's model family instead.
+
 Cost per sample: one NMPC step plus, per candidate, one filter update and prediction (compiled kernels where the
 NMPC has them, controllers/nmpc_native.py) and the innovation's likelihood (bench/adaptive_nmpc.py).
 What it gains and where (docs/narx.md, "Adaptation mechanisms"): the NMPC damps a plant within about 25 % of its
@@ -181,6 +184,35 @@ class _Candidate:
         f.predict(command, dm)
 
 
+class LikelihoodIdentifier:
+    """The default identification (module docstring): each candidate's evidence L_i, the negative log-likelihood
+    of its filter's innovations with exponential forgetting over `memory`; the candidate of least L takes over
+    when it leads the one in force by `switch_margin`."""
+
+    def __init__(self, candidates: list[_Candidate], adaptation: AdaptationSettings, sample_time: float):
+        self.candidates = candidates
+        self.margin = adaptation.switch_margin
+        self._forget = math.exp(-sample_time / adaptation.memory)
+        self._measurement = candidates[0].nmpc.model.measurement      # y -> y_m, the same for every model
+        self.reset()
+
+    def reset(self) -> None:
+        self.evidence = np.zeros(len(self.candidates))
+
+    def choose(self, t: float, y, command: np.ndarray, active: int) -> int:
+        """The candidate in force after the measurements y at t (the filters' priors; `command` unused)."""
+        y_m = self._measurement(y)
+        self.evidence = self._forget * self.evidence + [c.negative_log_likelihood(y_m) for c in self.candidates]
+        best = int(np.argmin(self.evidence))
+        return best if self.evidence[active] - self.evidence[best] > self.margin else active
+
+    def get_state(self) -> dict:
+        return {"evidence": self.evidence.copy()}
+
+    def set_state(self, state: dict) -> None:
+        self.evidence = np.array(state["evidence"])
+
+
 class AdaptiveNMPC(Controller):
     """NMPC on the most likely of a bank of candidate design models (module docstring).
 
@@ -188,10 +220,15 @@ class AdaptiveNMPC(Controller):
         params: the nominal satellite (ports, limits, sensor noise; candidate c is params.with_beam_stiffness(c)).
         settings: the NMPC settings of every candidate.
         adaptation: the bank, the evidence's memory and the switching rule.
+        identifier: a factory `identifier(factors) -> object` of what names the candidate in force, given the
+            candidates' stiffness factors; the object has `choose(t, y, command, active) -> index` (measurements
+            y at t, the command held over the sample that ends at t, the index in force), `reset()`,
+            `get_state()` and `set_state(state)`. Default: LikelihoodIdentifier; controllers/narx/identifier.py
+            is the NARX-NND's model family as the identifier.
     """
 
     def __init__(self, params: SatelliteParams, settings: NMPCSettings | None = None,
-                 adaptation: AdaptationSettings | None = None, sample_time: float = 0.01):
+                 adaptation: AdaptationSettings | None = None, sample_time: float = 0.01, identifier=None):
         super().__init__(params, sample_time)
         self.adaptation = a = adaptation or AdaptationSettings()
         a.check()
@@ -204,8 +241,12 @@ class AdaptiveNMPC(Controller):
         nominal = factors.index(a.nominal)
         # index of the candidate whose NMPC acts while candidate i is the active one
         self._acting = [i if c in self.accepted else nominal for i, c in enumerate(factors)]
-        self._forget = math.exp(-sample_time / a.memory)
-        self._measurement = self.candidates[0].nmpc.model.measurement      # y -> y_m, the same for every model
+        if not a.enabled:
+            self.identifier = None
+        elif identifier is None:
+            self.identifier = LikelihoodIdentifier(self.candidates, a, sample_time)
+        else:
+            self.identifier = identifier(list(factors))
         self.reset()
 
     @property
@@ -227,50 +268,42 @@ class AdaptiveNMPC(Controller):
         """(time [s], stiffness factor) of every change of the most likely candidate, in order."""
         return list(self._switches)
 
-    @property
-    def evidence(self) -> np.ndarray:
-        """L_i of every candidate (module docstring), a copy; lower is more likely."""
-        return self._evidence.copy()
-
     def reset(self, seed: int | None = None) -> None:
         for c in self.candidates:
             c.reset()
+        if self.identifier is not None:
+            self.identifier.reset()
         self._active = self.factors.index(self.adaptation.nominal)
-        self._evidence = np.zeros(len(self.candidates))
         self._switches = []
         self._command = np.zeros(self.n_pzt + 3)
 
     def step(self, t: float, dt: float, y) -> np.ndarray:
-        a = self.adaptation
-        if len(self.candidates) > 1:
-            y_m = self._measurement(y)
-            nll = np.array([c.negative_log_likelihood(y_m) for c in self.candidates])
-            self._evidence = self._forget * self._evidence + nll
-            best = int(np.argmin(self._evidence))
-            if (t >= a.start_time and best != self._active
-                    and self._evidence[self._active] - self._evidence[best] > a.switch_margin):
+        if self.identifier is not None:
+            best = self.identifier.choose(t, y, self._command, self._active)
+            if t >= self.adaptation.start_time and best != self._active:
                 if self._acting[best] != self._acting[self._active]:
                     acting = self.candidates[self._acting[best]]
                     acting.nmpc.continue_from(acting.filter.get_state(), self._command)
                 self._active = best
                 self._switches.append((t, self.candidates[best].factor))
         self._command = self.candidates[self._acting[self._active]].nmpc.step(t, dt, y)
-        if len(self.candidates) > 1:
+        if self.identifier is not None:
             for c in self.candidates:
                 c.track(y, self._command, dt)
         return self._command
 
     def get_state(self) -> dict:
-        return {"active": self._active, "evidence": self._evidence.copy(), "switches": list(self._switches),
-                "command": self._command.copy(),
+        return {"active": self._active, "switches": list(self._switches), "command": self._command.copy(),
+                "identifier": None if self.identifier is None else self.identifier.get_state(),
                 "candidates": [{"nmpc": c.nmpc.get_state(), "filter": c.filter.get_state(),
                                 "linearization": c.linearization} for c in self.candidates]}
 
     def set_state(self, state: dict) -> None:
         self._active = int(state["active"])
-        self._evidence = np.array(state["evidence"])
         self._switches = list(state["switches"])
         self._command = np.array(state["command"])
+        if self.identifier is not None:
+            self.identifier.set_state(state["identifier"])
         for c, s in zip(self.candidates, state["candidates"]):
             c.nmpc.set_state(s["nmpc"])
             c.filter.set_state(s["filter"])

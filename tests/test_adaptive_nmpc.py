@@ -5,6 +5,7 @@ design-time check rejected."""
 import numpy as np
 import pytest
 
+from flexsat.app.validation_config import ValidationConfig
 from flexsat.controllers.adaptive_nmpc import (DESIGN_FILE, AdaptationSettings, AdaptiveNMPC, accepted_candidates,
                                                load_design)
 from flexsat.controllers.closed_loop import closed_loop_tips, paper_disturbances, simulate
@@ -25,8 +26,19 @@ def accepted():
     return accepted_candidates(PARAMS)
 
 
-def adaptive(accepted, enabled=True):
-    return AdaptiveNMPC(PARAMS, adaptation=AdaptationSettings(accepted=accepted, enabled=enabled))
+@pytest.fixture(scope="module")
+def narx_identifier():
+    """The NARX-NND's family as the identifier, on the design `flexsat demo` uses (the FMU cache's, trained once
+    per machine and shared with tests/test_c_narx.py)."""
+    from flexsat.controllers.narx.identifier import NARXFamilyIdentifier
+
+    design = cached_fmu("narx_controller", PARAMS, ValidationConfig().seed).design_dir
+    return NARXFamilyIdentifier.factory(design / "narx_model.pt", design / "narx_nnd.pt")
+
+
+def adaptive(accepted, enabled=True, identifier=None):
+    return AdaptiveNMPC(PARAMS, adaptation=AdaptationSettings(accepted=accepted, enabled=enabled),
+                        identifier=identifier)
 
 
 def late_rms(controller, stiffness, duration):
@@ -64,6 +76,20 @@ def test_it_identifies_the_softer_plant_and_damps_it_better_than_its_frozen_self
     assert ctrl.switches and ctrl.switches[0][0] <= 3.0
     assert all(factor < 1.0 for _, factor in ctrl.switches)
     assert adapted < 0.97 * frozen
+
+
+def test_with_the_narx_nnd_as_identifier_it_damps_the_softer_plant_better_and_holds_on_the_nominal(
+        accepted, narx_identifier):
+    # The combined NMPC and deep learning: the NARX-NND's family adaptation names the plant, the NMPC acts.
+    # Measured (docs/narx.md): x0.8, realisation 0, late RMS 6.00 mm against 6.12 mm frozen (0.980; 0.949-0.986
+    # over four realisations); on the nominal plant alpha never moves.
+    ctrl = adaptive(accepted, identifier=narx_identifier)
+    adapted = late_rms(ctrl, 0.8, 30.0)
+    assert ctrl.switches and all(factor < 1.0 for _, factor in ctrl.switches)
+    assert adapted < 0.99 * late_rms(adaptive(accepted, enabled=False), 0.8, 30.0)
+    nominal = adaptive(accepted, identifier=narx_identifier)
+    np.testing.assert_array_equal(commands(nominal, 1.0, 10.0), commands(adaptive(accepted, enabled=False), 1.0, 10.0))
+    assert nominal.switches == []
 
 
 def test_far_outside_the_nominal_set_it_recovers_the_damping(accepted):
