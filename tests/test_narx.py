@@ -565,19 +565,22 @@ def test_family_adaptation_identifies_the_softer_plant_and_holds_on_the_nominal_
 
 
 @pytest.mark.validation
-@pytest.mark.xfail(strict=True, reason="issue #16 open: on the shipped design the family adaptation identifies the "
-                   "softer plant but damps it 4.2 % worse than frozen (docs/narx.md, 'Why, measured on the shipped "
-                   "design')")
+@pytest.mark.xfail(strict=True, reason="the NARX inverse's own family adaptation identifies the softer plant but "
+                   "damps it 4.2 % worse than frozen on the shipped design (docs/narx.md, 'Why, measured on the "
+                   "shipped design'); the adaptation that earns its name is the adaptive NMPC's "
+                   "(tests/test_adaptive_nmpc.py)")
 def test_adaptive_narx_damps_the_perturbed_rom_better_than_frozen(uncertainty_runs):
-    """The issue's requirement: over the second half of the run (after its adaptation period) on the stiffness
-    x0.8 plant, the RMS tip of the adaptive controller at least ADAPTATION_MARGIN below that of the same design
-    frozen, same run and seed. It does not hold on the shipped design (the closed-loop check's record 1, init 1):
+    """Issue 16's requirement applied to the NARX inverse's own adaptation: over the second half of the run (after
+    its adaptation period) on the stiffness x0.8 plant, the RMS tip of the adaptive controller at least
+    ADAPTATION_MARGIN below that of the same design frozen, same run and seed. (The requirement is met by the
+    adaptive NMPC, with the likelihood and with this design's family as its identifier:
+    tests/test_adaptive_nmpc.py.) It does not hold on the shipped design (the closed-loop check's record 1, init 1):
     frozen 8.74 mm, adaptive 9.11 mm (+4.2 %), alpha -0.71. Measured why (docs/narx.md, "Why, measured on the
     shipped design"): no fixed family member but a narrow band around alpha -0.3 damps this run better than
     frozen; over four disturbance realisations the adaptation's late ratio is 0.98-1.04, mean 1.015; the frozen
     design's late RMS moves by -2.5 % to +1.0 % when its weights are perturbed by 1e-6 relative; the design-time
     check of the members on their bound plants accepts them as they are. Strict: the day it passes, this
-    docstring, docs/narx.md and the issue's status must change. (On the earlier design, which did not damp the
+    docstring and docs/narx.md must change. (On the earlier design, which did not damp the
     nominal ROM in 30 s runs, the same test passed: frozen 9.24 mm, adaptive 8.91 mm.)"""
     r = uncertainty_runs
     assert r["adaptive"][1] < (1 - ADAPTATION_MARGIN) * r["frozen"][1], (r["adaptive"][1], r["frozen"][1])
