@@ -65,7 +65,7 @@ from . import nmpc_native
 from .qp import DAQP_ITERATION_LIMIT, kkt_residual, make_solver
 
 
-TIMING_SAMPLES = 100_000     # step and solve times kept in `timings` (the last ones)
+TIMING_SAMPLES = 100_000     # step times kept in `timings` (the last ones)
 _COUNTERS = ("steps", "solves", "solver_failures", "fallback_shifted_plan", "fallback_linear_feedback",
              "linearizations")
 
