@@ -57,9 +57,9 @@ def _narx(params, adaptive: bool):
     return NARXController(params, model, adapter=OnlineAdapter(model, disc, np.zeros(2 * n), np.ones(2 * n), nnd))
 
 
-def _narx_family(params):
+def _narx_family(params, margin: float = 1.0):
     """A NARX controller adapting along a model family (controllers/narx/family.py) of perturbed untrained
-    weights, ungated, with a short window, so that alpha moves within the test."""
+    weights, ungated, with a short window, so that alpha moves within the test (margin: FamilySettings')."""
     import torch
 
     from flexsat.controllers.narx.controller import NARXController
@@ -70,11 +70,29 @@ def _narx_family(params):
     theta = FlatParameters(model.net).get()
     step = 0.05 * torch.randn(theta.shape, generator=torch.Generator().manual_seed(1), dtype=theta.dtype)
     family = ModelFamily(theta - step, theta, theta + step)
-    settings = FamilySettings(window=12, min_samples=8, horizon=3, stride=2, update_interval=3, gated=False)
+    settings = FamilySettings(window=12, min_samples=8, horizon=3, stride=2, update_interval=3, gated=False,
+                              margin=margin)
     return NARXController(params, model, adapter=FamilyAdapter(model, family, settings=settings))
 
 
+def _adaptive_nmpc(params, narx_identifier: bool = False):
+    """The adaptive NMPC on a bank of two candidates that switches within the test (acting first with the x0.5
+    candidate, which these inputs do not favour; the likelihood with a short memory and a small margin from t = 0),
+    or with an ungated NARX family of untrained weights, moving on any evidence, as its identifier."""
+    from flexsat.controllers.adaptive_nmpc import AdaptationSettings, AdaptiveNMPC
+    from flexsat.controllers.narx.identifier import NARXFamilyIdentifier
+
+    settings = AdaptationSettings(candidates=(0.5, 1.0), nominal=0.5, accepted=(0.5, 1.0), memory=0.05,
+                                  switch_margin=0.5, start_time=0.0)
+    identifier = None
+    if narx_identifier:
+        def identifier(factors):
+            return NARXFamilyIdentifier(_narx_family(params, margin=0.0).adapter, factors)
+    return AdaptiveNMPC(params, adaptation=settings, identifier=identifier)
+
+
 def _factories():
+    from flexsat.controllers.adaptive_nmpc import AdaptiveNMPC
     from flexsat.controllers.narx.controller import NARXController
     from flexsat.controllers.nmpc import NMPCController
     from flexsat.controllers.lqg import LQGController
@@ -91,6 +109,8 @@ def _factories():
         PPFController: [("ppf", lambda p: PPFController(p))],
         LQGController: [("lqg", lambda p: LQGController(p))],
         NMPCController: [("nmpc", lambda p: NMPCController(p))],
+        AdaptiveNMPC: [("adaptive nmpc", _adaptive_nmpc),
+                       ("adaptive nmpc, NARX identifier", lambda p: _adaptive_nmpc(p, narx_identifier=True))],
         NARXController: [("narx", lambda p: _narx(p, adaptive=False)), ("narx adaptive", lambda p: _narx(p, True)),
                          ("narx family-adaptive", _narx_family)],
     }
