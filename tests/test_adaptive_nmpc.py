@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from flexsat.app.validation_config import ValidationConfig
-from flexsat.controllers.adaptive_nmpc import (DESIGN_FILE, AdaptationSettings, AdaptiveNMPC, accepted_candidates,
-                                               load_design)
+from flexsat.controllers.adaptive_nmpc import DESIGN_FILE, AdaptationSettings, AdaptiveNMPC, load_design
 from flexsat.controllers.closed_loop import closed_loop_tips, paper_disturbances, simulate
 from flexsat.controllers.estimator import KalmanEstimator
 from flexsat.controllers.nmpc import NMPCController
@@ -21,9 +20,16 @@ PARAMS = default_params()
 
 
 @pytest.fixture(scope="module")
-def accepted():
-    """The design-time check of the default bank (about 10 s)."""
-    return accepted_candidates(PARAMS)
+def adaptive_fmu():
+    """The adaptive_nmpc_controller FMU from the FMU cache, built after its design step (the design-time check of
+    the default bank, accepted_candidates, about 10-40 s), shared with the FMU isolation and requirement tests."""
+    return cached_fmu("adaptive_nmpc_controller", PARAMS)
+
+
+@pytest.fixture(scope="module")
+def accepted(adaptive_fmu):
+    """The design-time check's verdicts (accepted_candidates), from the FMU's design file."""
+    return load_design(adaptive_fmu.design_dir / DESIGN_FILE).accepted
 
 
 @pytest.fixture(scope="module")
@@ -153,11 +159,11 @@ def test_bad_settings_name_the_field(field, value):
         AdaptationSettings(**{field: value}).check()
 
 
-def test_the_fmu_gives_the_in_process_commands_through_a_switch(tmp_path):
+def test_the_fmu_gives_the_in_process_commands_through_a_switch(adaptive_fmu, tmp_path):
     """adaptive_nmpc_controller (fmus/adaptive_nmpc_fmu.py, its design file from the FMU cache's design step)
     against the in-process controller on the same design, on the x0.5 ROM: the same commands through the change of
     design model at 2 s; its design file read back."""
-    entry = cached_fmu("adaptive_nmpc_controller", PARAMS)
+    entry = adaptive_fmu
     adaptation = load_design(entry.design_dir / DESIGN_FILE)
     assert 1.0 in adaptation.accepted and 0.5 in adaptation.accepted
     fmu = Instance(entry.path, "adaptive", tmp=tmp_path / "fmu")
