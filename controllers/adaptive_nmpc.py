@@ -51,7 +51,6 @@ from flexsat.core.params import SatelliteParams
 
 from .base import Controller
 from .closed_loop import closed_loop_tips
-from .estimator import KalmanEstimator
 from .nmpc import NMPCController, NMPCSettings
 
 
@@ -83,10 +82,11 @@ class AdaptationSettings:
         if self.accepted is not None and not set(self.accepted) <= set(self.candidates):
             raise ValueError(f"AdaptationSettings.accepted: {self.accepted} are not all candidates "
                              f"{self.candidates}")
-        for name in ("memory", "switch_margin", "start_time"):
-            if not getattr(self, name) >= 0 or (name == "memory" and not self.memory > 0):
-                raise ValueError(f"AdaptationSettings.{name}: must be {'> 0' if name == 'memory' else '>= 0'}, "
-                                 f"got {getattr(self, name)}")
+        if not self.memory > 0:
+            raise ValueError(f"AdaptationSettings.memory: must be > 0 s, got {self.memory}")
+        for name in ("switch_margin", "start_time"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"AdaptationSettings.{name}: must be >= 0, got {getattr(self, name)}")
 
 
 def accepted_candidates(params: SatelliteParams, settings: NMPCSettings | None = None,
@@ -150,16 +150,14 @@ class _Candidate:
     def __init__(self, factor: float, params: SatelliteParams, settings: NMPCSettings, sample_time: float):
         self.factor = factor
         self.nmpc = NMPCController(params.with_beam_stiffness(factor), settings, sample_time)
-        self.filter = KalmanEstimator(self.nmpc.model, settings.estimator)
-        if self.nmpc.compiled:
-            self.filter.use_kernels(self.nmpc._kernels)
-        self.tolerance = settings.relinearize_tol
+        self.filter = self.nmpc.new_filter()
         self.reset()
 
     def reset(self) -> None:
         self.nmpc.reset()
         self.filter.reset()
         self.linearization = None
+        self._held = {}               # step length -> the linearisation held over it (derived, not state)
 
     def negative_log_likelihood(self, y_m: np.ndarray) -> float:
         """1/2 (e^T S^-1 e + log det S) of the filter's prior innovation for the mapped measurement y_m."""
@@ -173,14 +171,17 @@ class _Candidate:
     def track(self, y, command: np.ndarray, dt: float) -> None:
         """The filter's update with y and prediction over dt with the applied command (the NMPC's policy of
         re-linearisation: when the posterior moves more than relinearize_tol from the last point)."""
-        f = self.filter
+        f, tolerance = self.filter, self.nmpc.settings.relinearize_tol
         z = f.update(y)
-        if (self.linearization is None or self.tolerance <= 0
-                or np.max(np.abs(z - self.linearization.point)) > self.tolerance):
+        if (self.linearization is None or tolerance <= 0
+                or np.max(np.abs(z - self.linearization.point)) > tolerance):
             self.linearization = f.linearize()
+            self._held = {}
         dm = self.linearization
         if abs(dt - dm.dt) > 1e-12 * dm.dt:
-            dm = self.nmpc.model.resample(dm, dt)
+            if dt not in self._held:
+                self._held[dt] = self.nmpc.model.resample(dm, dt)
+            dm = self._held[dt]
         f.predict(command, dm)
 
 
@@ -307,4 +308,4 @@ class AdaptiveNMPC(Controller):
         for c, s in zip(self.candidates, state["candidates"]):
             c.nmpc.set_state(s["nmpc"])
             c.filter.set_state(s["filter"])
-            c.linearization = s["linearization"]
+            c.linearization, c._held = s["linearization"], {}

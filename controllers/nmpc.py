@@ -228,6 +228,14 @@ class NMPCController(Controller):
         self.estimator.set_state(state["estimator"])
         self._resampled = {}
 
+    def new_filter(self) -> KalmanEstimator:
+        """A Kalman filter on this controller's design model and estimator tuning, with its compiled kernels where
+        it has them, independent of the controller's own (the filters of controllers/adaptive_nmpc.py)."""
+        f = KalmanEstimator(self.model, self.settings.estimator)
+        if self._kernels is not None:
+            f.use_kernels(self._kernels)
+        return f
+
     def continue_from(self, estimator_state: dict, command) -> None:
         """Go on from another filter's view of the plant: `estimator_state` (KalmanEstimator.get_state of a
         filter on this controller's model: prior estimate z, covariance P, wheel momentum h_w, scaled held
